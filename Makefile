@@ -1,0 +1,26 @@
+# Two entry points for a fresh machine (see README): `make train` and `make test`.
+PYTHON ?= python3
+VENV ?= .venv
+BIN := $(VENV)/bin
+
+$(BIN)/.installed: pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install --upgrade pip
+	$(BIN)/pip install -e ".[dev]"
+	touch $@
+
+.PHONY: install train test lint fidelity
+install: $(BIN)/.installed
+
+# The main job. Training arrives with the learner issues; until then this runs the model
+# fidelity report (MJCF leg vs OpenSim).
+train: install
+	$(BIN)/atsd3 fidelity
+
+test: install
+	$(BIN)/ruff check .
+	$(BIN)/python -m pytest
+
+lint: install
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
