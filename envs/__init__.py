@@ -1,5 +1,34 @@
-"""MJX environments of atsd3-jax: the L2M2019 22-muscle leg model and its physics."""
+"""MJX environments of atsd3-jax: the L2M2019 22-muscle leg model, its physics and envs."""
+
+from __future__ import annotations
+
+from typing import Any
 
 from envs.leg_model import COORDINATES, MUSCLES, coordinates_to_qpos, load_mj_model
 
-__all__ = ["COORDINATES", "MUSCLES", "coordinates_to_qpos", "load_mj_model"]
+_REGISTRY = {"l2m2019": ("envs.l2m2019", "L2M2019Env", "default_config")}
+ALL_ENVS = tuple(_REGISTRY)
+
+
+def _lookup(name: str):
+    import importlib
+
+    if name not in _REGISTRY:
+        raise KeyError(f"unknown env {name!r}; available: {', '.join(ALL_ENVS)}")
+    module, cls, cfg = _REGISTRY[name]
+    mod = importlib.import_module(module)
+    return getattr(mod, cls), getattr(mod, cfg)
+
+
+def get_default_config(name: str):
+    """The default config (a frozen dataclass) of a registered env."""
+    return _lookup(name)[1]()
+
+
+def load(name: str, config_overrides: dict[str, Any] | None = None):
+    """Build a registered env, e.g. ``envs.load("l2m2019", {"difficulty": 3})``."""
+    cls, _ = _lookup(name)
+    return cls(config_overrides=config_overrides)
+
+
+__all__ = ["ALL_ENVS", "COORDINATES", "MUSCLES", "coordinates_to_qpos", "get_default_config", "load", "load_mj_model"]

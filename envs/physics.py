@@ -199,6 +199,19 @@ class LegPhysics:
         d = mjx.euler(m, d.replace(qacc=d.qacc_smooth))
         return LegState(d, f.muscle), StepInfo(f.fiber, f.contact)
 
+    def observe(self, state: LegState) -> tuple[LegState, StepInfo]:
+        """Muscle and contact forces at the current state, without advancing it.
+
+        Returns the state with MuJoCo's position/velocity quantities (xpos, ten_length, ...)
+        brought up to date, and the forces.
+        """
+        m = self.mjx_model
+        d = mjx.fwd_velocity(m, mjx.fwd_position(m, state.data))
+        solve = jax.vmap(lambda x: mjx_solve_m(m, d, x))
+        a = state.muscle.activation
+        f = force_laws(self.params, self.kinematics(d), state.muscle, a, 0.0, jnp, solve)
+        return LegState(d, state.muscle), StepInfo(f.fiber, f.contact)
+
     def step(self, state: LegState, excitation, n_substeps: int) -> tuple[LegState, StepInfo]:
         """Hold ``excitation`` for ``n_substeps`` physics steps (one control step)."""
 

@@ -1,0 +1,351 @@
+"""osim-rl's L2M2019Env ("Learning to Move - Walk Around") on the MJX leg, as a batched JAX env.
+
+Observation (339): the 2 x 11 x 11 target-velocity map in the body frame, then 97 body values
+exactly as L2M2019Env lays them out (pelvis height, pitch, roll, 3 velocities in the heading
+frame, 3 coordinate rates; per leg right then left: GRF / body weight in the heading frame, 4
+joint angles and 4 rates with L2M2019's signs, 11 muscles x (fiber force / Fmax, fiber length /
+lopt, fiber velocity / lopt)). Action (22): excitations in [0, 1], right leg then left, each
+HAB, HAD, HFL, GLU, HAM, RF, VAS, BFSH, GAS, SOL, TA, held for the 0.01 s control step.
+
+Reward R_b (L2M2019's): 0.1 alive per step; at each new footstep 10 dT - w_vel |sum (v_pelvis -
+v_tgt) dt| - sum a^2 dt; +500 per reached target at difficulty 3; L2M2019's bonus at the time
+limit. As in L2M2019, footstep and target events reach the reward one step late. Every term is
+logged in ``metrics`` as ``reward/<term>``. Termination: pelvis below 0.6 m; truncation at the step
+limit (1000 steps at difficulty 0-2, 2500 at 3), reported in ``info["truncation"]``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+from mujoco import mjx
+
+from envs import target_field
+from envs.leg_model import coordinates_to_qpos, load_mj_model
+from envs.mjx_env import MjxEnv, State
+from envs.physics import LegPhysics, LegState, StepInfo
+
+# osim-rl's per-leg action / observation order and the MJCF muscle of each.
+L2M_MUSCLE_ORDER = (
+    "abd", "add", "iliopsoas", "glut_max", "hamstrings", "rect_fem", "vasti", "bifemsh",
+    "gastroc", "soleus", "tib_ant",
+)  # fmt: skip
+L2M_MUSCLE_LABELS = ("HAB", "HAD", "HFL", "GLU", "HAM", "RF", "VAS", "BFSH", "GAS", "SOL", "TA")
+MAP_SIZE = 2 * 11 * 11
+BODY_OBS_SIZE = 97
+# L2M2019Env.observation_space bounds (applied by get_observation_clipped), body part.
+_DEG = np.pi / 180
+
+
+def _body_obs_bounds() -> tuple[np.ndarray, np.ndarray]:
+    pelvis_lo = [0.0, -np.pi, -np.pi, -20, -20, -20, -10 * np.pi, -10 * np.pi, -10 * np.pi]
+    pelvis_hi = [3.0, np.pi, np.pi, 20, 20, 20, 10 * np.pi, 10 * np.pi, 10 * np.pi]
+    leg_lo = [-5, -5, -10, -45 * _DEG, -180 * _DEG, -180 * _DEG, -45 * _DEG] + [-5 * np.pi] * 4 + [0, 0, -50] * 11
+    leg_hi = [5, 5, 10, 90 * _DEG, 45 * _DEG, 15 * _DEG, 90 * _DEG] + [5 * np.pi] * 4 + [3, 3, 50] * 11
+    lo = np.array([-10.0] * MAP_SIZE + pelvis_lo + leg_lo * 2)
+    hi = np.array([10.0] * MAP_SIZE + pelvis_hi + leg_hi * 2)
+    return lo, hi
+
+
+@dataclass(frozen=True)
+class L2M2019Config:
+    """Every constant of the env. Defaults are L2M2019's unless noted."""
+
+    difficulty: int = 2  # 0: constant 1.4 m/s; 1: straight; 2: +/-90 deg (the paper's code); 3: +/-180, 2 targets
+    ctrl_dt: float = 0.01
+    time_limit: int = 0  # steps; 0 = L2M2019's (1000 at difficulty 0-2, 2500 at 3)
+    termination_height: float = 0.6  # m, pelvis origin
+    init_activation: float = 0.05
+    init_qpos_noise: float = 0.0  # std of a Gaussian added to the reset joint angles (rad); 0 = deterministic
+    clip_observation: bool = False  # L2M2019's get_observation_clipped bounds
+    footstep_threshold_bw: float = 0.05  # vertical GRF above this (in body weights) counts as contact
+    alive_reward: float = 0.1
+    footstep_weight: float = 10.0
+    effort_weight: float = 1.0
+    velocity_weight: float = 0.0  # 0 = L2M2019's (1 at difficulty 0-2, 3 at 3)
+    target_bonus: float = 500.0  # per reached target, difficulty 3 only
+    time_limit_bonus: bool = True  # L2M2019's reward at the step limit (see module docstring)
+    impl: str = "jax"
+
+    def replace(self, **overrides: Any) -> L2M2019Config:
+        return apply_overrides(self, overrides)
+
+    @property
+    def episode_steps(self) -> int:
+        return self.time_limit or (2500 if self.difficulty == 3 else 1000)
+
+    @property
+    def velocity_penalty(self) -> float:
+        return self.velocity_weight or (3.0 if self.difficulty == 3 else 1.0)
+
+
+def apply_overrides(config, overrides: dict[str, Any] | None):
+    """A copy of a frozen config dataclass with fields replaced; unknown keys and wrong types fail."""
+    if not overrides:
+        return config
+    fields = {f.name: f for f in dataclasses.fields(config)}
+    values = {}
+    for key, value in overrides.items():
+        if key not in fields:
+            raise KeyError(f"unknown config key {key!r} for {type(config).__name__}; known: {', '.join(fields)}")
+        expected = type(getattr(config, key))
+        if expected is float and isinstance(value, int) and not isinstance(value, bool):
+            value = float(value)
+        if not isinstance(value, expected) or (expected is int and isinstance(value, bool)):
+            raise TypeError(f"config key {key!r} expects {expected.__name__}, got {type(value).__name__} {value!r}")
+        values[key] = value
+    out = dataclasses.replace(config, **values)
+    _validate(out)
+    return out
+
+
+def _validate(c) -> None:
+    if isinstance(c, L2M2019Config):
+        if c.difficulty not in target_field.DIFFICULTY:
+            raise ValueError(f"difficulty must be one of 0, 1, 2, 3, got {c.difficulty}")
+        if c.ctrl_dt <= 0 or c.time_limit < 0 or not 0.0 < c.init_activation <= 1.0:
+            raise ValueError("ctrl_dt must be > 0, time_limit >= 0 and init_activation in (0, 1]")
+        if c.impl != "jax":
+            raise ValueError(f"impl {c.impl!r} is not supported by the leg's force laws (only 'jax')")
+
+
+def default_config() -> L2M2019Config:
+    return L2M2019Config()
+
+
+class L2M2019Env(MjxEnv):
+    """The L2M2019 walking env on the 22-muscle MJX leg."""
+
+    def __init__(self, config: L2M2019Config | None = None, config_overrides: dict[str, Any] | None = None):
+        self.config = apply_overrides(config or default_config(), config_overrides)
+        _validate(self.config)
+        self._mj_model = load_mj_model()
+        self.physics = LegPhysics(self._mj_model, impl=self.config.impl)
+        m = self._mj_model
+        self.n_substeps = round(self.config.ctrl_dt / self.physics.sim_dt)
+        if abs(self.n_substeps * self.physics.sim_dt - self.config.ctrl_dt) > 1e-9:
+            raise ValueError(
+                f"ctrl_dt {self.config.ctrl_dt} is not a multiple of the physics step {self.physics.sim_dt}"
+            )
+        names = [m.actuator(i).name for i in range(m.nu)]
+        order = [f"{mus}_{side}" for side in "rl" for mus in L2M_MUSCLE_ORDER]
+        self._action_to_muscle = np.array([order.index(n) for n in names])  # excitation = action[this]
+        self._muscle_to_obs = np.array([names.index(n) for n in order])  # obs muscle k = muscle[this]
+        self._qpos0 = coordinates_to_qpos(m, {})
+        self._qadr = {m.joint(i).name: int(m.jnt_qposadr[i]) for i in range(m.njnt)}
+        self.body_weight = float(m.body_mass.sum() * -m.opt.gravity[2])
+        self._fmax = self.physics.params.muscle.max_isometric_force
+        self._lopt = self.physics.params.muscle.optimal_fiber_length
+        self._foot_of_sphere = np.asarray(self.physics.params.contact.foot)
+        self._obs_lo, self._obs_hi = _body_obs_bounds()
+        translations = ("pelvis_tx", "pelvis_ty", "pelvis_tz")
+        self._angle_dofs = np.array([adr for name, adr in self._qadr.items() if name not in translations])
+
+    # -- MjxEnv interface -------------------------------------------------------------------
+    @property
+    def action_size(self) -> int:
+        return self._mj_model.nu
+
+    @property
+    def mj_model(self) -> mujoco.MjModel:
+        return self._mj_model
+
+    @property
+    def mjx_model(self) -> mjx.Model:
+        return self.physics.mjx_model
+
+    @property
+    def dt(self) -> float:
+        return self.config.ctrl_dt
+
+    @property
+    def observation_size(self) -> int:
+        return MAP_SIZE + BODY_OBS_SIZE
+
+    def reset(self, rng: jax.Array) -> State:
+        c = self.config
+        k_noise, k_field, k_next = jax.random.split(rng, 3)
+        qpos = jnp.asarray(self._qpos0, dtype=jnp.float32)
+        if c.init_qpos_noise > 0:
+            noise = c.init_qpos_noise * jax.random.normal(k_noise, (len(self._angle_dofs),))
+            qpos = qpos.at[self._angle_dofs].add(noise)
+        leg = self.physics.init(qpos, activation=c.init_activation)
+        leg, forces = self.physics.observe(leg)
+        field = target_field.init_field(k_field, c.difficulty)
+        info = {
+            "rng": k_next,
+            "muscle": leg.muscle,
+            "field": field,
+            "step": jnp.zeros((), jnp.int32),
+            "truncation": jnp.zeros(()),
+            "contact": jnp.ones(2, bool),  # L2M2019 starts with both feet counted in contact
+            "footstep_new": jnp.zeros((), bool),
+            "footsteps": jnp.zeros((), jnp.int32),
+            "since_footstep": jnp.zeros(2),  # time and effort (sum a^2 dt) since the last footstep
+            "velocity_error": jnp.zeros(2),  # sum (v_pelvis - v_tgt) dt since the last footstep
+            "target_reached": jnp.zeros((), bool),
+        }
+        obs = self._observation(leg, forces, field)
+        zero = jnp.zeros(())
+        metrics = {f"reward/{k}": zero for k in self.reward_terms}
+        metrics.update({"footsteps": zero, "targets_reached": zero, "pelvis_height": leg.data.qpos[1]})
+        return State(leg.data, obs, zero, zero, metrics, info)
+
+    reward_terms = ("alive", "footstep", "velocity", "effort", "target", "time_limit")
+
+    def step(self, state: State, action: jax.Array) -> State:
+        c = self.config
+        info = state.info
+        action = jnp.clip(action, 0.0, 1.0)
+        excitation = action[self._action_to_muscle]
+        leg = LegState(state.data, info["muscle"])
+        leg, _ = self.physics.step(leg, excitation, self.n_substeps)
+        leg, forces = self.physics.observe(leg)
+        d = leg.data
+        step = info["step"] + 1
+        dt = c.ctrl_dt
+        # reward, with the footstep / target flags of the previous step (as L2M2019)
+        field = info["field"]
+        xy = jnp.stack([d.qpos[self._qadr["pelvis_tx"]], -d.qpos[self._qadr["pelvis_tz"]]])
+        v_body = jnp.stack([d.qvel[self._qadr["pelvis_tx"]], -d.qvel[self._qadr["pelvis_tz"]]])
+        v_tgt = target_field.global_velocity(field, xy, c.difficulty)
+        height = d.qpos[self._qadr["pelvis_ty"]]
+        terminated = height < c.termination_height
+        at_limit = step >= c.episode_steps
+        terms, since, vel_err = basic_reward(
+            c, info, v_body - v_tgt, jnp.sum(leg.muscle.activation**2), terminated, at_limit
+        )
+        reward = sum(terms.values())
+
+        # then footsteps and the target field move on
+        contact = self._foot_contact(forces)
+        new_step = new_footstep(info["contact"], contact)
+        k_field, k_next = jax.random.split(info["rng"])
+        field = target_field.update_field(field, k_field, xy, dt, c.difficulty)
+        obs = self._observation(leg, forces, field)
+        truncated = at_limit & ~terminated
+        new_info = {
+            **info,
+            "rng": k_next,
+            "muscle": leg.muscle,
+            "field": field,
+            "step": step,
+            "truncation": truncated.astype(jnp.float32),
+            "contact": contact,
+            "footstep_new": new_step,
+            "footsteps": info["footsteps"] + new_step.astype(jnp.int32),
+            "since_footstep": since,
+            "velocity_error": vel_err,
+            "target_reached": field.reached,
+        }
+        metrics = {f"reward/{k}": jnp.asarray(v, jnp.float32) for k, v in terms.items()}
+        metrics.update(
+            {
+                "footsteps": new_info["footsteps"].astype(jnp.float32),
+                "targets_reached": (field.target_index - 1).astype(jnp.float32),
+                "pelvis_height": height,
+            }
+        )
+        done = (terminated | at_limit).astype(jnp.float32)
+        return State(d, obs, jnp.asarray(reward, jnp.float32), done, metrics, new_info)
+
+    # -- observation ------------------------------------------------------------------------
+    def _foot_force(self, forces: StepInfo) -> jax.Array:
+        """[2, 3] force of the ground on each foot (right, left) in OpenSim's ground frame."""
+        world = jnp.stack([forces.contact.force[self._foot_of_sphere == k].sum(0) for k in (0, 1)])
+        return jnp.stack([world[:, 0], world[:, 2], -world[:, 1]], axis=-1)  # (x, z_w, -y_w)
+
+    def _foot_contact(self, forces: StepInfo) -> jax.Array:
+        return self._foot_force(forces)[:, 1] > self.config.footstep_threshold_bw * self.body_weight
+
+    def _observation(self, leg: LegState, forces: StepInfo, field: target_field.FieldState) -> jax.Array:
+        c = self.config
+        q, v = leg.data.qpos, leg.data.qvel
+        a = self._qadr
+        yaw = q[a["pelvis_rotation"]]
+        xy = jnp.stack([q[a["pelvis_tx"]], -q[a["pelvis_tz"]]])
+        vmap = target_field.local_map(field, xy, yaw, c.difficulty).reshape(-1)
+        cy, sy = jnp.cos(yaw), jnp.sin(yaw)
+        vx, vy, vz = v[a["pelvis_tx"]], v[a["pelvis_ty"]], v[a["pelvis_tz"]]
+        pelvis = jnp.stack(
+            [
+                q[a["pelvis_ty"]],
+                -q[a["pelvis_tilt"]],
+                q[a["pelvis_list"]],
+                cy * vx - sy * vz,
+                -(sy * vx + cy * vz),
+                vy,
+                -v[a["pelvis_tilt"]],
+                v[a["pelvis_list"]],
+                v[a["pelvis_rotation"]],
+            ]
+        )
+        foot = self._foot_force(forces) / self.body_weight
+        fiber = forces.fiber
+        f = (fiber.fiber_force / self._fmax)[self._muscle_to_obs].reshape(2, 11)
+        l = (fiber.fiber_length / self._lopt)[self._muscle_to_obs].reshape(2, 11)
+        vel = (fiber.fiber_velocity / self._lopt)[self._muscle_to_obs].reshape(2, 11)
+        legs = []
+        for k, side in enumerate("rl"):
+            gx = cy * foot[k, 0] - sy * foot[k, 2]
+            gy = sy * foot[k, 0] + cy * foot[k, 2]
+            grf = jnp.stack([gx, gy if side == "r" else -gy, foot[k, 1]])
+            joints = jnp.stack(
+                [-q[a[f"hip_adduction_{side}"]], -q[a[f"hip_flexion_{side}"]], q[a[f"knee_angle_{side}"]],
+                 -q[a[f"ankle_angle_{side}"]]]
+            )  # fmt: skip
+            rates = jnp.stack(
+                [-v[a[f"hip_adduction_{side}"]], -v[a[f"hip_flexion_{side}"]], v[a[f"knee_angle_{side}"]],
+                 -v[a[f"ankle_angle_{side}"]]]
+            )  # fmt: skip
+            muscles = jnp.stack([f[k], l[k], vel[k]], axis=-1).reshape(-1)
+            legs.append(jnp.concatenate([grf, joints, rates, muscles]))
+        obs = jnp.concatenate([vmap, pelvis, *legs]).astype(jnp.float32)
+        if c.clip_observation:
+            obs = jnp.clip(obs, self._obs_lo, self._obs_hi)
+        return obs
+
+
+def new_footstep(previous_contact: jax.Array, contact: jax.Array) -> jax.Array:
+    """L2M2019's footstep: a rising edge of contact on either foot."""
+    return jnp.any(contact & ~previous_contact)
+
+
+def basic_reward(c: L2M2019Config, info: dict, velocity_error, effort_rate, terminated, at_limit):
+    """R_b of one step: L2M2019's reward terms, from the previous step's footstep/target flags.
+
+    velocity_error: v_pelvis - v_tgt at the pelvis (2-D); effort_rate: sum of squared
+    activations. Returns (terms, time-and-effort since the last footstep, summed velocity error).
+    """
+    dt = c.ctrl_dt
+    since = info["since_footstep"] + jnp.stack([jnp.asarray(dt), effort_rate * dt])
+    vel_err = info["velocity_error"] + velocity_error * dt
+    if c.difficulty == 3:
+        success = (~terminated) & at_limit & (info["footsteps"] > 5)
+    else:
+        success = jnp.zeros((), bool)
+    settle = info["footstep_new"] | success
+    r_footstep = jnp.where(settle, c.footstep_weight * since[0], 0.0)
+    r_velocity = jnp.where(settle, -c.velocity_penalty * jnp.linalg.norm(vel_err), 0.0)
+    r_effort = jnp.where(settle, -c.effort_weight * since[1], 0.0)
+    since = jnp.where(settle, 0.0, since)
+    vel_err = jnp.where(settle, 0.0, vel_err)
+    r_target = jnp.where(info["target_reached"], c.target_bonus, 0.0) if c.difficulty == 3 else jnp.zeros(())
+    r_limit = jnp.zeros(())
+    if c.time_limit_bonus and c.difficulty != 3:
+        r_limit = jnp.where((~terminated) & at_limit, c.footstep_weight * since[0] + 10.0, 0.0)
+    terms = {
+        "alive": jnp.asarray(c.alive_reward),
+        "footstep": r_footstep,
+        "velocity": r_velocity,
+        "effort": r_effort,
+        "target": r_target,
+        "time_limit": r_limit,
+    }
+    return terms, since, vel_err

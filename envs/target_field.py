@@ -1,0 +1,149 @@
+"""L2M2019's target velocity field ("sinks"), pure JAX and vmappable.
+
+Follows osim-rl's ``envs/target/v_tgt_field.py`` (VTgtField / VTgtSink): a sink placed
+r ~ U(5, 7) m away at an angle drawn per difficulty; around it a field of target velocities
+pointing at the sink with speed 1.3 + 0.5 sin(phi0 + 2 pi d / d_sink) (1.8 beyond d_sink + 1,
+slowing linearly to 0 inside 1 m); the sink is reached after staying within 0.3 m for U(2, 4) s,
+then the next one appears. L2M2019 samples the field on an 81 x 81 grid (0.5 m, +/-20 m around the
+agent at the time the sink was made) and reads it by bilinear interpolation with edge clamping;
+here the grid node values are computed on the fly, which gives the same numbers without storing
+the grid. Coordinates are L2M2019's 2-D plane: (x forward, y = -z leftward), in metres.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+GRID_HALF_WIDTH = 20.0
+GRID_SPACING = 0.5
+LOCAL_OFFSETS = np.arange(-5.0, 6.0)  # the 11 x 11 observed map, 1 m spacing
+SINK_DISTANCE = (5.0, 7.0)
+SPEED_RANGE = (0.8, 1.8)
+REACH_RADIUS = 0.3
+REACH_TIME = (2.0, 4.0)
+# difficulty -> (sink angle half range in rad, number of new targets); difficulty 0 is constant.
+DIFFICULTY = {0: (0.0, 0), 1: (0.0, np.inf), 2: (np.pi / 2, np.inf), 3: (np.pi, 2)}
+CONSTANT_FIELD = (1.4, 0.0)
+
+
+class FieldState(NamedTuple):
+    sink: jax.Array  # [2]
+    map_center: jax.Array  # [2] agent position when the sink was made
+    sink_distance: jax.Array  # d_sink: distance agent-sink at creation
+    phase: jax.Array  # phi0
+    reach_time: jax.Array  # t0_target, s
+    time_at_sink: jax.Array  # t_target, s
+    path_angle: jax.Array  # path_th
+    target_index: jax.Array  # i_target (starts at 1)
+    reached: jax.Array  # bool: a target was reached at the last update
+
+
+def _sink(key, origin, path_angle, half_range):
+    k_r, k_th, k_phi, k_t = jax.random.split(key, 4)
+    r = jax.random.uniform(k_r, (), minval=SINK_DISTANCE[0], maxval=SINK_DISTANCE[1])
+    dth = jax.random.uniform(k_th, (), minval=-half_range, maxval=half_range) if half_range > 0 else jnp.zeros(())
+    angle = path_angle + dth
+    sink = origin + r * jnp.stack([jnp.cos(angle), jnp.sin(angle)])
+    phase = jax.random.uniform(k_phi, (), minval=-jnp.pi, maxval=jnp.pi)
+    reach_time = jax.random.uniform(k_t, (), minval=REACH_TIME[0], maxval=REACH_TIME[1])
+    return sink, angle, phase, reach_time
+
+
+def init_field(key: jax.Array, difficulty: int, agent_xy: jax.Array | None = None) -> FieldState:
+    """The first sink, drawn around the agent (at the origin by default)."""
+    agent = jnp.zeros(2) if agent_xy is None else jnp.asarray(agent_xy, dtype=jnp.float32)
+    half_range, _ = DIFFICULTY[difficulty]
+    sink, angle, phase, reach_time = _sink(key, agent, jnp.zeros(()), half_range)
+    return FieldState(
+        sink=sink,
+        map_center=agent,
+        sink_distance=jnp.linalg.norm(sink - agent),
+        phase=phase,
+        reach_time=reach_time,
+        time_at_sink=jnp.zeros(()),
+        path_angle=angle,
+        target_index=jnp.ones((), jnp.int32),
+        reached=jnp.zeros((), bool),
+    )
+
+
+def node_velocity(field: FieldState, p: jax.Array) -> jax.Array:
+    """Target velocity at points p [..., 2] (what L2M2019 stores at its grid nodes)."""
+    delta = field.sink - p
+    d = jnp.maximum(jnp.linalg.norm(delta, axis=-1), 1e-9)
+    mean, amp = 0.5 * (SPEED_RANGE[0] + SPEED_RANGE[1]), 0.5 * (SPEED_RANGE[1] - SPEED_RANGE[0])
+    ds = field.sink_distance
+    speed = jnp.where(
+        d > ds + 1.0,
+        SPEED_RANGE[1],
+        jnp.where(
+            d > 1.0,
+            mean + amp * jnp.sin(field.phase + 2 * jnp.pi * d / ds),
+            d * (mean + amp * jnp.sin(field.phase + 2 * jnp.pi / ds)),
+        ),
+    )
+    return delta / d[..., None] * speed[..., None]
+
+
+def global_velocity(field: FieldState, q: jax.Array, difficulty: int) -> jax.Array:
+    """Interpolated target velocity at query points q [..., 2] (bilinear, edges clamped)."""
+    if difficulty == 0:
+        return jnp.broadcast_to(jnp.asarray(CONSTANT_FIELD, dtype=q.dtype), q.shape)
+    n = round(2 * GRID_HALF_WIDTH / GRID_SPACING)
+    u = (jnp.clip(q - field.map_center, -GRID_HALF_WIDTH, GRID_HALF_WIDTH) + GRID_HALF_WIDTH) / GRID_SPACING
+    i0 = jnp.clip(jnp.floor(u), 0, n - 1)
+    frac = u - i0
+    corner = field.map_center - GRID_HALF_WIDTH + i0 * GRID_SPACING
+
+    def at(di, dj):
+        return node_velocity(field, corner + GRID_SPACING * jnp.asarray([di, dj], dtype=q.dtype))
+
+    fx, fy = frac[..., :1], frac[..., 1:]
+    return at(0, 0) * (1 - fx) * (1 - fy) + at(1, 0) * fx * (1 - fy) + at(0, 1) * (1 - fx) * fy + at(1, 1) * fx * fy
+
+
+def local_map(field: FieldState, xy: jax.Array, yaw: jax.Array, difficulty: int) -> jax.Array:
+    """The observed [2, 11, 11] map: velocities in the body frame on the body-frame grid.
+
+    [c, i, j]: c = 0 forward, 1 leftward component; i indexes the forward offset i - 5 m, j the
+    leftward offset j - 5 m.
+    """
+    c, s = jnp.cos(yaw), jnp.sin(yaw)
+    gx, gy = jnp.meshgrid(jnp.asarray(LOCAL_OFFSETS), jnp.asarray(LOCAL_OFFSETS), indexing="ij")
+    q = jnp.stack([c * gx - s * gy, s * gx + c * gy], axis=-1) + xy
+    v = global_velocity(field, q, difficulty)
+    local = jnp.stack([c * v[..., 0] + s * v[..., 1], -s * v[..., 0] + c * v[..., 1]])
+    return local.astype(xy.dtype)
+
+
+def update_field(field: FieldState, key: jax.Array, xy: jax.Array, dt: float, difficulty: int) -> FieldState:
+    """One control step: count time at the sink; once reached, flag it and place the next sink."""
+    if difficulty == 0:
+        return field._replace(reached=jnp.zeros((), bool))
+    half_range, n_new = DIFFICULTY[difficulty]
+    near = jnp.linalg.norm(field.sink - xy) < REACH_RADIUS
+    t = jnp.where(near, field.time_at_sink + dt, 0.0)
+    reached = (t > field.reach_time) & (field.target_index <= n_new)
+    make_new = reached & (field.target_index < n_new)
+    sink, angle, phase, reach_time = _sink(key, field.sink, field.path_angle, half_range)
+    new = FieldState(
+        sink=sink,
+        map_center=xy,
+        sink_distance=jnp.linalg.norm(sink - xy),
+        phase=phase,
+        reach_time=reach_time,
+        time_at_sink=jnp.zeros(()),
+        path_angle=angle,
+        target_index=field.target_index,
+        reached=field.reached,
+    )
+    out = jax.tree.map(lambda a, b: jnp.where(make_new, a, b), new, field)
+    return out._replace(
+        time_at_sink=jnp.where(reached, 0.0, t),
+        target_index=field.target_index + reached.astype(jnp.int32),
+        reached=reached,
+    )

@@ -1,0 +1,131 @@
+"""Batched-training wrappers: vmap, episode bookkeeping, auto-reset and a NaN guard.
+
+``wrap_for_training(env)`` gives brax's ``wrap`` / Playground's ``wrap_for_brax_training`` shape:
+``reset(keys [B, 2])`` and ``step(states, actions [B, A])`` over a batch. When an env ends
+(termination, truncation, or a non-finite / exploding state) it is reset in place with a fresh
+draw (new target field), and ``info["last_obs"]`` keeps the observation the episode ended on,
+so learners can bootstrap truncated episodes. ``info["truncation"]`` stays distinct from
+termination. An unstable env is reset, counted in ``metrics["unstable_resets"]`` and given
+reward 0, and never touches the other envs of the batch.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+from envs.mjx_env import MjxEnv, State
+
+MAX_QVEL = 1e3  # rad/s or m/s: beyond this the state counts as exploded
+
+
+class Wrapper(MjxEnv):
+    def __init__(self, env: MjxEnv):
+        self.env = env
+
+    def reset(self, rng):
+        return self.env.reset(rng)
+
+    def step(self, state, action):
+        return self.env.step(state, action)
+
+    @property
+    def action_size(self):
+        return self.env.action_size
+
+    @property
+    def observation_size(self):
+        return self.env.observation_size
+
+    @property
+    def mj_model(self):
+        return self.env.mj_model
+
+    @property
+    def mjx_model(self):
+        return self.env.mjx_model
+
+    @property
+    def dt(self):
+        return self.env.dt
+
+    @property
+    def unwrapped(self):
+        return self.env.unwrapped
+
+    def __getattr__(self, name):
+        if name == "env":
+            raise AttributeError(name)
+        return getattr(self.env, name)
+
+
+class AutoResetWrapper(Wrapper):
+    """Single-env: episode return/length, NaN guard, and reset on done (vmap it for batches)."""
+
+    def reset(self, rng):
+        state = self.env.reset(rng)
+        return self._with_episode_info(state, jnp.zeros(()), jnp.zeros((), jnp.int32))
+
+    @staticmethod
+    def _with_episode_info(state: State, ret, length) -> State:
+        info = {
+            **state.info,
+            "episode_return": ret,
+            "episode_length": length,
+            "last_obs": state.obs,
+            "episode_done": jnp.zeros(()),
+            "finished_return": jnp.zeros(()),
+            "finished_length": jnp.zeros(()),
+        }
+        metrics = {**state.metrics, "unstable_resets": jnp.zeros(())}
+        return state.replace(info=info, metrics=metrics)
+
+    def step(self, state: State, action):
+        inner = state.replace(info={k: v for k, v in state.info.items() if k not in _EPISODE_KEYS})
+        nxt = self.env.step(inner, action)
+        d = nxt.data
+        finite = jnp.all(jnp.isfinite(nxt.obs)) & jnp.all(jnp.isfinite(d.qpos)) & jnp.all(jnp.isfinite(d.qvel))
+        unstable = ~(finite & (jnp.max(jnp.abs(d.qvel)) < MAX_QVEL) & jnp.isfinite(nxt.reward))
+        reward = jnp.where(unstable, 0.0, nxt.reward)
+        done = jnp.maximum(nxt.done, unstable.astype(nxt.done.dtype))
+        ret = state.info["episode_return"] + reward
+        length = state.info["episode_length"] + 1
+
+        fresh = self.env.reset(nxt.info["rng"])
+        # keep the unstable env's garbage out of jnp.where's other branch: zero non-finite leaves
+        cleaned = jax.tree.map(_zero_non_finite, nxt)
+        out = jax.tree.map(lambda f, n: jnp.where(done > 0, f, n), fresh, cleaned)
+        info = {
+            **out.info,
+            "truncation": jnp.where(unstable, 0.0, nxt.info["truncation"]),
+            "episode_return": jnp.where(done > 0, 0.0, ret),
+            "episode_length": jnp.where(done > 0, 0, length),
+            "last_obs": jnp.where(unstable, state.obs, cleaned.obs),
+            "episode_done": done,
+            "finished_return": jnp.where(done > 0, ret, 0.0),
+            "finished_length": jnp.where(done > 0, length, 0).astype(jnp.float32),
+        }
+        metrics = {**cleaned.metrics, "unstable_resets": unstable.astype(jnp.float32)}
+        return out.replace(reward=reward, done=done, info=info, metrics=metrics)
+
+
+def _zero_non_finite(x):
+    return jnp.where(jnp.isfinite(x), x, 0) if jnp.issubdtype(x.dtype, jnp.floating) else x
+
+
+_EPISODE_KEYS = ("episode_return", "episode_length", "last_obs", "episode_done", "finished_return", "finished_length")
+
+
+class VmapWrapper(Wrapper):
+    """Batch over the leading axis: ``reset(keys [B, 2])``, ``step(states, actions [B, A])``."""
+
+    def reset(self, rng):
+        return jax.vmap(self.env.reset)(rng)
+
+    def step(self, state, action):
+        return jax.vmap(self.env.step)(state, action)
+
+
+def wrap_for_training(env: MjxEnv) -> MjxEnv:
+    """Auto-reset with a NaN guard per env, then vmap over the batch."""
+    return VmapWrapper(AutoResetWrapper(env))

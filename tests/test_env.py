@@ -1,0 +1,165 @@
+"""The L2M2019 env: layout, reset values, reward terms, episode ends, batching and the NaN guard."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import envs
+from envs.l2m2019 import BODY_OBS_SIZE, MAP_SIZE, L2M2019Config, basic_reward, new_footstep
+from envs.model.osim_reference import load_reference
+from envs.wrappers import wrap_for_training
+
+REF = load_reference()["l2m2019env_reference"]["obs_body_97_at_reset"]
+
+
+@pytest.fixture(scope="module")
+def env():
+    return envs.load("l2m2019", {"time_limit": 40})
+
+
+@pytest.fixture(scope="module")
+def reset_state(env):
+    return jax.jit(env.reset)(jax.random.PRNGKey(0))
+
+
+@pytest.fixture(scope="module")
+def batch():
+    """A batch of 3 auto-resetting envs, reset and step compiled once for the module."""
+    env = wrap_for_training(envs.load("l2m2019", {"time_limit": 12}))
+    return env, jax.jit(env.reset), jax.jit(env.step)
+
+
+def test_sizes_and_registry(env):
+    assert env.observation_size == MAP_SIZE + BODY_OBS_SIZE == 339
+    assert env.action_size == 22 and env.dt == 0.01 and env.n_substeps == 10
+    assert envs.ALL_ENVS == ("l2m2019",)
+    with pytest.raises(KeyError, match="unknown env 'walker'"):
+        envs.load("walker")
+
+
+def test_config_overrides_are_checked():
+    with pytest.raises(KeyError, match="unknown config key 'difficulti'"):
+        envs.load("l2m2019", {"difficulti": 3})
+    with pytest.raises(TypeError, match="'difficulty' expects int"):
+        envs.load("l2m2019", {"difficulty": "3"})
+    with pytest.raises(ValueError, match="difficulty must be one of"):
+        envs.load("l2m2019", {"difficulty": 5})
+    c = envs.get_default_config("l2m2019")
+    assert c.episode_steps == 1000 and c.replace(difficulty=3).episode_steps == 2500
+    assert c.velocity_penalty == 1.0 and c.replace(difficulty=3).velocity_penalty == 3.0
+
+
+@pytest.mark.slow
+def test_reset_observation_matches_l2m2019(reset_state):
+    obs = np.asarray(reset_state.obs)
+    assert obs.shape == (339,) and np.all(np.isfinite(obs))
+    body = obs[MAP_SIZE:]
+    ref = np.asarray(REF)
+    pelvis_and_joints = np.r_[0:20, 53:64]  # pelvis, each leg's GRF, angles and rates
+    np.testing.assert_allclose(body[pelvis_and_joints], ref[pelvis_and_joints], atol=2e-4)
+    for leg in (20, 64):  # muscles: f, l close (MTU geometry is fitted), v = 0 at rest
+        f, l, v = body[leg : leg + 33 : 3], body[leg + 1 : leg + 33 : 3], body[leg + 2 : leg + 33 : 3]
+        np.testing.assert_allclose(f, ref[leg : leg + 33 : 3], atol=0.01)
+        np.testing.assert_allclose(l, ref[leg + 1 : leg + 33 : 3], atol=0.02)
+        assert np.abs(v).max() < 1e-3
+    # the map at the pelvis points at the sink
+    field = reset_state.info["field"]
+    toward = np.asarray(field.sink) / np.linalg.norm(field.sink)
+    at_pelvis = np.array([obs[60], obs[121 + 60]])
+    assert np.dot(at_pelvis, toward) / np.linalg.norm(at_pelvis) > 0.999
+
+
+def _info(**kw):
+    base = {
+        "since_footstep": jnp.zeros(2), "velocity_error": jnp.zeros(2), "footstep_new": jnp.asarray(False),
+        "footsteps": jnp.asarray(0), "target_reached": jnp.asarray(False),
+    }  # fmt: skip
+    return {**base, **kw}
+
+
+def test_footstep_reward_on_a_scripted_contact_sequence():
+    """Right foot lands at step 3, left at step 6; the reward settles one step later."""
+    c = L2M2019Config(difficulty=2)
+    contacts = [(True, True), (False, True), (False, True), (True, True), (True, False), (True, False), (True, True)]
+    info = _info()
+    prev = jnp.asarray(contacts[0])
+    rewards = []
+    for contact in contacts[1:]:
+        terms, since, vel_err = basic_reward(
+            c, info, jnp.asarray([0.2, -0.1]), 1.5, jnp.asarray(False), jnp.asarray(False)
+        )
+        rewards.append({k: float(v) for k, v in terms.items()})
+        step = new_footstep(prev, jnp.asarray(contact))
+        info = _info(since_footstep=since, velocity_error=vel_err, footstep_new=step)
+        prev = jnp.asarray(contact)
+    footstep = [r["footstep"] for r in rewards]
+    assert np.nonzero(footstep)[0].tolist() == [3]  # landing at step 3 is paid at step 4
+    assert footstep[3] == pytest.approx(10 * 0.04)  # 4 control steps since reset
+    assert rewards[3]["velocity"] == pytest.approx(-np.hypot(0.2, -0.1) * 0.04)
+    assert rewards[3]["effort"] == pytest.approx(-1.5 * 0.04)
+    assert all(r["alive"] == pytest.approx(0.1) for r in rewards)
+    assert float(new_footstep(jnp.asarray([False, True]), jnp.asarray([True, True])))
+
+
+def test_target_bonus_and_velocity_weight_at_difficulty_3():
+    c3 = L2M2019Config(difficulty=3)
+    terms, *_ = basic_reward(c3, _info(target_reached=jnp.asarray(True), footstep_new=jnp.asarray(True)),
+                             jnp.asarray([1.0, 0.0]), 0.0, jnp.asarray(False), jnp.asarray(False))  # fmt: skip
+    assert float(terms["target"]) == 500.0
+    assert float(terms["velocity"]) == pytest.approx(-3.0 * 0.01)
+    c2 = L2M2019Config(difficulty=2)
+    terms, *_ = basic_reward(c2, _info(target_reached=jnp.asarray(True)), jnp.zeros(2), 0.0,
+                             jnp.asarray(False), jnp.asarray(True))  # fmt: skip
+    assert float(terms["target"]) == 0.0
+    assert float(terms["time_limit"]) == pytest.approx(10 * 0.01 + 10)
+
+
+@pytest.mark.slow
+def test_truncation_termination_and_auto_reset(batch):
+    _, reset, step = batch
+    state = reset(jax.random.split(jax.random.PRNGKey(1), 3))
+    actions = jnp.full((3, 22), 0.05)
+    # push env 2 below the termination height
+    for t in range(12):
+        if t == 5:
+            state = state.tree_replace({"data.qpos": state.data.qpos.at[2, 1].set(0.5)})
+        state = step(state, actions)
+        if t == 5:
+            assert state.done.tolist() == [0.0, 0.0, 1.0]
+            assert float(state.info["truncation"][2]) == 0.0  # terminated, not truncated
+            assert int(state.info["step"][2]) == 0 and float(state.info["finished_length"][2]) == 6
+            assert float(state.info["last_obs"][2, MAP_SIZE]) < 0.6  # the episode ended on the low pelvis
+    # envs 0 and 1 reach the 12-step limit: truncated, reset, fresh target fields
+    assert state.done.tolist()[:2] == [1.0, 1.0]
+    assert state.info["truncation"].tolist()[:2] == [1.0, 1.0]
+    assert state.info["step"].tolist() == [0, 0, 6]
+    assert np.all(np.isfinite(np.asarray(state.obs)))
+
+
+@pytest.mark.slow
+def test_nan_in_one_env_resets_only_that_env(batch):
+    _, reset, step = batch
+    state = reset(jax.random.split(jax.random.PRNGKey(2), 3))
+    actions = jnp.full((3, 22), 0.05)
+    state = step(state, actions)
+    bad = state.tree_replace({"data.qvel": state.data.qvel.at[1, 4].set(jnp.nan)})
+    out = step(bad, actions)
+    ref = step(state, actions)
+    assert out.metrics["unstable_resets"].tolist() == [0.0, 1.0, 0.0]
+    assert out.done.tolist() == [0.0, 1.0, 0.0] and float(out.reward[1]) == 0.0
+    assert np.all(np.isfinite(np.asarray(out.obs)))
+    for i in (0, 2):  # the other envs are untouched
+        np.testing.assert_array_equal(np.asarray(out.obs[i]), np.asarray(ref.obs[i]))
+
+
+@pytest.mark.slow
+def test_batch_of_seeds_has_different_fields(batch):
+    _, reset, _ = batch
+    state = reset(jax.random.split(jax.random.PRNGKey(3), 3))
+    sinks = np.asarray(state.info["field"].sink)
+    assert len({tuple(np.round(s, 4)) for s in sinks}) == 3
+    maps = np.asarray(state.obs[:, :MAP_SIZE])
+    assert not np.allclose(maps[0], maps[1])
+    again = reset(jax.random.split(jax.random.PRNGKey(3), 3))
+    np.testing.assert_array_equal(np.asarray(again.obs), np.asarray(state.obs))  # same seed, same state
