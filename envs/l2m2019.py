@@ -7,9 +7,10 @@ joint angles and 4 rates with L2M2019's signs, 11 muscles x (fiber force / Fmax,
 lopt, fiber velocity / lopt)). Action (22): excitations in [0, 1], right leg then left, each
 HAB, HAD, HFL, GLU, HAM, RF, VAS, BFSH, GAS, SOL, TA, held for the 0.01 s control step.
 
-Reward R_b (L2M2019's): 0.1 alive per step; at each new footstep 10 dT - w_vel |sum (v_pelvis -
+Reward J = R_b + R_g. R_b (L2M2019's): 0.1 alive per step; at each new footstep 10 dT - w_vel |sum (v_pelvis -
 v_tgt) dt| - sum a^2 dt; +500 per reached target at difficulty 3; L2M2019's bonus at the time
-limit. As in L2M2019, footstep and target events reach the reward one step late. Every term is
+limit. As in L2M2019, footstep and target events reach the reward one step late. R_g: the
+paper's gait reward against the Schwartz 2008 curves (``envs.gait_reward``). Every term is
 logged in ``metrics`` as ``reward/<term>``. Termination: pelvis below 0.6 m; truncation at the step
 limit (1000 steps at difficulty 0-2, 2500 at 3), reported in ``info["truncation"]``.
 """
@@ -26,7 +27,7 @@ import mujoco
 import numpy as np
 from mujoco import mjx
 
-from envs import target_field
+from envs import gait_reward, target_field
 from envs.leg_model import coordinates_to_qpos, load_mj_model
 from envs.mjx_env import MjxEnv, State
 from envs.physics import LegPhysics, LegState, StepInfo
@@ -71,6 +72,22 @@ class L2M2019Config:
     velocity_weight: float = 0.0  # 0 = L2M2019's (1 at difficulty 0-2, 3 at 3)
     target_bonus: float = 500.0  # per reached target, difficulty 3 only
     time_limit_bonus: bool = True  # L2M2019's reward at the step limit (see module docstring)
+    # R_g, the paper's gait reward (envs.gait_reward). Joint weights sum to 1 over a leg, so the
+    # best possible F part is ~0.1-0.2 per step (the normative SDs are 3-7 deg), the size of
+    # L2M2019's alive reward; w_G = 0.005 makes 20 deg outside the band on every joint cost ~0.2
+    # per step, the size of the footstep reward rate (10 per second of stepping).
+    gait_reward: bool = True
+    gait_speed: str = "free"  # Schwartz 2008 speed group: very_slow, slow, free, fast, very_fast
+    gait_phase: str = "contact"  # "contact": from each leg's heel strikes; "clock": open loop
+    gait_clock_period: float = 1.5  # s, for gait_phase = "clock" (the paper's code: 1.5 s)
+    gait_default_stride: float = 1.1  # s, phase rate before a leg's first full stride
+    w_hip_flexion: float = 0.125
+    w_hip_adduction: float = 0.125  # 0 reproduces the paper's Eq. 13 (three joints)
+    w_knee: float = 0.125
+    w_ankle: float = 0.125
+    w_F: float = 1.0
+    w_G: float = 0.005
+    reset_from_gait: bool = False  # start each episode in the normative pose at a random phase
     impl: str = "jax"
 
     def replace(self, **overrides: Any) -> L2M2019Config:
@@ -111,6 +128,10 @@ def _validate(c) -> None:
             raise ValueError(f"difficulty must be one of 0, 1, 2, 3, got {c.difficulty}")
         if c.ctrl_dt <= 0 or c.time_limit < 0 or not 0.0 < c.init_activation <= 1.0:
             raise ValueError("ctrl_dt must be > 0, time_limit >= 0 and init_activation in (0, 1]")
+        if c.gait_speed not in gait_reward.SPEED_GROUPS:
+            raise ValueError(f"gait_speed must be one of {', '.join(gait_reward.SPEED_GROUPS)}, got {c.gait_speed!r}")
+        if c.gait_phase not in ("contact", "clock"):
+            raise ValueError(f"gait_phase must be 'contact' or 'clock', got {c.gait_phase!r}")
         if c.impl != "jax":
             raise ValueError(f"impl {c.impl!r} is not supported by the leg's force laws (only 'jax')")
 
@@ -146,6 +167,11 @@ class L2M2019Env(MjxEnv):
         self._obs_lo, self._obs_hi = _body_obs_bounds()
         translations = ("pelvis_tx", "pelvis_ty", "pelvis_tz")
         self._angle_dofs = np.array([adr for name, adr in self._qadr.items() if name not in translations])
+        self._normative = gait_reward.load_normative(self.config.gait_speed)
+        self._joint_weights = np.array([self.config.w_hip_flexion, self.config.w_hip_adduction,
+                                        self.config.w_knee, self.config.w_ankle])  # fmt: skip
+        self._contact_sites = np.asarray(self.physics.params.contact.site_id)
+        self._contact_radius = np.asarray(self.physics.params.contact.radius)
 
     # -- MjxEnv interface -------------------------------------------------------------------
     @property
@@ -175,6 +201,10 @@ class L2M2019Env(MjxEnv):
         if c.init_qpos_noise > 0:
             noise = c.init_qpos_noise * jax.random.normal(k_noise, (len(self._angle_dofs),))
             qpos = qpos.at[self._angle_dofs].add(noise)
+        phase = gait_reward.init_phase(c.gait_default_stride)
+        if c.reset_from_gait:
+            k_noise, k_phase = jax.random.split(k_noise)
+            qpos, phase = self._gait_pose(qpos, jax.random.uniform(k_phase, (), maxval=100.0))
         leg = self.physics.init(qpos, activation=c.init_activation)
         leg, forces = self.physics.observe(leg)
         field = target_field.init_field(k_field, c.difficulty)
@@ -190,14 +220,16 @@ class L2M2019Env(MjxEnv):
             "since_footstep": jnp.zeros(2),  # time and effort (sum a^2 dt) since the last footstep
             "velocity_error": jnp.zeros(2),  # sum (v_pelvis - v_tgt) dt since the last footstep
             "target_reached": jnp.zeros((), bool),
+            "phase": phase,
         }
         obs = self._observation(leg, forces, field)
         zero = jnp.zeros(())
         metrics = {f"reward/{k}": zero for k in self.reward_terms}
-        metrics.update({"footsteps": zero, "targets_reached": zero, "pelvis_height": leg.data.qpos[1]})
+        metrics.update({"footsteps": zero, "targets_reached": zero, "pelvis_height": leg.data.qpos[1],
+                        "gait_phase_r": zero, "gait_phase_l": zero})  # fmt: skip
         return State(leg.data, obs, zero, zero, metrics, info)
 
-    reward_terms = ("alive", "footstep", "velocity", "effort", "target", "time_limit")
+    reward_terms = ("alive", "footstep", "velocity", "effort", "target", "time_limit", "gait_F", "gait_G")
 
     def step(self, state: State, action: jax.Array) -> State:
         c = self.config
@@ -221,11 +253,24 @@ class L2M2019Env(MjxEnv):
         terms, since, vel_err = basic_reward(
             c, info, v_body - v_tgt, jnp.sum(leg.muscle.activation**2), terminated, at_limit
         )
-        reward = sum(terms.values())
 
-        # then footsteps and the target field move on
+        # then footsteps, the gait phase and the target field move on
         contact = self._foot_contact(forces)
         new_step = new_footstep(info["contact"], contact)
+        phase = gait_reward.update_phase(info["phase"], contact & ~info["contact"], dt)
+        if c.gait_phase == "contact":
+            phase_pct = gait_reward.contact_phase_pct(phase)
+        else:
+            phase_pct = gait_reward.clock_phase_pct(step * dt, c.gait_clock_period)
+        if c.gait_reward:
+            mean, sd = gait_reward.desired(self._normative, phase_pct)
+            angles = gait_reward.clinical_angles_deg(d.qpos, self._qadr)
+            _, terms["gait_F"], terms["gait_G"] = gait_reward.gait_reward(
+                angles, mean, sd, self._joint_weights, c.w_F, c.w_G
+            )
+        else:
+            terms["gait_F"] = terms["gait_G"] = jnp.zeros(())
+        reward = sum(terms.values())
         k_field, k_next = jax.random.split(info["rng"])
         field = target_field.update_field(field, k_field, xy, dt, c.difficulty)
         obs = self._observation(leg, forces, field)
@@ -243,6 +288,7 @@ class L2M2019Env(MjxEnv):
             "since_footstep": since,
             "velocity_error": vel_err,
             "target_reached": field.reached,
+            "phase": phase,
         }
         metrics = {f"reward/{k}": jnp.asarray(v, jnp.float32) for k, v in terms.items()}
         metrics.update(
@@ -250,10 +296,31 @@ class L2M2019Env(MjxEnv):
                 "footsteps": new_info["footsteps"].astype(jnp.float32),
                 "targets_reached": (field.target_index - 1).astype(jnp.float32),
                 "pelvis_height": height,
+                "gait_phase_r": phase_pct[0],
+                "gait_phase_l": phase_pct[1],
             }
         )
         done = (terminated | at_limit).astype(jnp.float32)
         return State(d, obs, jnp.asarray(reward, jnp.float32), done, metrics, new_info)
+
+    def _gait_pose(self, qpos: jax.Array, phase_pct: jax.Array):
+        """Reset pose from the normative curves: right leg at phase_pct, left half a cycle later.
+
+        The pelvis is lowered until the lowest contact sphere is 1 cm into the floor.
+        """
+        both = jnp.stack([phase_pct, jnp.mod(phase_pct + 50.0, 100.0)])
+        mean, _ = gait_reward.desired(self._normative, both)  # [2 legs, 4 joints], clinical degrees
+        for k, side in enumerate("rl"):
+            for j, joint in enumerate(gait_reward.JOINTS):
+                adr = self._qadr[f"{gait_reward.COORDINATE_OF[joint]}_{side}"]
+                qpos = qpos.at[adr].set(jnp.radians(mean[k, j]) * gait_reward.CLINICAL_SIGN[joint])
+        d = mjx.kinematics(self.mjx_model, mjx.make_data(self.mjx_model).replace(qpos=qpos))
+        bottom = jnp.min(d.site_xpos[self._contact_sites, 2] - self._contact_radius)
+        qpos = qpos.at[self._qadr["pelvis_ty"]].add(-bottom - 0.01)
+        c = self.config
+        stride = jnp.full(2, c.gait_default_stride, jnp.float32)
+        phase = gait_reward.PhaseState(both / 100.0 * stride, stride)
+        return qpos, phase
 
     # -- observation ------------------------------------------------------------------------
     def _foot_force(self, forces: StepInfo) -> jax.Array:

@@ -202,14 +202,15 @@ class LegPhysics:
     def observe(self, state: LegState) -> tuple[LegState, StepInfo]:
         """Muscle and contact forces at the current state, without advancing it.
 
-        Returns the state with MuJoCo's position/velocity quantities (xpos, ten_length, ...)
-        brought up to date, and the forces.
+        The contact forces are those the next physics step applies (friction with its implicit
+        factor over sim_dt). Returns the state with MuJoCo's position/velocity quantities (xpos,
+        ten_length, ...) brought up to date, and the forces.
         """
         m = self.mjx_model
         d = mjx.fwd_velocity(m, mjx.fwd_position(m, state.data))
         solve = jax.vmap(lambda x: mjx_solve_m(m, d, x))
         a = state.muscle.activation
-        f = force_laws(self.params, self.kinematics(d), state.muscle, a, 0.0, jnp, solve)
+        f = force_laws(self.params, self.kinematics(d), state.muscle, a, self.sim_dt, jnp, solve)
         return LegState(d, state.muscle), StepInfo(f.fiber, f.contact)
 
     def step(self, state: LegState, excitation, n_substeps: int) -> tuple[LegState, StepInfo]:
@@ -254,11 +255,11 @@ class NativeLegPhysics:
         return out
 
     def contact_forces(self) -> ContactForces:
-        """Contact forces at the current state (runs MuJoCo's position and velocity stages)."""
+        """Contact forces the next physics step applies (runs MuJoCo's position and velocity stages)."""
         mujoco.mj_fwdPosition(self.mj_model, self.data)
         mujoco.mj_fwdVelocity(self.mj_model, self.data)
         a = self.muscle.activation
-        return force_laws(self.params, self.kinematics(), self.muscle, a, 0.0, np, self.solve_m).contact
+        return force_laws(self.params, self.kinematics(), self.muscle, a, self.sim_dt, np, self.solve_m).contact
 
     def substep(self, excitation) -> StepInfo:
         m, d = self.mj_model, self.data

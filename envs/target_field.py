@@ -42,33 +42,31 @@ class FieldState(NamedTuple):
     reached: jax.Array  # bool: a target was reached at the last update
 
 
-def _sink(key, origin, path_angle, half_range):
+def _sink(key, origin, path_angle, agent, half_range, target_index, reached) -> FieldState:
+    """A new sink r ~ U(5, 7) m from ``origin`` along path_angle + U(-half_range, half_range)."""
     k_r, k_th, k_phi, k_t = jax.random.split(key, 4)
     r = jax.random.uniform(k_r, (), minval=SINK_DISTANCE[0], maxval=SINK_DISTANCE[1])
     dth = jax.random.uniform(k_th, (), minval=-half_range, maxval=half_range) if half_range > 0 else jnp.zeros(())
     angle = path_angle + dth
     sink = origin + r * jnp.stack([jnp.cos(angle), jnp.sin(angle)])
-    phase = jax.random.uniform(k_phi, (), minval=-jnp.pi, maxval=jnp.pi)
-    reach_time = jax.random.uniform(k_t, (), minval=REACH_TIME[0], maxval=REACH_TIME[1])
-    return sink, angle, phase, reach_time
+    return FieldState(
+        sink=sink,
+        map_center=agent,
+        sink_distance=jnp.linalg.norm(sink - agent),
+        phase=jax.random.uniform(k_phi, (), minval=-jnp.pi, maxval=jnp.pi),
+        reach_time=jax.random.uniform(k_t, (), minval=REACH_TIME[0], maxval=REACH_TIME[1]),
+        time_at_sink=jnp.zeros(()),
+        path_angle=angle,
+        target_index=target_index,
+        reached=reached,
+    )
 
 
 def init_field(key: jax.Array, difficulty: int, agent_xy: jax.Array | None = None) -> FieldState:
     """The first sink, drawn around the agent (at the origin by default)."""
     agent = jnp.zeros(2) if agent_xy is None else jnp.asarray(agent_xy, dtype=jnp.float32)
     half_range, _ = DIFFICULTY[difficulty]
-    sink, angle, phase, reach_time = _sink(key, agent, jnp.zeros(()), half_range)
-    return FieldState(
-        sink=sink,
-        map_center=agent,
-        sink_distance=jnp.linalg.norm(sink - agent),
-        phase=phase,
-        reach_time=reach_time,
-        time_at_sink=jnp.zeros(()),
-        path_angle=angle,
-        target_index=jnp.ones((), jnp.int32),
-        reached=jnp.zeros((), bool),
-    )
+    return _sink(key, agent, jnp.zeros(()), agent, half_range, jnp.ones((), jnp.int32), jnp.zeros((), bool))
 
 
 def node_velocity(field: FieldState, p: jax.Array) -> jax.Array:
@@ -129,18 +127,7 @@ def update_field(field: FieldState, key: jax.Array, xy: jax.Array, dt: float, di
     t = jnp.where(near, field.time_at_sink + dt, 0.0)
     reached = (t > field.reach_time) & (field.target_index <= n_new)
     make_new = reached & (field.target_index < n_new)
-    sink, angle, phase, reach_time = _sink(key, field.sink, field.path_angle, half_range)
-    new = FieldState(
-        sink=sink,
-        map_center=xy,
-        sink_distance=jnp.linalg.norm(sink - xy),
-        phase=phase,
-        reach_time=reach_time,
-        time_at_sink=jnp.zeros(()),
-        path_angle=angle,
-        target_index=field.target_index,
-        reached=field.reached,
-    )
+    new = _sink(key, field.sink, field.path_angle, xy, half_range, field.target_index, field.reached)
     out = jax.tree.map(lambda a, b: jnp.where(make_new, a, b), new, field)
     return out._replace(
         time_at_sink=jnp.where(reached, 0.0, t),

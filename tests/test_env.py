@@ -163,3 +163,50 @@ def test_batch_of_seeds_has_different_fields(batch):
     assert not np.allclose(maps[0], maps[1])
     again = reset(jax.random.split(jax.random.PRNGKey(3), 3))
     np.testing.assert_array_equal(np.asarray(again.obs), np.asarray(state.obs))  # same seed, same state
+
+
+@pytest.mark.parametrize("overrides", [{}, {"reset_from_gait": True, "init_qpos_noise": 0.01, "gait_phase": "clock"}])
+def test_reset_and_step_states_have_one_structure(overrides):
+    """Same pytree, shapes and dtypes and no weak types: a training scan compiles once."""
+    env = wrap_for_training(envs.load("l2m2019", overrides))
+    first = jax.eval_shape(env.reset, jax.random.split(jax.random.PRNGKey(0), 2))
+    after = jax.eval_shape(env.step, first, jax.ShapeDtypeStruct((2, 22), jnp.float32))
+    assert jax.tree.structure(first) == jax.tree.structure(after)
+    for a, b in zip(jax.tree.leaves(first), jax.tree.leaves(after), strict=True):
+        assert (a.shape, a.dtype, a.weak_type) == (b.shape, b.dtype, False)
+    terms = [k for k in after.metrics if k.startswith("reward/")]
+    assert sorted(terms) == sorted(f"reward/{t}" for t in envs.l2m2019.L2M2019Env.reward_terms)
+
+
+@pytest.mark.slow
+def test_reward_is_the_sum_of_its_terms(env, reset_state):
+    state = jax.jit(env.step)(reset_state, jnp.full(22, 0.2))
+    total = sum(float(v) for k, v in state.metrics.items() if k.startswith("reward/"))
+    assert float(state.reward) == pytest.approx(total, rel=1e-5, abs=1e-6)
+    assert float(state.metrics["reward/gait_F"]) > 0 and float(state.metrics["reward/alive"]) == pytest.approx(0.1)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("pattern", ["rest005", "extensors_both", "sine"])
+def test_body_observation_follows_opensim(env, rollouts, pattern):
+    """Replaying OpenSim's excitations, every moving body-observation entry correlates with what
+    L2M2019Env observed (a sign or layout error gives a negative correlation)."""
+    r = next(r for r in rollouts["rollouts"] if r["pattern"] == pattern)
+    reset, step = jax.jit(env.reset), jax.jit(env.step)
+    state = reset(jax.random.PRNGKey(0))
+    ours = [np.asarray(state.obs[MAP_SIZE:])]
+    for a in r["actions"][:30]:
+        state = step(state, jnp.asarray(a, jnp.float32))
+        ours.append(np.asarray(state.obs[MAP_SIZE:]))
+    ours, ref = np.array(ours), np.asarray(r["body_obs"][:31])
+    moving = ref.std(0) > 0.02
+    fiber_velocity = np.zeros(BODY_OBS_SIZE, bool)
+    fiber_velocity[[leg + 3 * k + 2 for leg in (20, 64) for k in range(11)]] = True
+    corr = {i: np.corrcoef(ours[:, i], ref[:, i])[0, 1] for i in np.flatnonzero(moving)}
+    low = {i: round(float(c), 2) for i, c in corr.items() if c <= 0.5 and not fiber_velocity[i]}
+    assert not low, low
+    # fiber velocities are stiff functions of the state (tendon compliance): judged as a group
+    assert np.median([c for i, c in corr.items() if fiber_velocity[i]]) > 0.7
+    assert np.abs(ours[:, 0] - ref[:, 0]).max() < 0.03  # pelvis height, m
+    vertical_grf = [11, 55]
+    assert np.abs(ours[:, vertical_grf] - ref[:, vertical_grf]).max() < 0.3  # body weights

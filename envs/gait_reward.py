@@ -1,0 +1,122 @@
+"""R_g, the paper's gait reward (Li et al. 2023, Eqs. 13-20, as SPEC.md reads them), in JAX.
+
+Per leg and joint (hip flexion, hip adduction, knee, ankle): r = w_F F(q) + w_G G(q), summed with
+joint weights, where at the current gait phase q_d is the normative mean angle and sigma its SD:
+- F = exp(-d^2 / (2 sigma^2)) / (sigma sqrt(2 pi)), d = |q - q_d| (degrees): maximal at q_d;
+- G = -max(0, q - (q_d + sigma)) - max(0, (q_d - sigma) - q): 0 inside the +/-1 SD band, minus
+  the excess in degrees outside it.
+Angles use the clinical signs of the data (flexion, adduction, knee flexion, dorsiflexion +).
+The phase of each leg runs from its heel strike (rising edge of vertical GRF, 0 %) over the
+duration of that leg's last stride; an open-loop clock is the alternative.
+
+Normative data: ``envs/data/schwartz2008_lower_limb_angles.csv``, from Schwartz MH, Rozumalski A,
+Trost JP (2008), "The effect of walking speed on the gait of typically developing children",
+J Biomech 41(8):1639-1650, doi:10.1016/j.jbiomech.2008.03.015 (supplementary "Joint Rotations":
+mean and SD over the cycle in 2 % steps for five walking-speed groups).
+"""
+
+from __future__ import annotations
+
+import csv
+import functools
+from pathlib import Path
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+DATA_CSV = Path(__file__).resolve().parent / "data" / "schwartz2008_lower_limb_angles.csv"
+SPEED_GROUPS = ("very_slow", "slow", "free", "fast", "very_fast")
+JOINTS = ("hip_flexion", "hip_adduction", "knee_flexion", "ankle_dorsiflexion")
+# clinical angle (deg) = sign * degrees(OpenSim coordinate)
+CLINICAL_SIGN = {"hip_flexion": 1.0, "hip_adduction": 1.0, "knee_flexion": -1.0, "ankle_dorsiflexion": 1.0}
+COORDINATE_OF = {"hip_flexion": "hip_flexion", "hip_adduction": "hip_adduction",
+                 "knee_flexion": "knee_angle", "ankle_dorsiflexion": "ankle_angle"}  # fmt: skip
+
+
+class NormativeGait(NamedTuple):
+    pct: np.ndarray  # [51] 0, 2, ..., 100
+    mean: np.ndarray  # [4, 51] degrees, JOINTS order
+    sd: np.ndarray  # [4, 51]
+
+
+@functools.cache
+def load_normative(speed: str = "free", path: str | Path = DATA_CSV) -> NormativeGait:
+    """Schwartz 2008 mean and SD curves of one speed group."""
+    if speed not in SPEED_GROUPS:
+        raise ValueError(f"unknown speed group {speed!r}; one of {', '.join(SPEED_GROUPS)}")
+    rows = {}
+    with open(path) as f:
+        for r in csv.DictReader(f):
+            if r["speed"] == speed:
+                rows.setdefault(r["joint"], []).append(
+                    (float(r["pct_gait_cycle"]), float(r["mean_deg"]), float(r["sd_deg"]))
+                )
+    pct = np.array([p for p, _, _ in sorted(rows[JOINTS[0]])])
+    mean = np.array([[m for _, m, _ in sorted(rows[j])] for j in JOINTS])
+    sd = np.array([[s for _, _, s in sorted(rows[j])] for j in JOINTS])
+    return NormativeGait(pct, mean, sd)
+
+
+class PhaseState(NamedTuple):
+    time_since_strike: jax.Array  # [2] s, per leg (right, left)
+    stride_time: jax.Array  # [2] s, duration of each leg's last stride
+
+
+def init_phase(default_stride: float) -> PhaseState:
+    return PhaseState(jnp.zeros(2, jnp.float32), jnp.full(2, default_stride, jnp.float32))
+
+
+def update_phase(state: PhaseState, heel_strike: jax.Array, dt: float, min_stride: float = 0.3,
+                 max_stride: float = 3.0) -> PhaseState:  # fmt: skip
+    """Advance each leg's clock; a heel strike closes the stride (if plausible) and restarts it."""
+    t = state.time_since_strike + dt
+    plausible = heel_strike & (t >= min_stride) & (t <= max_stride)
+    stride = jnp.where(plausible, t, state.stride_time)
+    return PhaseState(jnp.where(heel_strike, 0.0, t), stride)
+
+
+def contact_phase_pct(state: PhaseState) -> jax.Array:
+    """[2] gait phase in % per leg from the last heel strike (held at 100 % until the next one)."""
+    return 100.0 * jnp.minimum(state.time_since_strike / state.stride_time, 1.0)
+
+
+def clock_phase_pct(time: jax.Array, period: float) -> jax.Array:
+    """[2] open-loop phase: right leg from t = 0, left leg half a cycle later."""
+    base = jnp.mod(time / period, 1.0)
+    return 100.0 * jnp.stack([base, jnp.mod(base + 0.5, 1.0)])
+
+
+def desired(norm: NormativeGait, phase_pct: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """Normative mean and SD [2 legs, 4 joints] at each leg's phase (linear in 2 % bins)."""
+    mean = jnp.asarray(norm.mean, jnp.float32)
+    sd = jnp.asarray(norm.sd, jnp.float32)
+    x = jnp.clip(phase_pct, 0.0, 100.0) / (norm.pct[1] - norm.pct[0])
+    i = jnp.clip(jnp.floor(x).astype(jnp.int32), 0, len(norm.pct) - 2)
+    w = (x - i)[:, None]
+    return mean[:, i].T * (1 - w) + mean[:, i + 1].T * w, sd[:, i].T * (1 - w) + sd[:, i + 1].T * w
+
+
+def clinical_angles_deg(qpos: jax.Array, qpos_index: dict[str, int]) -> jax.Array:
+    """[2 legs, 4 joints] angles in degrees with the normative data's signs."""
+    rows = []
+    for side in "rl":
+        rows.append(jnp.stack([CLINICAL_SIGN[j] * jnp.degrees(qpos[qpos_index[f"{COORDINATE_OF[j]}_{side}"]])
+                               for j in JOINTS]))  # fmt: skip
+    return jnp.stack(rows)
+
+
+def gait_terms(angle, mean, sd):
+    """F (Eq. 15, mu = 0, sigma = normative SD) and G (Eqs. 17-20) per leg and joint."""
+    d = jnp.abs(angle - mean)
+    f = jnp.exp(-(d**2) / (2 * sd**2)) / (sd * jnp.sqrt(2 * jnp.pi))
+    g = -jnp.maximum(0.0, angle - (mean + sd)) - jnp.maximum(0.0, (mean - sd) - angle)
+    return f, g
+
+
+def gait_reward(angle, mean, sd, joint_weights, w_f: float, w_g: float):
+    """R_g of one step: sum over legs and joints of w_joint (w_F F + w_G G); also F and G parts."""
+    f, g = gait_terms(angle, mean, sd)
+    w = jnp.asarray(joint_weights)[None, :]
+    return jnp.sum(w * (w_f * f + w_g * g)), jnp.sum(w * w_f * f), jnp.sum(w * w_g * g)
