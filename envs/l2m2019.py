@@ -60,12 +60,23 @@ class L2M2019Config:
 
     difficulty: int = 2  # 0: constant 1.4 m/s; 1: straight; 2: +/-90 deg (the paper's code); 3: +/-180, 2 targets
     ctrl_dt: float = 0.01
+    reset_pelvis_height: float = 0.94  # m; every joint angle 0
     time_limit: int = 0  # steps; 0 = L2M2019's (1000 at difficulty 0-2, 2500 at 3)
     termination_height: float = 0.6  # m, pelvis origin
     init_activation: float = 0.05
     init_qpos_noise: float = 0.0  # std of a Gaussian added to the reset joint angles (rad); 0 = deterministic
     clip_observation: bool = False  # L2M2019's get_observation_clipped bounds
     footstep_threshold_bw: float = 0.05  # vertical GRF above this (in body weights) counts as contact
+    # target velocity field (envs.target_field.FieldParams)
+    sink_distance_min: float = 5.0
+    sink_distance_max: float = 7.0
+    target_speed_min: float = 0.8
+    target_speed_max: float = 1.8
+    slow_down_radius: float = 1.0
+    reach_radius: float = 0.3
+    reach_time_min: float = 2.0
+    reach_time_max: float = 4.0
+    constant_target_speed: float = 1.4  # difficulty 0
     alive_reward: float = 0.1
     footstep_weight: float = 10.0
     effort_weight: float = 1.0
@@ -96,6 +107,14 @@ class L2M2019Config:
     @property
     def episode_steps(self) -> int:
         return self.time_limit or (2500 if self.difficulty == 3 else 1000)
+
+    @property
+    def field_params(self) -> target_field.FieldParams:
+        return target_field.FieldParams(
+            self.sink_distance_min, self.sink_distance_max, self.target_speed_min, self.target_speed_max,
+            self.slow_down_radius, self.reach_radius, self.reach_time_min, self.reach_time_max,
+            self.constant_target_speed,
+        )  # fmt: skip
 
     @property
     def velocity_penalty(self) -> float:
@@ -158,7 +177,8 @@ class L2M2019Env(MjxEnv):
         order = [f"{mus}_{side}" for side in "rl" for mus in L2M_MUSCLE_ORDER]
         self._action_to_muscle = np.array([order.index(n) for n in names])  # excitation = action[this]
         self._muscle_to_obs = np.array([names.index(n) for n in order])  # obs muscle k = muscle[this]
-        self._qpos0 = coordinates_to_qpos(m, {})
+        self._qpos0 = coordinates_to_qpos(m, {"pelvis_ty": self.config.reset_pelvis_height})
+        self._field = self.config.field_params
         self._qadr = {m.joint(i).name: int(m.jnt_qposadr[i]) for i in range(m.njnt)}
         self.body_weight = float(m.body_mass.sum() * -m.opt.gravity[2])
         self._fmax = self.physics.params.muscle.max_isometric_force
@@ -207,7 +227,7 @@ class L2M2019Env(MjxEnv):
             qpos, phase = self._gait_pose(qpos, jax.random.uniform(k_phase, (), maxval=100.0))
         leg = self.physics.init(qpos, activation=c.init_activation)
         leg, forces = self.physics.observe(leg)
-        field = target_field.init_field(k_field, c.difficulty)
+        field = target_field.init_field(k_field, c.difficulty, params=self._field)
         info = {
             "rng": k_next,
             "muscle": leg.muscle,
@@ -246,7 +266,7 @@ class L2M2019Env(MjxEnv):
         field = info["field"]
         xy = jnp.stack([d.qpos[self._qadr["pelvis_tx"]], -d.qpos[self._qadr["pelvis_tz"]]])
         v_body = jnp.stack([d.qvel[self._qadr["pelvis_tx"]], -d.qvel[self._qadr["pelvis_tz"]]])
-        v_tgt = target_field.global_velocity(field, xy, c.difficulty)
+        v_tgt = target_field.global_velocity(field, xy, c.difficulty, self._field)
         height = d.qpos[self._qadr["pelvis_ty"]]
         terminated = height < c.termination_height
         at_limit = step >= c.episode_steps
@@ -272,7 +292,7 @@ class L2M2019Env(MjxEnv):
             terms["gait_F"] = terms["gait_G"] = jnp.zeros(())
         reward = sum(terms.values())
         k_field, k_next = jax.random.split(info["rng"])
-        field = target_field.update_field(field, k_field, xy, dt, c.difficulty)
+        field = target_field.update_field(field, k_field, xy, dt, c.difficulty, self._field)
         obs = self._observation(leg, forces, field)
         truncated = at_limit & ~terminated
         new_info = {
@@ -337,7 +357,7 @@ class L2M2019Env(MjxEnv):
         a = self._qadr
         yaw = q[a["pelvis_rotation"]]
         xy = jnp.stack([q[a["pelvis_tx"]], -q[a["pelvis_tz"]]])
-        vmap = target_field.local_map(field, xy, yaw, c.difficulty).reshape(-1)
+        vmap = target_field.local_map(field, xy, yaw, c.difficulty, self._field).reshape(-1)
         cy, sy = jnp.cos(yaw), jnp.sin(yaw)
         vx, vy, vz = v[a["pelvis_tx"]], v[a["pelvis_ty"]], v[a["pelvis_tz"]]
         pelvis = jnp.stack(

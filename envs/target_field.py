@@ -21,13 +21,25 @@ import numpy as np
 GRID_HALF_WIDTH = 20.0
 GRID_SPACING = 0.5
 LOCAL_OFFSETS = np.arange(-5.0, 6.0)  # the 11 x 11 observed map, 1 m spacing
-SINK_DISTANCE = (5.0, 7.0)
-SPEED_RANGE = (0.8, 1.8)
-REACH_RADIUS = 0.3
-REACH_TIME = (2.0, 4.0)
 # difficulty -> (sink angle half range in rad, number of new targets); difficulty 0 is constant.
 DIFFICULTY = {0: (0.0, 0), 1: (0.0, np.inf), 2: (np.pi / 2, np.inf), 3: (np.pi, 2)}
-CONSTANT_FIELD = (1.4, 0.0)
+
+
+class FieldParams(NamedTuple):
+    """L2M2019's target-field constants (the env's config sets them)."""
+
+    sink_distance_min: float = 5.0  # m
+    sink_distance_max: float = 7.0
+    speed_min: float = 0.8  # m/s; the profile is mean + amp sin(...) over [min, max]
+    speed_max: float = 1.8
+    slow_down_radius: float = 1.0  # m: linear slow-down to 0 inside it
+    reach_radius: float = 0.3  # m
+    reach_time_min: float = 2.0  # s
+    reach_time_max: float = 4.0
+    constant_speed: float = 1.4  # m/s forward, difficulty 0
+
+
+L2M2019_FIELD = FieldParams()
 
 
 class FieldState(NamedTuple):
@@ -42,10 +54,10 @@ class FieldState(NamedTuple):
     reached: jax.Array  # bool: a target was reached at the last update
 
 
-def _sink(key, origin, path_angle, agent, half_range, target_index, reached) -> FieldState:
+def _sink(key, origin, path_angle, agent, half_range, target_index, reached, p: FieldParams) -> FieldState:
     """A new sink r ~ U(5, 7) m from ``origin`` along path_angle + U(-half_range, half_range)."""
     k_r, k_th, k_phi, k_t = jax.random.split(key, 4)
-    r = jax.random.uniform(k_r, (), minval=SINK_DISTANCE[0], maxval=SINK_DISTANCE[1])
+    r = jax.random.uniform(k_r, (), minval=p.sink_distance_min, maxval=p.sink_distance_max)
     dth = jax.random.uniform(k_th, (), minval=-half_range, maxval=half_range) if half_range > 0 else jnp.zeros(())
     angle = path_angle + dth
     sink = origin + r * jnp.stack([jnp.cos(angle), jnp.sin(angle)])
@@ -54,7 +66,7 @@ def _sink(key, origin, path_angle, agent, half_range, target_index, reached) -> 
         map_center=agent,
         sink_distance=jnp.linalg.norm(sink - agent),
         phase=jax.random.uniform(k_phi, (), minval=-jnp.pi, maxval=jnp.pi),
-        reach_time=jax.random.uniform(k_t, (), minval=REACH_TIME[0], maxval=REACH_TIME[1]),
+        reach_time=jax.random.uniform(k_t, (), minval=p.reach_time_min, maxval=p.reach_time_max),
         time_at_sink=jnp.zeros(()),
         path_angle=angle,
         target_index=target_index,
@@ -62,35 +74,40 @@ def _sink(key, origin, path_angle, agent, half_range, target_index, reached) -> 
     )
 
 
-def init_field(key: jax.Array, difficulty: int, agent_xy: jax.Array | None = None) -> FieldState:
+def init_field(
+    key: jax.Array, difficulty: int, agent_xy: jax.Array | None = None, params: FieldParams = L2M2019_FIELD
+) -> FieldState:
     """The first sink, drawn around the agent (at the origin by default)."""
     agent = jnp.zeros(2) if agent_xy is None else jnp.asarray(agent_xy, dtype=jnp.float32)
     half_range, _ = DIFFICULTY[difficulty]
-    return _sink(key, agent, jnp.zeros(()), agent, half_range, jnp.ones((), jnp.int32), jnp.zeros((), bool))
+    one, no = jnp.ones((), jnp.int32), jnp.zeros((), bool)
+    return _sink(key, agent, jnp.zeros(()), agent, half_range, one, no, params)
 
 
-def node_velocity(field: FieldState, p: jax.Array) -> jax.Array:
-    """Target velocity at points p [..., 2] (what L2M2019 stores at its grid nodes)."""
-    delta = field.sink - p
+def node_velocity(field: FieldState, q: jax.Array, params: FieldParams = L2M2019_FIELD) -> jax.Array:
+    """Target velocity at points q [..., 2] (what L2M2019 stores at its grid nodes)."""
+    p = params
+    delta = field.sink - q
     d = jnp.maximum(jnp.linalg.norm(delta, axis=-1), 1e-9)
-    mean, amp = 0.5 * (SPEED_RANGE[0] + SPEED_RANGE[1]), 0.5 * (SPEED_RANGE[1] - SPEED_RANGE[0])
+    mean, amp = 0.5 * (p.speed_min + p.speed_max), 0.5 * (p.speed_max - p.speed_min)
     ds = field.sink_distance
+    r = p.slow_down_radius
     speed = jnp.where(
-        d > ds + 1.0,
-        SPEED_RANGE[1],
+        d > ds + r,
+        p.speed_max,
         jnp.where(
-            d > 1.0,
+            d > r,
             mean + amp * jnp.sin(field.phase + 2 * jnp.pi * d / ds),
-            d * (mean + amp * jnp.sin(field.phase + 2 * jnp.pi / ds)),
+            d / r * (mean + amp * jnp.sin(field.phase + 2 * jnp.pi * r / ds)),
         ),
     )
     return delta / d[..., None] * speed[..., None]
 
 
-def global_velocity(field: FieldState, q: jax.Array, difficulty: int) -> jax.Array:
+def global_velocity(field: FieldState, q: jax.Array, difficulty: int, params: FieldParams = L2M2019_FIELD) -> jax.Array:
     """Interpolated target velocity at query points q [..., 2] (bilinear, edges clamped)."""
     if difficulty == 0:
-        return jnp.broadcast_to(jnp.asarray(CONSTANT_FIELD, dtype=q.dtype), q.shape)
+        return jnp.broadcast_to(jnp.asarray([params.constant_speed, 0.0], dtype=q.dtype), q.shape)
     n = round(2 * GRID_HALF_WIDTH / GRID_SPACING)
     u = (jnp.clip(q - field.map_center, -GRID_HALF_WIDTH, GRID_HALF_WIDTH) + GRID_HALF_WIDTH) / GRID_SPACING
     i0 = jnp.clip(jnp.floor(u), 0, n - 1)
@@ -98,13 +115,15 @@ def global_velocity(field: FieldState, q: jax.Array, difficulty: int) -> jax.Arr
     corner = field.map_center - GRID_HALF_WIDTH + i0 * GRID_SPACING
 
     def at(di, dj):
-        return node_velocity(field, corner + GRID_SPACING * jnp.asarray([di, dj], dtype=q.dtype))
+        return node_velocity(field, corner + GRID_SPACING * jnp.asarray([di, dj], dtype=q.dtype), params)
 
     fx, fy = frac[..., :1], frac[..., 1:]
     return at(0, 0) * (1 - fx) * (1 - fy) + at(1, 0) * fx * (1 - fy) + at(0, 1) * (1 - fx) * fy + at(1, 1) * fx * fy
 
 
-def local_map(field: FieldState, xy: jax.Array, yaw: jax.Array, difficulty: int) -> jax.Array:
+def local_map(
+    field: FieldState, xy: jax.Array, yaw: jax.Array, difficulty: int, params: FieldParams = L2M2019_FIELD
+) -> jax.Array:
     """The observed [2, 11, 11] map: velocities in the body frame on the body-frame grid.
 
     [c, i, j]: c = 0 forward, 1 leftward component; i indexes the forward offset i - 5 m, j the
@@ -113,21 +132,23 @@ def local_map(field: FieldState, xy: jax.Array, yaw: jax.Array, difficulty: int)
     c, s = jnp.cos(yaw), jnp.sin(yaw)
     gx, gy = jnp.meshgrid(jnp.asarray(LOCAL_OFFSETS), jnp.asarray(LOCAL_OFFSETS), indexing="ij")
     q = jnp.stack([c * gx - s * gy, s * gx + c * gy], axis=-1) + xy
-    v = global_velocity(field, q, difficulty)
+    v = global_velocity(field, q, difficulty, params)
     local = jnp.stack([c * v[..., 0] + s * v[..., 1], -s * v[..., 0] + c * v[..., 1]])
     return local.astype(xy.dtype)
 
 
-def update_field(field: FieldState, key: jax.Array, xy: jax.Array, dt: float, difficulty: int) -> FieldState:
+def update_field(
+    field: FieldState, key: jax.Array, xy: jax.Array, dt: float, difficulty: int, params: FieldParams = L2M2019_FIELD
+) -> FieldState:
     """One control step: count time at the sink; once reached, flag it and place the next sink."""
     if difficulty == 0:
         return field._replace(reached=jnp.zeros((), bool))
     half_range, n_new = DIFFICULTY[difficulty]
-    near = jnp.linalg.norm(field.sink - xy) < REACH_RADIUS
+    near = jnp.linalg.norm(field.sink - xy) < params.reach_radius
     t = jnp.where(near, field.time_at_sink + dt, 0.0)
     reached = (t > field.reach_time) & (field.target_index <= n_new)
     make_new = reached & (field.target_index < n_new)
-    new = _sink(key, field.sink, field.path_angle, xy, half_range, field.target_index, field.reached)
+    new = _sink(key, field.sink, field.path_angle, xy, half_range, field.target_index, field.reached, params)
     out = jax.tree.map(lambda a, b: jnp.where(make_new, a, b), new, field)
     return out._replace(
         time_at_sink=jnp.where(reached, 0.0, t),

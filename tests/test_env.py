@@ -45,6 +45,7 @@ def test_config_overrides_are_checked():
         envs.load("l2m2019", {"difficulty": "3"})
     with pytest.raises(ValueError, match="difficulty must be one of"):
         envs.load("l2m2019", {"difficulty": 5})
+    assert envs.load("l2m2019", {"reach_radius": 0.5}).config.field_params.reach_radius == 0.5
     c = envs.get_default_config("l2m2019")
     assert c.episode_steps == 1000 and c.replace(difficulty=3).episode_steps == 2500
     assert c.velocity_penalty == 1.0 and c.replace(difficulty=3).velocity_penalty == 3.0
