@@ -53,8 +53,7 @@ def worker(batch: int, steps: int, devices: int, watchdog_s: float) -> None:
 
         def rollout(s, e):
             def body(s, _):
-                s, _ = jax.vmap(lambda s, e: physics.step(s, e, 10))(s, e)
-                return s, None
+                return jax.vmap(lambda s, e: physics.step(s, e, 10))(s, e), None
 
             return jax.lax.scan(body, s, None, length=steps)[0]
 

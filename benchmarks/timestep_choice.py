@@ -47,7 +47,7 @@ def mjx_speed(mj_model, batch: int, steps: int = 20, repeats: int = 3) -> float:
 
     def rollout(s):
         def body(s, _):
-            return jax.vmap(lambda s: physics.step(s, excitation[0], n_sub)[0])(s), None
+            return jax.vmap(lambda s: physics.step(s, excitation[0], n_sub))(s), None
 
         return jax.lax.scan(body, s, None, length=steps)[0]
 

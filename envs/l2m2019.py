@@ -80,7 +80,7 @@ class L2M2019Config:
     alive_reward: float = 0.1
     footstep_weight: float = 10.0
     effort_weight: float = 1.0
-    velocity_weight: float = 0.0  # 0 = L2M2019's (1 at difficulty 0-2, 3 at 3)
+    velocity_weight: float = -1.0  # < 0: L2M2019's (1 at difficulty 0-2, 3 at 3); 0 turns it off
     target_bonus: float = 500.0  # per reached target, difficulty 3 only
     time_limit_bonus: bool = True  # L2M2019's reward at the step limit (see module docstring)
     # R_g, the paper's gait reward (envs.gait_reward). Joint weights sum to 1 over a leg, so the
@@ -118,7 +118,9 @@ class L2M2019Config:
 
     @property
     def velocity_penalty(self) -> float:
-        return self.velocity_weight or (3.0 if self.difficulty == 3 else 1.0)
+        if self.velocity_weight >= 0:
+            return self.velocity_weight
+        return 3.0 if self.difficulty == 3 else 1.0
 
 
 def apply_overrides(config, overrides: dict[str, Any] | None):
@@ -226,7 +228,7 @@ class L2M2019Env(MjxEnv):
             k_noise, k_phase = jax.random.split(k_noise)
             qpos, phase = self._gait_pose(qpos, jax.random.uniform(k_phase, (), maxval=100.0))
         leg = self.physics.init(qpos, activation=c.init_activation)
-        leg, forces = self.physics.observe(leg)
+        forces = self.physics.observe(leg)
         field = target_field.init_field(k_field, c.difficulty, params=self._field)
         info = {
             "rng": k_next,
@@ -242,7 +244,7 @@ class L2M2019Env(MjxEnv):
             "target_reached": jnp.zeros((), bool),
             "phase": phase,
         }
-        obs = self._observation(leg, forces, field)
+        obs = self._observation(leg, self._foot_force(forces), forces, field)
         zero = jnp.zeros(())
         metrics = {f"reward/{k}": zero for k in self.reward_terms}
         metrics.update({"footsteps": zero, "targets_reached": zero, "pelvis_height": leg.data.qpos[1],
@@ -257,8 +259,8 @@ class L2M2019Env(MjxEnv):
         action = jnp.clip(action, 0.0, 1.0)
         excitation = action[self._action_to_muscle]
         leg = LegState(state.data, info["muscle"])
-        leg, _ = self.physics.step(leg, excitation, self.n_substeps)
-        leg, forces = self.physics.observe(leg)
+        leg = self.physics.step(leg, excitation, self.n_substeps)
+        forces = self.physics.observe(leg)
         d = leg.data
         step = info["step"] + 1
         dt = c.ctrl_dt
@@ -275,7 +277,8 @@ class L2M2019Env(MjxEnv):
         )
 
         # then footsteps, the gait phase and the target field move on
-        contact = self._foot_contact(forces)
+        foot = self._foot_force(forces)
+        contact = foot[:, 1] > c.footstep_threshold_bw * self.body_weight
         new_step = new_footstep(info["contact"], contact)
         phase = gait_reward.update_phase(info["phase"], contact & ~info["contact"], dt)
         if c.gait_phase == "contact":
@@ -293,7 +296,7 @@ class L2M2019Env(MjxEnv):
         reward = sum(terms.values())
         k_field, k_next = jax.random.split(info["rng"])
         field = target_field.update_field(field, k_field, xy, dt, c.difficulty, self._field)
-        obs = self._observation(leg, forces, field)
+        obs = self._observation(leg, foot, forces, field)
         truncated = at_limit & ~terminated
         new_info = {
             **info,
@@ -348,10 +351,7 @@ class L2M2019Env(MjxEnv):
         world = jnp.stack([forces.contact.force[self._foot_of_sphere == k].sum(0) for k in (0, 1)])
         return jnp.stack([world[:, 0], world[:, 2], -world[:, 1]], axis=-1)  # (x, z_w, -y_w)
 
-    def _foot_contact(self, forces: StepInfo) -> jax.Array:
-        return self._foot_force(forces)[:, 1] > self.config.footstep_threshold_bw * self.body_weight
-
-    def _observation(self, leg: LegState, forces: StepInfo, field: target_field.FieldState) -> jax.Array:
+    def _observation(self, leg: LegState, foot_force, forces: StepInfo, field: target_field.FieldState) -> jax.Array:
         c = self.config
         q, v = leg.data.qpos, leg.data.qvel
         a = self._qadr
@@ -373,7 +373,7 @@ class L2M2019Env(MjxEnv):
                 v[a["pelvis_rotation"]],
             ]
         )
-        foot = self._foot_force(forces) / self.body_weight
+        foot = foot_force / self.body_weight
         fiber = forces.fiber
         f = (fiber.fiber_force / self._fmax)[self._muscle_to_obs].reshape(2, 11)
         l = (fiber.fiber_length / self._lopt)[self._muscle_to_obs].reshape(2, 11)

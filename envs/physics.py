@@ -2,7 +2,9 @@
 
 One physics step (``sim_dt``, 1 ms by default) is MuJoCo's position and velocity stages, then
 the forces MuJoCo cannot express itself, then MuJoCo's actuation, acceleration and semi-implicit
-Euler stages (``mj_step1`` / forces / ``mj_step2`` in C; the same split of ``mjx.step`` in MJX):
+Euler stages (``mj_step1`` / forces / ``mj_step2`` in C; in MJX the same split of ``mjx.step``,
+with the position and velocity stages run at the end of each step so a state's data is always
+current and nothing runs them twice):
 - muscle tension from the Thelen 2003 compliant-tendon model (``envs.muscles``), applied through
   the spatial tendons' force actuators;
 - Hunt-Crossley foot contact (``envs.contact``) as external forces on the foot bodies;
@@ -152,14 +154,17 @@ def force_laws(params: ForceLawParams, kin: Kinematics, muscle: MuscleState, exc
 
 @struct.dataclass
 class LegState:
-    """Physics state: MJX data plus the muscles' activation and fiber length."""
+    """Physics state: MJX data plus the muscles' activation and fiber length.
+
+    ``data``'s position/velocity quantities always belong to its qpos/qvel (``LegPhysics.forward``).
+    """
 
     data: mjx.Data
     muscle: MuscleState
 
 
 class StepInfo(NamedTuple):
-    """Per-step outputs for observations and rewards (from the last physics substep)."""
+    """Forces at a state, for observations and rewards (``LegPhysics.observe``)."""
 
     fiber: FiberState
     contact: ContactForces
@@ -178,50 +183,48 @@ class LegPhysics:
         """State at rest in the given pose, muscles in static equilibrium at ``activation``."""
         m = self.mjx_model
         qvel = jnp.zeros(m.nv) if qvel is None else jnp.asarray(qvel)
-        d = mjx.make_data(m).replace(qpos=jnp.asarray(qpos), qvel=qvel)
-        d = mjx.fwd_velocity(m, mjx.fwd_position(m, d))
+        d = self.forward(mjx.make_data(m).replace(qpos=jnp.asarray(qpos), qvel=qvel))
         a = jnp.broadcast_to(jnp.asarray(activation, dtype=d.qpos.dtype), (m.nu,))
         fiber = equilibrium_fiber_length(d.ten_length, a, self.params.muscle, jnp)
         return LegState(d, MuscleState(a, fiber))
+
+    def forward(self, d: mjx.Data) -> mjx.Data:
+        """MuJoCo's position and velocity stages: bring xpos, ten_length, cvel, ... up to date.
+
+        ``init`` and ``substep`` keep a LegState's data current; call this after editing its
+        qpos or qvel by hand.
+        """
+        return mjx.fwd_velocity(self.mjx_model, mjx.fwd_position(self.mjx_model, d))
 
     def kinematics(self, d: mjx.Data) -> Kinematics:
         return Kinematics(
             d.qpos, d.qvel, d.ten_length, d._impl.ten_velocity, d.site_xpos, d.xipos, d.cvel, d.subtree_com, d.cdof
         )
 
-    def substep(self, state: LegState, excitation) -> tuple[LegState, StepInfo]:
+    def _forces(self, state: LegState, excitation) -> Forces:
+        d = state.data
+        solve = jax.vmap(lambda x: mjx_solve_m(self.mjx_model, d, x))
+        return force_laws(self.params, self.kinematics(d), state.muscle, excitation, self.sim_dt, jnp, solve)
+
+    def substep(self, state: LegState, excitation) -> LegState:
+        """One physics step: forces at the state, MuJoCo's acceleration and Euler stages, then the
+        position and velocity stages of the new state (so its data is current)."""
         m = self.mjx_model
-        d = mjx.fwd_velocity(m, mjx.fwd_position(m, state.data))
-        solve = jax.vmap(lambda x: mjx_solve_m(m, d, x))
-        f = force_laws(self.params, self.kinematics(d), state.muscle, excitation, self.sim_dt, jnp, solve)
-        d = d.replace(ctrl=f.tension, xfrc_applied=f.xfrc_applied, qfrc_applied=f.qfrc_applied)
+        f = self._forces(state, excitation)
+        d = state.data.replace(ctrl=f.tension, xfrc_applied=f.xfrc_applied, qfrc_applied=f.qfrc_applied)
         d = mjx.fwd_acceleration(m, mjx.fwd_actuation(m, d))
         d = mjx.euler(m, d.replace(qacc=d.qacc_smooth))
-        return LegState(d, f.muscle), StepInfo(f.fiber, f.contact)
+        return LegState(self.forward(d), f.muscle)
 
-    def observe(self, state: LegState) -> tuple[LegState, StepInfo]:
-        """Muscle and contact forces at the current state, without advancing it.
+    def observe(self, state: LegState) -> StepInfo:
+        """Muscle and contact forces at the state, without advancing it: the contact forces are
+        those the next physics step applies (friction with its implicit factor over sim_dt)."""
+        f = self._forces(state, state.muscle.activation)
+        return StepInfo(f.fiber, f.contact)
 
-        The contact forces are those the next physics step applies (friction with its implicit
-        factor over sim_dt). Returns the state with MuJoCo's position/velocity quantities (xpos,
-        ten_length, ...) brought up to date, and the forces.
-        """
-        m = self.mjx_model
-        d = mjx.fwd_velocity(m, mjx.fwd_position(m, state.data))
-        solve = jax.vmap(lambda x: mjx_solve_m(m, d, x))
-        a = state.muscle.activation
-        f = force_laws(self.params, self.kinematics(d), state.muscle, a, self.sim_dt, jnp, solve)
-        return LegState(d, state.muscle), StepInfo(f.fiber, f.contact)
-
-    def step(self, state: LegState, excitation, n_substeps: int) -> tuple[LegState, StepInfo]:
+    def step(self, state: LegState, excitation, n_substeps: int) -> LegState:
         """Hold ``excitation`` for ``n_substeps`` physics steps (one control step)."""
-
-        def body(s, _):
-            s, info = self.substep(s, excitation)
-            return s, info
-
-        state, infos = jax.lax.scan(body, state, None, length=n_substeps)
-        return state, jax.tree.map(lambda x: x[-1], infos)
+        return jax.lax.scan(lambda s, _: (self.substep(s, excitation), None), state, None, length=n_substeps)[0]
 
 
 class NativeLegPhysics:

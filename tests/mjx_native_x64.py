@@ -1,7 +1,8 @@
 """Run by tests/test_mjx_native.py in a fresh process with JAX_ENABLE_X64=1: MJX vs native, float64.
 
-Prints one JSON line: max |qpos difference| after each of 100 physics steps under random
-excitations from the reset pose, and the final tendon tension difference.
+Usage: ``mjx_native_x64.py N_CONTROL_STEPS PATTERN``, PATTERN "random" (uniform random
+excitations) or an OpenSim replay pattern. Prints one JSON line: the max |qpos difference| after
+each control step from the reset pose.
 """
 
 import json
@@ -39,7 +40,7 @@ def main(n_control: int, pattern: str) -> None:
     state = jax.jit(physics.init)(q0)
 
     def body(s, e):
-        s, _ = physics.step(s, e, 10)
+        s = physics.step(s, e, 10)
         return s, s.data.qpos
 
     _, qpos = jax.jit(lambda s, e: jax.lax.scan(body, s, e))(state, jnp.asarray(excitations))

@@ -141,7 +141,7 @@ def replay_mjx(physics, actions: np.ndarray, control_dt: float = 0.01):
 
     def one(excitations):
         def body(state, e):
-            state, _ = physics.step(state, e, n_sub)
+            state = physics.step(state, e, n_sub)
             return state, state.data.qpos
 
         _, qpos = jax.lax.scan(body, init, excitations)
