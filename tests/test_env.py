@@ -49,6 +49,7 @@ def test_config_overrides_are_checked():
     c = envs.get_default_config("l2m2019")
     assert c.episode_steps == 1000 and c.replace(difficulty=3).episode_steps == 2500
     assert c.velocity_penalty == 1.0 and c.replace(difficulty=3).velocity_penalty == 3.0
+    assert c.replace(velocity_weight=0.0).velocity_penalty == 0.0  # the penalty can be switched off
 
 
 @pytest.mark.slow
