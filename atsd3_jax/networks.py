@@ -1,18 +1,24 @@
-"""Flax networks of the SD3 family: actor and critic MLPs and their ensembles.
+"""Flax networks of the SD3 family: actor and critic MLPs, stacked into ensembles.
 
 Table 2 of Li et al. 2023: hidden 256-128-64 for both. The actor's tanh head is mapped affinely to
 the action bounds (the env's [0, 1] excitations); layer norm in the actor is an option (Plappert
-et al.'s parameter-space noise wants it). Ensembles (two actors, two critics in SD3; one in DDPG)
-are one module vmapped over a leading member axis of the parameters (``nn.vmap``), so a single
-call evaluates every member.
+et al.'s parameter-space noise wants it). The critic is an MLP on concat(obs, action) whose first
+layer is split exactly into an observation part and an action part, so a target that scores K
+actions of one next state computes the observation part once (``Critic.embed`` then
+``Critic.head``). Ensembles (two actors and two critics in SD3) are parameters stacked on a
+leading member axis and evaluated with ``jax.vmap`` (``init_stacked`` / ``SD3Networks``).
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import flax.linen as nn
+import jax
 import jax.numpy as jnp
+
+Params = dict
 
 
 class MLP(nn.Module):
@@ -46,22 +52,92 @@ class Actor(nn.Module):
 
 
 class Critic(nn.Module):
-    """Q(s, a): the MLP on the concatenated observation and action."""
+    """Q(s, a): an MLP on concat(obs, action), its first layer split into obs and action parts.
 
+    ``__call__(obs, action)`` equals ``head(embed(obs), action)``; ``embed`` may be computed once
+    and broadcast against many actions (``embedding[..., None, :]`` with actions ``[..., K, A]``).
+    """
+
+    obs_size: int
+    action_size: int
     hidden: Sequence[int] = (256, 128, 64)
 
-    @nn.compact
+    def setup(self):
+        fan_in = self.obs_size + self.action_size
+        self.input_kernel = self.param("input_kernel", nn.initializers.lecun_normal(), (fan_in, self.hidden[0]))
+        self.input_bias = self.param("input_bias", nn.initializers.zeros_init(), (self.hidden[0],))
+        self.trunk = MLP(tuple(self.hidden[1:]), 1)
+
+    def embed(self, obs):
+        """The observation's share of the first layer (pre-activation, bias included)."""
+        return obs @ self.input_kernel[: self.obs_size] + self.input_bias
+
+    def head(self, embedding, action):
+        return self.trunk(nn.relu(embedding + action @ self.input_kernel[self.obs_size :]))[..., 0]
+
     def __call__(self, obs, action):
-        return MLP(self.hidden, 1)(jnp.concatenate([obs, action], axis=-1))[..., 0]
+        return self.head(self.embed(obs), action)
 
 
-def ensemble(module: type[nn.Module], size: int, in_axes=None) -> type[nn.Module]:
-    """``module`` with ``size`` independent members; inputs shared (``in_axes=None``) or split."""
-    return nn.vmap(
-        module,
-        variable_axes={"params": 0},
-        split_rngs={"params": True},
-        in_axes=in_axes,
-        out_axes=0,
-        axis_size=size,
-    )
+def init_stacked(module: nn.Module, key: jax.Array, size: int, *example) -> Params:
+    """Parameters of ``size`` independently initialised members, stacked on a leading axis."""
+    return jax.vmap(lambda k: module.init(k, *example))(jax.random.split(key, size))
+
+
+@dataclass(frozen=True)
+class SD3Networks:
+    """The actor and critic modules and their ensemble calls (params stacked on axis 0)."""
+
+    actor: Actor
+    critic: Critic
+    num_actors: int
+    num_critics: int
+
+    def init(self, key: jax.Array) -> tuple[Params, Params]:
+        ka, kc = jax.random.split(key)
+        obs = jnp.zeros((1, self.critic.obs_size))
+        act = jnp.zeros((1, self.actor.action_size))
+        return init_stacked(self.actor, ka, self.num_actors, obs), init_stacked(
+            self.critic, kc, self.num_critics, obs, act
+        )
+
+    def actors(self, actor_params: Params, obs: jax.Array) -> jax.Array:
+        """Every actor on the same obs: [members, ..., action]."""
+        return jax.vmap(self.actor.apply, in_axes=(0, None))(actor_params, obs)
+
+    def critics(self, critic_params: Params, obs: jax.Array, action: jax.Array) -> jax.Array:
+        """Every critic on the same (obs, action): [members, ...]."""
+        return jax.vmap(self.critic.apply, in_axes=(0, None, None))(critic_params, obs, action)
+
+    def critics_paired(self, critic_params: Params, obs: jax.Array, actions: jax.Array) -> jax.Array:
+        """Critic i on (obs, actions[i]): [members, ...]."""
+        return jax.vmap(self.critic.apply, in_axes=(0, None, 0))(critic_params, obs, actions)
+
+    def critics_many_actions(self, critic_params: Params, obs: jax.Array, actions: jax.Array) -> jax.Array:
+        """Every critic on obs [B, O] against K actions per obs [B, K, A]: [members, B, K].
+
+        The first layer's observation part is computed once per obs, not K times.
+        """
+
+        def one(params):
+            embedding = self.critic.apply(params, obs, method=Critic.embed)
+            return self.critic.apply(params, embedding[..., None, :], actions, method=Critic.head)
+
+        # members one after the other: on CPU, XLA runs these large matmuls faster unbatched
+        return jnp.stack([one(member(critic_params, i)) for i in range(self.num_critics)])
+
+
+def make_networks(obs_size: int, action_size: int, agent, action_low: float, action_high: float) -> SD3Networks:
+    """The networks an ``AgentConfig`` asks for."""
+    actor = Actor(action_size, tuple(agent.actor_hidden), action_low, action_high, agent.actor_layer_norm)
+    critic = Critic(obs_size, action_size, tuple(agent.critic_hidden))
+    return SD3Networks(actor, critic, agent.num_actors, agent.num_critics)
+
+
+def member(params: Params, index) -> Params:
+    """Members ``index`` (an int or a slice) of stacked parameters."""
+    return jax.tree.map(lambda x: x[index], params)
+
+
+def set_member(params: Params, index, value: Params) -> Params:
+    return jax.tree.map(lambda x, v: x.at[index].set(v), params, value)

@@ -6,7 +6,10 @@ from typing import Any
 
 from envs.leg_model import COORDINATES, MUSCLES, coordinates_to_qpos, load_mj_model
 
-_REGISTRY = {"l2m2019": ("envs.l2m2019", "L2M2019Env", "default_config")}
+_REGISTRY = {
+    "l2m2019": ("envs.l2m2019", "L2M2019Env", "default_config"),
+    "pendulum": ("envs.pendulum", "PendulumEnv", "default_config"),  # small, fast task for learner tests
+}
 ALL_ENVS = tuple(_REGISTRY)
 
 
@@ -25,10 +28,11 @@ def get_default_config(name: str):
     return _lookup(name)[1]()
 
 
-def load(name: str, config_overrides: dict[str, Any] | None = None):
-    """Build a registered env, e.g. ``envs.load("l2m2019", {"difficulty": 3})``."""
+def load(name: str, config_overrides: dict[str, Any] | None = None, config=None):
+    """Build a registered env, e.g. ``envs.load("l2m2019", {"difficulty": 3})``, from its config dataclass
+    (default: the env's default) with optional overrides."""
     cls, _ = _lookup(name)
-    return cls(config_overrides=config_overrides)
+    return cls(config=config, config_overrides=config_overrides)
 
 
 __all__ = ["ALL_ENVS", "COORDINATES", "MUSCLES", "coordinates_to_qpos", "get_default_config", "load", "load_mj_model"]

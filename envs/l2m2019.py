@@ -17,7 +17,6 @@ limit (1000 steps at difficulty 0-2, 2500 at 3), reported in ``info["truncation"
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
@@ -28,6 +27,7 @@ import numpy as np
 from mujoco import mjx
 
 from envs import gait_reward, target_field
+from envs.config_utils import replace_fields
 from envs.leg_model import coordinates_to_qpos, load_mj_model
 from envs.mjx_env import MjxEnv, State
 from envs.physics import LegPhysics, LegState, StepInfo
@@ -127,18 +127,7 @@ def apply_overrides(config, overrides: dict[str, Any] | None):
     """A copy of a frozen config dataclass with fields replaced; unknown keys and wrong types fail."""
     if not overrides:
         return config
-    fields = {f.name: f for f in dataclasses.fields(config)}
-    values = {}
-    for key, value in overrides.items():
-        if key not in fields:
-            raise KeyError(f"unknown config key {key!r} for {type(config).__name__}; known: {', '.join(fields)}")
-        expected = type(getattr(config, key))
-        if expected is float and isinstance(value, int) and not isinstance(value, bool):
-            value = float(value)
-        if not isinstance(value, expected) or (expected is int and isinstance(value, bool)):
-            raise TypeError(f"config key {key!r} expects {expected.__name__}, got {type(value).__name__} {value!r}")
-        values[key] = value
-    out = dataclasses.replace(config, **values)
+    out = replace_fields(config, overrides)
     _validate(out)
     return out
 
@@ -163,6 +152,9 @@ def default_config() -> L2M2019Config:
 
 class L2M2019Env(MjxEnv):
     """The L2M2019 walking env on the 22-muscle MJX leg."""
+
+    action_low = 0.0  # excitations
+    action_high = 1.0
 
     def __init__(self, config: L2M2019Config | None = None, config_overrides: dict[str, Any] | None = None):
         self.config = apply_overrides(config or default_config(), config_overrides)
@@ -211,6 +203,10 @@ class L2M2019Env(MjxEnv):
     @property
     def dt(self) -> float:
         return self.config.ctrl_dt
+
+    @property
+    def episode_steps(self) -> int:
+        return self.config.episode_steps
 
     @property
     def observation_size(self) -> int:

@@ -1,0 +1,146 @@
+"""The trainer's configuration: frozen dataclasses with dotted overrides and validation.
+
+``Config`` holds the env's own config (``envs.get_default_config(env_name)``), the learner's
+``AgentConfig`` and the loop's ``TrainConfig``. ``make_config({"agent.batch_size": 64, ...})``
+builds one; unknown keys, wrong types and impossible values fail here, before anything compiles,
+with a message naming the key.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import envs
+from envs.config_utils import replace_fields
+
+ALGORITHMS = ("ddpg", "td3", "sd3")
+
+
+@dataclass(frozen=True)
+class AgentConfig:
+    """The SD3-family learner. Defaults: Table 2 of Li et al. 2023 (SD3 as Pan et al. 2020)."""
+
+    algorithm: str = "sd3"  # ddpg: 1 actor, 1 critic; td3: 1 actor, clipped double Q; sd3: 2 actors, 2 critics
+    actor_hidden: tuple = (256, 128, 64)
+    critic_hidden: tuple = (256, 128, 64)
+    actor_learning_rate: float = 1e-4
+    critic_learning_rate: float = 1e-4
+    batch_size: int = 256
+    gamma: float = 0.99
+    tau: float = 0.005
+    exploration_noise: float = 0.1  # std of the Gaussian action noise while training (action units)
+    policy_noise: float = 0.2  # target smoothing noise std (action units); DDPG uses none
+    noise_clip: float = 0.5
+    num_noise_samples: int = 50  # K: noisy next actions per next state (SD3; TD3 and DDPG use 1)
+    softmax_beta: float = 0.05
+    importance_sampling: bool = False
+    policy_delay: int = 0  # actor and target updates every this many updates; 0: TD3 2, others 1
+    actor_layer_norm: bool = False
+
+    @property
+    def num_actors(self) -> int:
+        return 2 if self.algorithm == "sd3" else 1
+
+    @property
+    def num_critics(self) -> int:
+        return 1 if self.algorithm == "ddpg" else 2
+
+    @property
+    def target_samples(self) -> int:
+        return self.num_noise_samples if self.algorithm == "sd3" else 1
+
+    @property
+    def target_noise(self) -> float:
+        return 0.0 if self.algorithm == "ddpg" else self.policy_noise
+
+    @property
+    def actor_delay(self) -> int:
+        return self.policy_delay or (2 if self.algorithm == "td3" else 1)
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """The training loop: batched envs, replay, chunks, evaluation, seeds and devices."""
+
+    num_envs: int = 16
+    total_env_steps: int = 1_000_000  # transitions per seed
+    steps_per_chunk: int = 100  # batched env steps per compiled chunk
+    updates_per_step: int = 1  # gradient updates per batched env step (UTD = this / num_envs)
+    warmup_transitions: int = 10_000  # uniform random actions, no updates, until this many
+    buffer_capacity: int = 5_000_000
+    buffer_obs_dtype: str = "float16"  # "float16" or "float32"
+    num_seeds: int = 1  # independent runs vmapped in one process
+    seed: int = 0
+    eval_every_chunks: int = 10  # 0: only at the end
+    eval_envs: int = 4  # deterministic evaluation episodes (one per env)
+    eval_max_steps: int = 0  # 0: the env's episode limit
+    num_devices: int = 0  # shard the env batch and the replay buffer over this many local devices; 0: all
+    watchdog_s: float = 1800.0  # abort (exit 124, stacks dumped) if a chunk takes longer
+
+    @property
+    def transitions_per_chunk(self) -> int:
+        return self.num_envs * self.steps_per_chunk
+
+
+@dataclass(frozen=True)
+class Config:
+    env_name: str = "l2m2019"
+    env: Any = field(default_factory=lambda: envs.get_default_config("l2m2019"))
+    agent: AgentConfig = field(default_factory=AgentConfig)
+    train: TrainConfig = field(default_factory=TrainConfig)
+
+
+def make_config(overrides: dict[str, Any] | None = None, base: Config | None = None) -> Config:
+    """``base`` (default ``Config()``) with dotted overrides applied, validated."""
+    overrides = dict(overrides or {})
+    config = base or Config()
+    if "env_name" in overrides:
+        name = overrides.pop("env_name")
+        if name not in envs.ALL_ENVS:
+            raise ValueError(f"config key 'env_name': unknown env {name!r}; available: {', '.join(envs.ALL_ENVS)}")
+        if name != config.env_name:
+            config = Config(name, envs.get_default_config(name), config.agent, config.train)
+    config = replace_fields(config, overrides)
+    validate(config)
+    return config
+
+
+def validate(config: Config) -> None:
+    """Raise ValueError naming the first impossible value."""
+    a, t = config.agent, config.train
+    checks = [
+        ("agent.algorithm", a.algorithm in ALGORITHMS, f"one of {', '.join(ALGORITHMS)}"),
+        ("agent.actor_hidden", len(a.actor_hidden) >= 1 and min(a.actor_hidden) >= 1, "positive widths"),
+        ("agent.critic_hidden", len(a.critic_hidden) >= 1 and min(a.critic_hidden) >= 1, "positive widths"),
+        ("agent.actor_learning_rate", a.actor_learning_rate > 0, "> 0"),
+        ("agent.critic_learning_rate", a.critic_learning_rate > 0, "> 0"),
+        ("agent.batch_size", a.batch_size >= 1, ">= 1"),
+        ("agent.gamma", 0 <= a.gamma <= 1, "in [0, 1]"),
+        ("agent.tau", 0 < a.tau <= 1, "in (0, 1]"),
+        ("agent.exploration_noise", a.exploration_noise >= 0, ">= 0"),
+        ("agent.policy_noise", a.policy_noise >= 0, ">= 0"),
+        ("agent.noise_clip", a.noise_clip >= 0, ">= 0"),
+        ("agent.num_noise_samples", a.num_noise_samples >= 1, ">= 1"),
+        ("agent.softmax_beta", a.softmax_beta >= 0, ">= 0 (inf gives the max)"),
+        ("agent.policy_delay", a.policy_delay >= 0, ">= 0"),
+        ("train.num_envs", t.num_envs >= 1, ">= 1"),
+        ("train.total_env_steps", t.total_env_steps >= 0, ">= 0"),
+        ("train.steps_per_chunk", t.steps_per_chunk >= 1, ">= 1"),
+        ("train.updates_per_step", t.updates_per_step >= 0, ">= 0"),
+        ("train.warmup_transitions", t.warmup_transitions >= 0, ">= 0"),
+        ("train.buffer_capacity", t.buffer_capacity >= max(a.batch_size, t.num_envs),
+         f">= agent.batch_size ({a.batch_size}) and >= train.num_envs ({t.num_envs})"),
+        ("train.buffer_obs_dtype", t.buffer_obs_dtype in ("float16", "float32"), "'float16' or 'float32'"),
+        ("train.num_seeds", t.num_seeds >= 1, ">= 1"),
+        ("train.eval_every_chunks", t.eval_every_chunks >= 0, ">= 0"),
+        ("train.eval_envs", t.eval_envs >= 0, ">= 0"),
+        ("train.eval_max_steps", t.eval_max_steps >= 0, ">= 0"),
+        ("train.num_devices", t.num_devices >= 0, ">= 0 (0: all local devices)"),
+        ("train.watchdog_s", t.watchdog_s > 0, "> 0"),
+    ]  # fmt: skip
+    for key, ok, allowed in checks:
+        if not ok:
+            section, name = key.split(".")
+            value = getattr(getattr(config, section), name)
+            raise ValueError(f"config key {key!r} must be {allowed}, got {value!r}")

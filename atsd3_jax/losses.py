@@ -1,0 +1,58 @@
+"""Losses of the SD3 family as pure functions, parameters first.
+
+One target serves all three algorithms (``AgentConfig`` decides the sizes): K noisy next actions
+from a target actor, each scored by the minimum over the target critics, reduced by the softmax
+operator. SD3: K = 50, two target critics; TD3: K = 1 (target smoothing), two critics (clipped
+double Q); DDPG: K = 1, no noise, one critic (softmax of one value is that value).
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+from atsd3_jax.networks import Params, SD3Networks
+from atsd3_jax.replay_buffer import Transition
+from atsd3_jax.softmax_operator import softmax_operator
+
+
+def noise_log_density(noise: jax.Array, std: float) -> jax.Array:
+    """log N(noise; 0, std^2 I) summed over the action axis (of the clipped noise, as in SD3's code)."""
+    return jnp.sum(-0.5 * (noise / std) ** 2 - jnp.log(std) - 0.5 * jnp.log(2 * jnp.pi), axis=-1)
+
+
+def target_values(
+    target_actor_params: Params,
+    target_critic_params: Params,
+    batch: Transition,
+    key: jax.Array,
+    networks: SD3Networks,
+    agent,
+) -> jax.Array:
+    """y = r + gamma * discount * softmax_beta(min_j Q'_j(s', a_k)), a_k = clip(pi'(s') + clip(eps_k)).
+
+    ``target_actor_params``: one actor; ``target_critic_params``: all critics (stacked). All K
+    samples of all B next states are one batch; the critics' first layer on s' is computed once.
+    ``batch.discount`` is 0 only at termination, so truncated episodes bootstrap. Returns [B].
+    """
+    next_action = networks.actor.apply(target_actor_params, batch.next_obs)  # [B, A]
+    b, a = next_action.shape
+    k, std = agent.target_samples, agent.target_noise
+    noise = jnp.clip(std * jax.random.normal(key, (b, k, a)), -agent.noise_clip, agent.noise_clip)
+    actions = jnp.clip(next_action[:, None, :] + noise, networks.actor.low, networks.actor.high)  # [B, K, A]
+    q = jnp.min(networks.critics_many_actions(target_critic_params, batch.next_obs, actions), axis=0)  # [B, K]
+    log_p = noise_log_density(noise, std) if agent.importance_sampling and std > 0 else None
+    value = softmax_operator(q, agent.softmax_beta, log_p)
+    return jax.lax.stop_gradient(batch.reward + agent.gamma * batch.discount * value)
+
+
+def critic_loss(critic_params: Params, batch: Transition, targets: jax.Array, networks: SD3Networks):
+    """Sum over the given (stacked) critics of the mean squared TD error; aux: mean Q."""
+    q = networks.critics(critic_params, batch.obs, batch.action)  # [members, B]
+    return jnp.sum(jnp.mean((q - targets) ** 2, axis=-1)), jnp.mean(q)
+
+
+def actor_loss(actor_params: Params, critic_params: Params, obs: jax.Array, networks: SD3Networks) -> jax.Array:
+    """-mean Q(s, pi(s)) for one actor and one critic (gradients reach the actor only)."""
+    action = networks.actor.apply(actor_params, obs)
+    return -jnp.mean(networks.critic.apply(jax.lax.stop_gradient(critic_params), obs, action))

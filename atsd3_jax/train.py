@@ -1,0 +1,338 @@
+"""The training loop: jit-compiled chunks of batched env steps, replay inserts and SD3-family updates.
+
+One chunk is one ``jax.jit`` call: a ``lax.scan`` over ``train.steps_per_chunk`` steps of the
+``train.num_envs`` batched envs; each step acts (uniform random actions during the first
+``train.warmup_transitions`` transitions, then the policy with Gaussian exploration noise),
+inserts the transitions into the replay buffer and runs ``train.updates_per_step`` learner
+updates (none during warm-up). Seeds are vmapped (``train.num_seeds`` independent runs in one
+program, purejaxrl style); the env batch and the replay buffer are sharded over the local devices.
+Python runs only between chunks: logging, deterministic evaluation, the watchdog.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from flax import struct
+
+import envs
+from atsd3_jax import replay_buffer as rb
+from atsd3_jax import sharding
+from atsd3_jax.config import Config
+from atsd3_jax.learner import Learner, LearnerState
+from atsd3_jax.networks import make_networks
+from atsd3_jax.watchdog import Watchdog
+from envs.mjx_env import State
+from envs.wrappers import VmapWrapper, wrap_for_training
+
+
+@struct.dataclass
+class TrainState:
+    """Everything one seed's run carries between chunks (stacked over seeds on axis 0)."""
+
+    learner: LearnerState
+    buffer: rb.ReplayBufferState
+    env_state: State
+    key: jax.Array
+
+
+class Trainer:
+    """Builds and compiles the pieces of a run from a ``Config``; holds no run state itself."""
+
+    def __init__(self, config: Config):
+        self.config = config
+        agent, train = config.agent, config.train
+        base_env = envs.load(config.env_name, config=config.env)
+        self.base_env = base_env
+        self.env = wrap_for_training(base_env)
+        self.eval_env = VmapWrapper(base_env)
+        self.obs_size, self.action_size = base_env.observation_size, base_env.action_size
+        self.action_low, self.action_high = float(base_env.action_low), float(base_env.action_high)
+        self.mesh = sharding.make_mesh(train.num_devices)
+        sharding.check_divisible(
+            self.mesh,
+            **{"train.num_envs": train.num_envs, "train.buffer_capacity": train.buffer_capacity},
+            **({"agent.batch_size": agent.batch_size} if self.mesh.size > 1 else {}),
+        )
+        self.networks = make_networks(self.obs_size, self.action_size, agent, self.action_low, self.action_high)
+        self.learner = Learner(self.networks, agent, self.mesh if self.mesh.size > 1 else None)
+        zeros_obs = jnp.zeros((self.obs_size,), jnp.float32)
+        self.example = rb.Transition(zeros_obs, jnp.zeros((self.action_size,)), jnp.zeros(()), jnp.ones(()), zeros_obs)
+        self.obs_dtype = jnp.dtype(train.buffer_obs_dtype)
+        self.eval_steps = train.eval_max_steps or int(getattr(base_env, "episode_steps", 1000))
+        self.update_start = max(train.warmup_transitions, agent.batch_size)
+
+        shardings = self.state_shardings()
+        rep = sharding.replicated(self.mesh)
+        self._init = jax.jit(jax.vmap(self._init_one), out_shardings=shardings)
+        self._chunk = jax.jit(
+            jax.vmap(self._chunk_one, in_axes=(0, None)),
+            in_shardings=(shardings, rep),
+            out_shardings=(shardings, rep),
+            donate_argnums=0,
+        )
+        self._evaluate = jax.jit(jax.vmap(self._evaluate_one))
+        self._compiled_chunk = None
+        self.compile_s: float | None = None
+
+    # ----- sizes and placement -----------------------------------------------------------------
+    def buffer_bytes(self) -> int:
+        """Replay memory of all seeds together."""
+        return self.config.train.num_seeds * rb.memory_bytes(
+            self.config.train.buffer_capacity, self.example, self.obs_dtype
+        )
+
+    def state_shardings(self):
+        """Env batch and buffer split over the mesh (axis 1, after seeds); everything else replicated."""
+        abstract = jax.eval_shape(jax.vmap(self._init_one), self.seed_keys())
+        mesh = self.mesh
+
+        def split(tree):
+            return jax.tree.map(lambda x: sharding.split_axis(mesh, 1, x.ndim), tree)
+
+        rep = jax.tree.map(lambda _: sharding.replicated(mesh), abstract)
+        return rep.replace(
+            env_state=split(abstract.env_state),
+            buffer=rep.buffer.replace(data=split(abstract.buffer.data)),
+        )
+
+    def seed_keys(self) -> jax.Array:
+        base = jax.random.PRNGKey(self.config.train.seed)
+        return jax.vmap(lambda s: jax.random.fold_in(base, s))(jnp.arange(self.config.train.num_seeds))
+
+    # ----- one seed ----------------------------------------------------------------------------
+    def _init_one(self, key: jax.Array) -> TrainState:
+        k_learner, k_env, k_run = jax.random.split(jax.random.fold_in(key, 0), 3)
+        n = self.config.train.num_envs
+        return TrainState(
+            self.learner.init(k_learner),
+            rb.init(self.config.train.buffer_capacity, self.example, self.obs_dtype),
+            self.env.reset(jax.random.split(k_env, n)),
+            k_run,
+        )
+
+    def _chunk_one(self, state: TrainState, env_steps: jax.Array):
+        train = self.config.train
+        n, low, high = train.num_envs, self.action_low, self.action_high
+        empty_learner_metrics = jax.eval_shape(
+            lambda ls, b, k: self.learner.update(ls, b, k)[1], state.learner, state.buffer, state.key
+        )
+
+        def updates(learner_state, buffer, key):
+            def one(ls, k):
+                return self.learner.update(ls, buffer, k)
+
+            learner_state, metrics = jax.lax.scan(one, learner_state, jax.random.split(key, train.updates_per_step))
+            return learner_state, jax.tree.map(jnp.mean, metrics)
+
+        def no_updates(learner_state, buffer, key):
+            return learner_state, jax.tree.map(lambda s: jnp.zeros(s.shape, s.dtype), empty_learner_metrics)
+
+        def step(carry: TrainState, t):
+            key, k_act, k_random, k_update = jax.random.split(carry.key, 4)
+            seen = env_steps + t * n
+            obs = carry.env_state.obs
+            explore = self.learner.explore(carry.learner, obs, k_act)
+            uniform = jax.random.uniform(k_random, explore.shape, minval=low, maxval=high)
+            action = jnp.where(seen < train.warmup_transitions, uniform, explore)
+            nxt = self.env.step(carry.env_state, action)
+            terminal = nxt.done * (1.0 - nxt.info["truncation"])
+            transition = rb.Transition(obs, action, nxt.reward, 1.0 - terminal, nxt.info["last_obs"])
+            buffer = rb.add(carry.buffer, transition)
+            do_update = (seen + n >= self.update_start) & (train.updates_per_step > 0)
+            learner_state, learner_metrics = jax.lax.cond(
+                do_update, updates, no_updates, carry.learner, buffer, k_update
+            )
+            done = nxt.info["episode_done"]
+            log = {
+                "reward_mean": jnp.mean(nxt.reward),
+                "episodes": jnp.sum(done),
+                "return_sum": jnp.sum(nxt.info["finished_return"]),
+                "length_sum": jnp.sum(nxt.info["finished_length"]),
+                "updated": do_update.astype(jnp.float32),
+                **{k: jnp.mean(v) for k, v in nxt.metrics.items()},
+                **learner_metrics,
+            }
+            return TrainState(learner_state, buffer, nxt, key), log
+
+        state, logs = jax.lax.scan(step, state, jnp.arange(train.steps_per_chunk, dtype=jnp.int32))
+        updated = jnp.sum(logs["updated"])
+        metrics = {
+            "episodes": jnp.sum(logs["episodes"]),
+            "episode_return_mean": jnp.sum(logs["return_sum"]) / jnp.maximum(jnp.sum(logs["episodes"]), 1),
+            "episode_length_mean": jnp.sum(logs["length_sum"]) / jnp.maximum(jnp.sum(logs["episodes"]), 1),
+            "updates": updated * train.updates_per_step,
+            "unstable_resets": jnp.sum(logs["unstable_resets"]) * n,
+        }
+        for k, v in logs.items():
+            if k.startswith("learner/"):
+                metrics[k] = jnp.sum(v * logs["updated"]) / jnp.maximum(updated, 1)
+            elif k.startswith("reward"):
+                metrics[k] = jnp.mean(v)
+        metrics["buffer_size"] = state.buffer.size
+        return state, metrics
+
+    def _evaluate_one(self, learner_state: LearnerState, key: jax.Array) -> dict[str, jax.Array]:
+        """Deterministic episodes (the policy without noise), one per eval env, up to ``eval_steps``."""
+        e = self.config.train.eval_envs
+        env_state = self.eval_env.reset(jax.random.split(key, e))
+        zeros = jnp.zeros((e,))
+
+        def cond(carry):
+            _, _, _, alive, t = carry
+            return (t < self.eval_steps) & jnp.any(alive)
+
+        def body(carry):
+            env_state, ret, length, alive, t = carry
+            env_state = self.eval_env.step(env_state, self.learner.policy(learner_state, env_state.obs))
+            reward = jnp.where(alive, env_state.reward, 0.0)
+            ret, length = ret + reward, length + alive
+            alive = alive & (env_state.done == 0) & jnp.isfinite(env_state.reward)
+            return env_state, ret, length, alive, t + 1
+
+        carry = (env_state, zeros, zeros, jnp.ones((e,), bool), jnp.zeros((), jnp.int32))
+        _, ret, length, _, _ = jax.lax.while_loop(cond, body, carry)
+        return {"eval/episode_return": jnp.mean(ret), "eval/episode_length": jnp.mean(length), "eval/returns": ret}
+
+    # ----- the public steps --------------------------------------------------------------------
+    def init(self) -> TrainState:
+        """The initial state of every seed (placed on the mesh)."""
+        return self._init(self.seed_keys())
+
+    def chunk(self, state: TrainState, env_steps: int) -> tuple[TrainState, dict[str, jax.Array]]:
+        """One compiled chunk from ``env_steps`` transitions per seed; consumes ``state`` (donated)."""
+        if self._compiled_chunk is None:
+            start = time.perf_counter()
+            self._compiled_chunk = self._chunk.lower(state, np.int32(env_steps)).compile()
+            self.compile_s = time.perf_counter() - start
+        return self._compiled_chunk(state, np.int32(env_steps))
+
+    def evaluate(self, state: TrainState) -> dict[str, np.ndarray]:
+        """Deterministic evaluation of every seed's policy on fixed episodes (the same each call)."""
+        if self.config.train.eval_envs == 0:
+            return {}
+        keys = jax.vmap(lambda k: jax.random.fold_in(k, 1))(self.seed_keys())
+        return jax.device_get(self._evaluate(state.learner, keys))
+
+    def policy(self) -> Callable[[LearnerState, jax.Array], jax.Array]:
+        """The deterministic policy ``(learner_state, obs) -> action`` of one seed."""
+        return self.learner.policy
+
+
+@dataclass
+class TrainResult:
+    state: TrainState
+    history: list[dict[str, Any]] = field(default_factory=list)
+    trainer: Trainer | None = None
+
+
+def _summary(metrics: dict[str, np.ndarray]) -> dict[str, Any]:
+    """Per-seed arrays -> floats (mean over seeds) plus the per-seed list of the return."""
+    out: dict[str, Any] = {}
+    for k, v in metrics.items():
+        v = np.asarray(v, dtype=np.float64)
+        if k == "eval/returns":
+            continue
+        out[k] = float(v.mean())
+        if k in ("episode_return_mean", "eval/episode_return"):
+            out[k + "_per_seed"] = [float(x) for x in v.reshape(v.shape[0], -1).mean(axis=1)]
+    return out
+
+
+def format_progress(record: dict[str, Any]) -> str:
+    parts = [f"steps {record['env_steps']:>9,}", f"episodes {int(record['episodes_total']):>6}"]
+    if record.get("episodes", 0) > 0:
+        parts.append(f"return {record['episode_return_mean']:9.2f}")
+    if "eval/episode_return" in record:
+        parts.append(f"eval {record['eval/episode_return']:9.2f}")
+    if record.get("updates", 0) > 0:
+        parts.append(f"critic {record['learner/critic_loss']:.3g}")
+    parts.append(f"{record['sps']:,.0f} steps/s")
+    parts.append(f"ETA {record['eta_s'] / 60:.1f} min")
+    return " | ".join(parts)
+
+
+def train(
+    config: Config,
+    progress: Callable[[dict[str, Any]], None] | None = None,
+    log: Callable[[str], None] | None = None,
+) -> TrainResult:
+    """Run ``config`` to ``train.total_env_steps`` transitions per seed; returns the final state and
+    one record per chunk (env steps, wall time, returns, reward terms, losses, SPS, eval)."""
+    log = log or (lambda msg: print(msg, file=sys.stderr, flush=True))
+    train_cfg = config.train
+    trainer = Trainer(config)
+    per_chunk = train_cfg.transitions_per_chunk
+    num_chunks = math.ceil(train_cfg.total_env_steps / per_chunk)
+    gib = trainer.buffer_bytes() / 2**30
+    log(
+        f"replay buffer: {train_cfg.num_seeds} x {train_cfg.buffer_capacity:,} transitions, "
+        f"obs in {train_cfg.buffer_obs_dtype}: {gib:.2f} GiB"
+    )
+    _check_host_memory(trainer.buffer_bytes())
+    start = time.perf_counter()
+    watchdog = Watchdog(train_cfg.watchdog_s).start()
+    result = TrainResult(None, [], trainer)
+    try:
+        watchdog.beat("initialising the envs, networks and replay buffer")
+        state = trainer.init()
+        env_steps, episodes = 0, 0.0
+        for i in range(num_chunks):
+            watchdog.beat(f"chunk {i + 1}/{num_chunks}" + (" (compiling)" if i == 0 else ""))
+            if i == 0:
+                log(
+                    f"compiling the training chunk ({train_cfg.steps_per_chunk} steps x {train_cfg.num_envs} envs"
+                    f" x {train_cfg.num_seeds} seeds) ..."
+                )
+            chunk_start = time.perf_counter()
+            state, metrics = trainer.chunk(state, env_steps)
+            if i == 0:
+                log(f"compiled in {trainer.compile_s:.1f} s")
+            metrics = jax.device_get(metrics)
+            chunk_s = time.perf_counter() - chunk_start - (trainer.compile_s if i == 0 else 0.0)
+            env_steps += per_chunk
+            record = {"chunk": i + 1, "env_steps": env_steps, **_summary(metrics)}
+            episodes += record["episodes"]
+            record["episodes_total"] = episodes
+            record["chunk_s"] = chunk_s
+            record["sps"] = per_chunk * train_cfg.num_seeds / max(chunk_s, 1e-9)
+            last = i + 1 == num_chunks
+            every = train_cfg.eval_every_chunks
+            if train_cfg.eval_envs and (last or (every and (i + 1) % every == 0)):
+                watchdog.beat(f"evaluating after chunk {i + 1}")
+                record.update(_summary(trainer.evaluate(state)))
+            record["wall_s"] = time.perf_counter() - start
+            record["eta_s"] = (num_chunks - i - 1) * chunk_s
+            result.history.append(record)
+            if progress is not None:
+                progress(record)
+            else:
+                log(format_progress(record))
+        result.state = state
+    finally:
+        watchdog.stop()
+    return result
+
+
+def _check_host_memory(nbytes: int) -> None:
+    """Fail early (not halfway through an allocation) when CPU replay buffers cannot fit in RAM."""
+    if jax.default_backend() != "cpu":
+        return
+    try:
+        total = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError):
+        return
+    if nbytes > 0.9 * total:
+        raise MemoryError(
+            f"the replay buffers need {nbytes / 2**30:.1f} GiB but this machine has {total / 2**30:.1f} GiB: "
+            "lower train.buffer_capacity or train.num_seeds, or keep train.buffer_obs_dtype=float16"
+        )

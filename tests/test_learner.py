@@ -1,0 +1,184 @@
+"""The SD3-family learner: targets against NumPy, the variants, member bookkeeping, acting."""
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from atsd3_jax import losses
+from atsd3_jax import replay_buffer as rb
+from atsd3_jax.config import AgentConfig
+from atsd3_jax.learner import Learner
+from atsd3_jax.networks import Critic, make_networks, member
+
+OBS, ACT, B = 5, 3, 6
+
+
+def _agent(**kw):
+    return AgentConfig(actor_hidden=(8, 7), critic_hidden=(9, 6), num_noise_samples=11, **kw)
+
+
+def _np_mlp(params, x, out_tanh=False):
+    layers = [params[k] for k in sorted(params, key=lambda k: int(k.split("_")[1]))]
+    for i, layer in enumerate(layers):
+        x = x @ np.asarray(layer["kernel"], np.float64) + np.asarray(layer["bias"], np.float64)
+        if i < len(layers) - 1:
+            x = np.maximum(x, 0)
+    return np.tanh(x) if out_tanh else x
+
+
+def _np_actor(params, obs, low, high):
+    return low + 0.5 * (_np_mlp(params["params"]["MLP_0"], obs, out_tanh=True) + 1) * (high - low)
+
+
+def _np_critic(params, obs, act):
+    p = params["params"]
+    x = np.concatenate([obs, act], axis=-1) @ np.asarray(p["input_kernel"], np.float64) + np.asarray(p["input_bias"])
+    return _np_mlp(p["trunk"], np.maximum(x, 0))[..., 0]
+
+
+def _batch(key):
+    k = jax.random.split(key, 4)
+    return rb.Transition(
+        jax.random.normal(k[0], (B, OBS)),
+        jax.random.uniform(k[1], (B, ACT)),
+        jax.random.normal(k[2], (B,)),
+        jnp.array([1.0, 0.0, 1.0, 1.0, 0.0, 1.0]),
+        jax.random.normal(k[3], (B, OBS)),
+    )
+
+
+def _np_softmax_value(q, beta, log_p=None):
+    logits = beta * q - (0 if log_p is None else log_p)
+    w = np.exp(logits - logits.max(-1, keepdims=True))
+    return (w * q).sum(-1) / w.sum(-1)
+
+
+@pytest.mark.parametrize(
+    "algorithm, importance_sampling, beta",
+    [("sd3", False, 0.05), ("sd3", True, 0.05), ("sd3", False, 3.0), ("td3", False, 0.05), ("ddpg", False, 0.05)],
+)
+def test_target_matches_numpy(algorithm, importance_sampling, beta):
+    agent = _agent(algorithm=algorithm, importance_sampling=importance_sampling, softmax_beta=beta)
+    nets = make_networks(OBS, ACT, agent, -1.0, 2.0)
+    actor_params, critic_params = nets.init(jax.random.PRNGKey(0))
+    batch, key = _batch(jax.random.PRNGKey(1)), jax.random.PRNGKey(2)
+    actor0 = member(actor_params, 0)
+    y = losses.target_values(actor0, critic_params, batch, key, nets, agent)
+
+    k = agent.target_samples
+    assert k == (11 if algorithm == "sd3" else 1)
+    std = 0.0 if algorithm == "ddpg" else agent.policy_noise
+    normal = np.asarray(jax.random.normal(key, (B, k, ACT)), np.float64)
+    noise = np.clip(std * normal, -agent.noise_clip, agent.noise_clip)
+    b = jax.tree.map(lambda x: np.asarray(x, np.float64), batch)
+    a = _np_actor(actor0, b.next_obs, -1.0, 2.0)
+    actions = np.clip(a[:, None, :] + noise, -1.0, 2.0)
+    qs = [
+        _np_critic(member(critic_params, i), b.next_obs[:, None, :].repeat(k, 1), actions)
+        for i in range(nets.num_critics)
+    ]
+    q = np.min(qs, axis=0)
+    log_p = None
+    if importance_sampling:
+        log_p = (-0.5 * (noise / std) ** 2 - np.log(std) - 0.5 * np.log(2 * np.pi)).sum(-1)
+    expected = b.reward + agent.gamma * b.discount * _np_softmax_value(q, beta, log_p)
+    np.testing.assert_allclose(np.asarray(y), expected, rtol=2e-5, atol=2e-5)
+    if algorithm != "sd3":  # one sample: the softmax is that sample's value
+        np.testing.assert_allclose(np.asarray(y), b.reward + agent.gamma * b.discount * q[:, 0], rtol=2e-5, atol=2e-5)
+
+
+def test_critic_embed_and_head_equal_the_concatenated_mlp():
+    critic = Critic(OBS, ACT, (9, 6))
+    obs, act = (
+        jax.random.normal(jax.random.PRNGKey(0), (4, OBS)),
+        jax.random.uniform(jax.random.PRNGKey(1), (4, 7, ACT)),
+    )
+    params = critic.init(jax.random.PRNGKey(2), obs, act[:, 0])
+    emb = critic.apply(params, obs, method=Critic.embed)
+    many = critic.apply(params, emb[:, None, :], act, method=Critic.head)
+    expected = _np_critic(params, np.asarray(obs)[:, None, :].repeat(7, 1), np.asarray(act))
+    np.testing.assert_allclose(np.asarray(many), expected, rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(np.asarray(critic.apply(params, obs, act[:, 0])), expected[:, 0], rtol=1e-5, atol=1e-6)
+
+
+@pytest.fixture(scope="module")
+def filled_buffer():
+    n = 64
+    k = jax.random.split(jax.random.PRNGKey(3), 4)
+    data = rb.Transition(
+        jax.random.normal(k[0], (n, OBS)),
+        jax.random.uniform(k[1], (n, ACT)),
+        jax.random.normal(k[2], (n,)),
+        jnp.ones((n,)),
+        jax.random.normal(k[3], (n, OBS)),
+    )
+    buf = rb.init(n, jax.tree.map(lambda x: x[0], data), obs_dtype=jnp.float32)
+    return rb.add(buf, data)
+
+
+def _changed(a, b):
+    return [
+        bool(np.any(np.asarray(x) != np.asarray(y)))
+        for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b), strict=True)
+    ]
+
+
+@pytest.mark.parametrize("algorithm, actors, critics", [("sd3", 2, 2), ("td3", 1, 2), ("ddpg", 1, 1)])
+def test_variants_train_their_members(algorithm, actors, critics, filled_buffer):
+    agent = _agent(algorithm=algorithm, batch_size=16, actor_learning_rate=1e-2, critic_learning_rate=1e-2)
+    learner = Learner(make_networks(OBS, ACT, agent, 0.0, 1.0), agent)
+    state0 = learner.init(jax.random.PRNGKey(0))
+    assert jax.tree.leaves(state0.actor_params)[0].shape[0] == actors
+    assert jax.tree.leaves(state0.critic_params)[0].shape[0] == critics
+    update = jax.jit(learner.update)
+    state1, metrics = update(state0, filled_buffer, jax.random.PRNGKey(1))
+    assert all(np.isfinite(float(v)) for v in metrics.values())
+    for m in range(critics):  # every critic and its target moves each update
+        assert all(_changed(member(state0.critic_params, m), member(state1.critic_params, m)))
+        assert all(_changed(member(state0.target_critic_params, m), member(state1.target_critic_params, m)))
+    for m in range(actors):  # update 0 is an actor update in every variant
+        assert all(_changed(member(state0.actor_params, m), member(state1.actor_params, m)))
+    state2, _ = update(state1, filled_buffer, jax.random.PRNGKey(2))
+    actor_moved = all(_changed(state1.actor_params, state2.actor_params))
+    targets_moved = all(_changed(state1.target_actor_params, state2.target_actor_params))
+    assert actor_moved == targets_moved == (algorithm != "td3")  # TD3 delays actor and targets (every 2nd)
+    assert int(state2.num_updates) == 2
+
+
+def test_sd3_halves_use_their_own_members(filled_buffer):
+    """Half i steps critic i's and actor i's own Adam state: after one update every member counts one step."""
+    agent = _agent(algorithm="sd3", batch_size=16)
+    learner = Learner(make_networks(OBS, ACT, agent, 0.0, 1.0), agent)
+    state, _ = jax.jit(learner.update)(learner.init(jax.random.PRNGKey(0)), filled_buffer, jax.random.PRNGKey(1))
+    counts = [x for x in jax.tree.leaves(state.critic_opt_state) if x.dtype == jnp.int32]
+    assert counts and all(np.array_equal(np.asarray(c), [1, 1]) for c in counts)
+    counts = [x for x in jax.tree.leaves(state.actor_opt_state) if x.dtype == jnp.int32]
+    assert counts and all(np.array_equal(np.asarray(c), [1, 1]) for c in counts)
+
+
+def test_policy_acts_with_the_actor_its_critic_prefers():
+    agent = _agent(algorithm="sd3")
+    nets = make_networks(OBS, ACT, agent, 0.0, 1.0)
+    learner = Learner(nets, agent)
+    state = learner.init(jax.random.PRNGKey(4))
+    obs = jax.random.normal(jax.random.PRNGKey(5), (32, OBS)) * 3
+    action = np.asarray(learner.policy(state, obs))
+    actions = np.asarray(nets.actors(state.actor_params, obs))
+    scores = np.stack(
+        [np.asarray(nets.critic.apply(member(state.critic_params, i), obs, actions[i])) for i in range(2)]
+    )
+    expected = np.where((scores[1] > scores[0])[:, None], actions[1], actions[0])
+    np.testing.assert_allclose(action, expected, rtol=1e-6)
+    assert 0 < int((scores[1] > scores[0]).sum()) < 32  # both actors get picked somewhere
+    noisy = np.asarray(learner.explore(state, obs, jax.random.PRNGKey(6)))
+    assert noisy.min() >= 0.0 and noisy.max() <= 1.0 and not np.allclose(noisy, action)
+
+
+def test_agent_config_variants():
+    sd3, td3, ddpg = (dataclasses.replace(AgentConfig(), algorithm=a) for a in ("sd3", "td3", "ddpg"))
+    assert (sd3.num_actors, sd3.num_critics, sd3.target_samples, sd3.actor_delay) == (2, 2, 50, 1)
+    assert (td3.num_actors, td3.num_critics, td3.target_samples, td3.actor_delay) == (1, 2, 1, 2)
+    assert (ddpg.num_actors, ddpg.num_critics, ddpg.target_samples, ddpg.target_noise) == (1, 1, 1, 0.0)

@@ -1,0 +1,138 @@
+"""The training loop: learning on the pendulum, determinism, seeds, 2 devices, the leg env, config errors."""
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import jax
+import numpy as np
+import pytest
+
+from atsd3_jax.config import make_config
+from atsd3_jax.train import train
+
+ROOT = Path(__file__).resolve().parents[1]
+
+# The pendulum learning budget: 12,800 transitions per seed (64 episodes), 6,400 updates, 2 seeds vmapped.
+PENDULUM = {
+    "env_name": "pendulum", "agent.actor_hidden": [64, 64], "agent.critic_hidden": [64, 64],
+    "agent.batch_size": 128, "agent.actor_learning_rate": 1e-3, "agent.critic_learning_rate": 1e-3,
+    "train.num_envs": 8, "train.steps_per_chunk": 200, "train.updates_per_step": 4,
+    "train.warmup_transitions": 2000, "train.buffer_capacity": 100_000, "train.total_env_steps": 12_800,
+    "train.eval_every_chunks": 0, "train.eval_envs": 16, "train.num_seeds": 2,
+}  # fmt: skip
+RANDOM_POLICY_RETURN = -1200.0  # about; a swing-up policy scores about -150
+LEARNED_RETURN = -300.0
+
+
+def _quiet(record):
+    pass
+
+
+@pytest.mark.parametrize("algorithm", ["sd3", "td3"])
+def test_learns_the_pendulum(algorithm):
+    result = train(make_config({**PENDULUM, "agent.algorithm": algorithm}), progress=_quiet)
+    final = result.history[-1]
+    per_seed = final["eval/episode_return_per_seed"]
+    first = result.history[0]["episode_return_mean"]  # warm-up episodes: uniform random actions
+    assert first < -900, first
+    assert min(per_seed) > LEARNED_RETURN, per_seed
+
+
+@pytest.fixture(scope="module")
+def short_runs():
+    base = {**PENDULUM, "train.total_env_steps": 3200, "train.warmup_transitions": 800, "train.eval_envs": 4}
+    return {
+        "a": train(make_config(base), progress=_quiet),
+        "again": train(make_config(base), progress=_quiet),
+        "seed1": train(make_config({**base, "train.seed": 1}), progress=_quiet),
+        "one_seed": train(make_config({**base, "train.num_seeds": 1}), progress=_quiet),
+    }
+
+
+def _leaves(result):
+    return jax.tree.leaves(jax.device_get(result.state.learner))
+
+
+def test_same_seed_same_run(short_runs):
+    for x, y in zip(_leaves(short_runs["a"]), _leaves(short_runs["again"]), strict=True):
+        np.testing.assert_array_equal(x, y)
+    assert short_runs["a"].history[-1]["eval/episode_return"] == short_runs["again"].history[-1]["eval/episode_return"]
+
+
+def test_seeds_differ_and_vmapped_seed_equals_its_single_run(short_runs):
+    a, b = short_runs["a"].history[-1], short_runs["seed1"].history[-1]
+    assert a["eval/episode_return_per_seed"] != b["eval/episode_return_per_seed"]
+    r0, r1 = a["eval/episode_return_per_seed"]
+    assert r0 != r1  # the two vmapped seeds are different runs
+    # seed 0 of the 2-seed program is the 1-seed run: same keys, so the same warm-up transitions
+    # (after that, vmapped float arithmetic may round differently and chaotic training diverges)
+    solo, pair = short_runs["one_seed"].state.buffer.data, short_runs["a"].state.buffer.data
+    for x, y in zip(jax.device_get(solo), jax.device_get(pair), strict=True):
+        np.testing.assert_array_equal(x[0, :800], y[0, :800])
+    assert not np.array_equal(pair.obs[0, :800], pair.obs[1, :800])
+
+
+def test_chunk_metrics_and_updates(short_runs):
+    history = short_runs["a"].history
+    assert [r["env_steps"] for r in history] == [1600, 3200]
+    assert history[0]["updates"] == (200 - 100 + 1) * 4  # updates start once 800 transitions are in
+    assert history[1]["updates"] == 200 * 4 and history[1]["buffer_size"] == 3200
+    for r in history:
+        assert r["episodes"] == 8 * 8 / 8  # 200-step episodes, 8 envs, 200 steps per chunk
+        assert np.isfinite(r["learner/critic_loss"]) and np.isfinite(r["reward/cost"])
+
+
+def test_two_devices_match_one():
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    out = subprocess.run(
+        [sys.executable, str(ROOT / "tests" / "sharding_check.py")],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=600,
+    )
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert "P(None, 'data')" in out.stdout and "'data': 2" in out.stdout  # the buffer really is split
+    diff = float(out.stdout.split("max_param_diff")[1].split()[0])
+    assert diff < 1e-5, out.stdout
+
+
+def test_leg_env_trains_a_few_chunks_without_nan():
+    overrides = {
+        "agent.batch_size": 32, "train.num_envs": 4, "train.steps_per_chunk": 10, "train.updates_per_step": 1,
+        "train.warmup_transitions": 40, "train.buffer_capacity": 1000, "train.total_env_steps": 160,
+        "train.eval_envs": 0,
+    }  # fmt: skip
+    result = train(make_config(overrides), progress=_quiet)
+    assert len(result.history) == 4 and result.history[-1]["updates"] == 10
+    for record in result.history:
+        assert all(np.isfinite(v) for v in record.values() if isinstance(v, float)), record
+        assert record["unstable_resets"] == 0
+    assert all(np.all(np.isfinite(x)) for x in _leaves(result))
+    assert "reward/gait_F" in result.history[-1] and result.history[-1]["learner/critic_loss"] > 0
+
+
+@pytest.mark.parametrize(
+    "overrides, error, words",
+    [
+        ({"agent.batchsize": 3}, KeyError, ["agent.batchsize", "batch_size"]),
+        ({"agent.batch_size": "64"}, TypeError, ["agent.batch_size", "int"]),
+        ({"agent.batch_size": -1}, ValueError, ["agent.batch_size", ">= 1"]),
+        ({"agent.algorithm": "ppo2"}, ValueError, ["agent.algorithm", "sd3"]),
+        ({"train.buffer_capacity": 100}, ValueError, ["train.buffer_capacity", "agent.batch_size"]),
+        ({"env.difficulty": 7}, ValueError, ["difficulty"]),
+        ({"env_name": "walker"}, ValueError, ["env_name", "l2m2019"]),
+        ({"agent.critic_hidden": [256, "x"]}, TypeError, ["agent.critic_hidden"]),
+        ({"train.num_devices": 64}, ValueError, ["train.num_devices", "local devices"]),
+    ],
+)
+def test_bad_config_is_refused_with_the_key_named(overrides, error, words):
+    with pytest.raises(error) as info:
+        config = make_config(overrides)
+        from atsd3_jax.train import Trainer
+
+        Trainer(config)
+    for word in words:
+        assert word in str(info.value), str(info.value)
