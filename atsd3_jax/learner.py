@@ -10,15 +10,13 @@ higher (SD3); with one actor, that actor.
 
 from __future__ import annotations
 
-from typing import NamedTuple
-
 import jax
 import jax.numpy as jnp
 import optax
 from flax import struct
 
 from atsd3_jax import losses, replay_buffer
-from atsd3_jax.networks import Params, SD3Networks, member, set_member
+from atsd3_jax.networks import Params, SD3Networks, member, put, stack1, take
 
 
 @struct.dataclass
@@ -30,12 +28,6 @@ class LearnerState:
     actor_opt_state: optax.OptState  # per member, stacked
     critic_opt_state: optax.OptState
     num_updates: jax.Array  # int32
-
-
-class Group(NamedTuple):
-    actor: int  # the actor this group trains
-    critics: slice  # the critics it trains (and soft-updates)
-    actor_critic: int  # the critic the actor maximises
 
 
 def soft_update(target: Params, online: Params, tau: float) -> Params:
@@ -52,10 +44,6 @@ class Learner:
         self.mesh = mesh
         self.actor_optimizer = optax.adam(agent.actor_learning_rate)
         self.critic_optimizer = optax.adam(agent.critic_learning_rate)
-        if networks.num_actors == networks.num_critics:
-            self.groups = tuple(Group(i, slice(i, i + 1), i) for i in range(networks.num_actors))
-        else:
-            self.groups = (Group(0, slice(0, networks.num_critics), 0),)
 
     def init(self, key: jax.Array) -> LearnerState:
         actor_params, critic_params = self.networks.init(key)
@@ -71,67 +59,64 @@ class Learner:
 
     def update(self, state: LearnerState, buffer: replay_buffer.ReplayBufferState, key: jax.Array):
         """One update: every group, each on its own minibatch sampled from ``buffer``."""
-        agent, nets = self.agent, self.networks
-        update_actor = state.num_updates % agent.actor_delay == 0
-        logs = []
-        for group in self.groups:
-            key, batch_key, noise_key = jax.random.split(key, 3)
-            batch = replay_buffer.sample(buffer, batch_key, agent.batch_size)
-            batch = self._shard_batch(batch)
-            targets = losses.target_values(
-                member(state.target_actor_params, group.actor),
-                state.target_critic_params,
-                batch,
-                noise_key,
-                nets,
-                agent,
-            )
-            critics = member(state.critic_params, group.critics)
-            critic_opt = member(state.critic_opt_state, group.critics)
-            (c_loss, q_mean), grads = jax.value_and_grad(losses.critic_loss, has_aux=True)(
-                critics, batch, targets, nets
-            )
-            updates, critic_opt = jax.vmap(self.critic_optimizer.update)(grads, critic_opt, critics)
-            critics = optax.apply_updates(critics, updates)
-            state = state.replace(
-                critic_params=set_member(state.critic_params, group.critics, critics),
-                critic_opt_state=set_member(state.critic_opt_state, group.critics, critic_opt),
-            )
+        update_actor = state.num_updates % self.agent.actor_delay == 0
+        nets = self.networks
+        if nets.num_actors > 1:  # SD3: half i trains actor i and critic i, one half after the other
 
-            actor = member(state.actor_params, group.actor)
-            actor_opt = member(state.actor_opt_state, group.actor)
-            scoring_critic = member(state.critic_params, group.actor_critic)
-            a_loss, a_grads = jax.value_and_grad(losses.actor_loss)(actor, scoring_critic, batch.obs, nets)
-            a_updates, new_actor_opt = self.actor_optimizer.update(a_grads, actor_opt, actor)
-            new_actor = optax.apply_updates(actor, a_updates)
-            new_target_actor = soft_update(member(state.target_actor_params, group.actor), new_actor, agent.tau)
-            new_target_critics = soft_update(member(state.target_critic_params, group.critics), critics, agent.tau)
-            if agent.actor_delay > 1:  # TD3: actor and targets move every actor_delay updates only
-                keep = jax.tree.map
-                new_actor, new_actor_opt = keep(
-                    lambda n, o: jnp.where(update_actor, n, o), (new_actor, new_actor_opt), (actor, actor_opt)
-                )
-                new_target_actor = keep(
-                    lambda n, o: jnp.where(update_actor, n, o),
-                    new_target_actor,
-                    member(state.target_actor_params, group.actor),
-                )
-                new_target_critics = keep(
-                    lambda n, o: jnp.where(update_actor, n, o),
-                    new_target_critics,
-                    member(state.target_critic_params, group.critics),
-                )
-            state = state.replace(
-                actor_params=set_member(state.actor_params, group.actor, new_actor),
-                actor_opt_state=set_member(state.actor_opt_state, group.actor, new_actor_opt),
-                target_actor_params=set_member(state.target_actor_params, group.actor, new_target_actor),
-                target_critic_params=set_member(state.target_critic_params, group.critics, new_target_critics),
-            )
-            logs.append(
-                {"critic_loss": c_loss, "actor_loss": a_loss, "q_mean": q_mean, "target_mean": jnp.mean(targets)}
-            )
-        metrics = {f"learner/{k}": jnp.mean(jnp.stack([log[k] for log in logs])) for k in logs[0]}
+            def half(state, xs):
+                index, half_key = xs
+                return self._update_group(state, buffer, half_key, index, index, 1, update_actor)
+
+            indices = jnp.arange(nets.num_actors)
+            state, logs = jax.lax.scan(half, state, (indices, jax.random.split(key, nets.num_actors)))
+            metrics = jax.tree.map(jnp.mean, logs)
+        else:  # TD3 / DDPG: the actor with every critic
+            state, metrics = self._update_group(state, buffer, key, 0, 0, nets.num_critics, update_actor)
         return state.replace(num_updates=state.num_updates + 1), metrics
+
+    def _update_group(self, state, buffer, key, actor_index, critic_start, critic_count: int, update_actor):
+        """Critics [critic_start, +critic_count) on a fresh minibatch, then actor ``actor_index`` against
+        critic ``actor_index``, then their targets (actor and targets only when ``update_actor``)."""
+        agent, nets = self.agent, self.networks
+        batch_key, noise_key = jax.random.split(key)
+        batch = self._shard_batch(replay_buffer.sample(buffer, batch_key, agent.batch_size))
+        target_actor = member(take(state.target_actor_params, actor_index, 1), 0)
+        targets = losses.target_values(target_actor, state.target_critic_params, batch, noise_key, nets, agent)
+
+        critics = take(state.critic_params, critic_start, critic_count)
+        critic_opt = take(state.critic_opt_state, critic_start, critic_count)
+        (c_loss, q_mean), grads = jax.value_and_grad(losses.critic_loss, has_aux=True)(critics, batch, targets, nets)
+        updates, critic_opt = jax.vmap(self.critic_optimizer.update)(grads, critic_opt, critics)
+        critics = optax.apply_updates(critics, updates)
+        critic_params = put(state.critic_params, critic_start, critics)
+
+        actor = member(take(state.actor_params, actor_index, 1), 0)
+        actor_opt = member(take(state.actor_opt_state, actor_index, 1), 0)
+        scoring_critic = member(take(critic_params, actor_index, 1), 0)
+        a_loss, a_grads = jax.value_and_grad(losses.actor_loss)(actor, scoring_critic, batch.obs, nets)
+        a_updates, new_actor_opt = self.actor_optimizer.update(a_grads, actor_opt, actor)
+        new_actor = optax.apply_updates(actor, a_updates)
+        new_target_actor = soft_update(target_actor, new_actor, agent.tau)
+        old_target_critics = take(state.target_critic_params, critic_start, critic_count)
+        new_target_critics = soft_update(old_target_critics, critics, agent.tau)
+        if agent.actor_delay > 1:  # TD3: actor and targets move every actor_delay updates only
+            new, old = (
+                (new_actor, new_actor_opt, new_target_actor, new_target_critics),
+                (actor, actor_opt, target_actor, old_target_critics),
+            )
+            new_actor, new_actor_opt, new_target_actor, new_target_critics = jax.tree.map(
+                lambda n, o: jnp.where(update_actor, n, o), new, old
+            )
+        state = state.replace(
+            critic_params=critic_params,
+            critic_opt_state=put(state.critic_opt_state, critic_start, critic_opt),
+            actor_params=put(state.actor_params, actor_index, stack1(new_actor)),
+            actor_opt_state=put(state.actor_opt_state, actor_index, stack1(new_actor_opt)),
+            target_actor_params=put(state.target_actor_params, actor_index, stack1(new_target_actor)),
+            target_critic_params=put(state.target_critic_params, critic_start, new_target_critics),
+        )
+        log = {"critic_loss": c_loss, "actor_loss": a_loss, "q_mean": q_mean, "target_mean": jnp.mean(targets)}
+        return state, {f"learner/{k}": v for k, v in log.items()}
 
     def _shard_batch(self, batch: replay_buffer.Transition) -> replay_buffer.Transition:
         if self.mesh is None or self.mesh.size == 1:

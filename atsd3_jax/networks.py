@@ -123,8 +123,9 @@ class SD3Networks:
             embedding = self.critic.apply(params, obs, method=Critic.embed)
             return self.critic.apply(params, embedding[..., None, :], actions, method=Critic.head)
 
-        # members one after the other: on CPU, XLA runs these large matmuls faster unbatched
-        return jnp.stack([one(member(critic_params, i)) for i in range(self.num_critics)])
+        # members one after the other (a loop, not vmap or independent ops): on CPU, XLA would
+        # otherwise run the members' large matmuls concurrently, fighting over the same cores
+        return jax.lax.map(one, critic_params)
 
 
 def make_networks(obs_size: int, action_size: int, agent, action_low: float, action_high: float) -> SD3Networks:
@@ -139,5 +140,16 @@ def member(params: Params, index) -> Params:
     return jax.tree.map(lambda x: x[index], params)
 
 
-def set_member(params: Params, index, value: Params) -> Params:
-    return jax.tree.map(lambda x, v: x.at[index].set(v), params, value)
+def take(params: Params, start, count: int) -> Params:
+    """Members ``start .. start + count - 1`` (``start`` may be traced), keeping the member axis."""
+    return jax.tree.map(lambda x: jax.lax.dynamic_slice_in_dim(x, start, count, 0), params)
+
+
+def put(params: Params, start, value: Params) -> Params:
+    """``params`` with members from ``start`` replaced by ``value`` (stacked)."""
+    return jax.tree.map(lambda x, v: jax.lax.dynamic_update_slice_in_dim(x, v.astype(x.dtype), start, 0), params, value)
+
+
+def stack1(params: Params) -> Params:
+    """One member's parameters with a leading member axis of size 1."""
+    return jax.tree.map(lambda x: x[None], params)

@@ -33,3 +33,14 @@ def enable_compilation_cache(path: str | Path | None = None, min_compile_time_s:
     jax.config.update("jax_persistent_cache_min_compile_time_secs", min_compile_time_s)
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
     return cache
+
+
+def start_jax(devices: int = 1, cache: bool = True):
+    """Set up a fresh process: ``devices`` XLA host devices (if > 1), the compilation cache; returns ``jax``."""
+    if devices > 1:
+        set_host_device_count(devices)
+    import jax
+
+    if cache:
+        enable_compilation_cache()
+    return jax

@@ -34,11 +34,9 @@ def main() -> int:
     args = parser.parse_args()
 
     sys.path.insert(0, str(ROOT))
-    from atsd3_jax.runtime import enable_compilation_cache, set_host_device_count
+    from atsd3_jax.runtime import start_jax
 
-    if args.devices > 1:
-        set_host_device_count(args.devices)
-    import jax
+    jax = start_jax(args.devices)
     import numpy as np
     from jax.sharding import NamedSharding, PartitionSpec
 
@@ -47,7 +45,6 @@ def main() -> int:
     from envs.physics import NativeLegPhysics
     from envs.wrappers import wrap_for_training
 
-    enable_compilation_cache()
     env = wrap_for_training(envs.load("l2m2019"))
     devices = min(args.devices, len(jax.devices()))
     mesh = jax.make_mesh((devices,), ("batch",), axis_types=(jax.sharding.AxisType.Auto,))

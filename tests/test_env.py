@@ -33,7 +33,7 @@ def batch():
 def test_sizes_and_registry(env):
     assert env.observation_size == MAP_SIZE + BODY_OBS_SIZE == 339
     assert env.action_size == 22 and env.dt == 0.01 and env.n_substeps == 10
-    assert envs.ALL_ENVS == ("l2m2019",)
+    assert envs.ALL_ENVS == ("l2m2019", "pendulum")
     with pytest.raises(KeyError, match="unknown env 'walker'"):
         envs.load("walker")
 

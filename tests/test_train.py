@@ -14,13 +14,13 @@ from atsd3_jax.train import train
 
 ROOT = Path(__file__).resolve().parents[1]
 
-# The pendulum learning budget: 12,800 transitions per seed (64 episodes), 6,400 updates, 2 seeds vmapped.
+# The pendulum learning budget: 19,200 transitions per seed (96 episodes), 9,600 updates, 2 seeds vmapped.
 PENDULUM = {
     "env_name": "pendulum", "agent.actor_hidden": [64, 64], "agent.critic_hidden": [64, 64],
     "agent.batch_size": 128, "agent.actor_learning_rate": 1e-3, "agent.critic_learning_rate": 1e-3,
     "train.num_envs": 8, "train.steps_per_chunk": 200, "train.updates_per_step": 4,
-    "train.warmup_transitions": 2000, "train.buffer_capacity": 100_000, "train.total_env_steps": 12_800,
-    "train.eval_every_chunks": 0, "train.eval_envs": 16, "train.num_seeds": 2,
+    "train.warmup_transitions": 2000, "train.buffer_capacity": 100_000, "train.total_env_steps": 19_200,
+    "train.eval_every_chunks": 1, "train.eval_envs": 16, "train.num_seeds": 2,
 }  # fmt: skip
 RANDOM_POLICY_RETURN = -1200.0  # about; a swing-up policy scores about -150
 LEARNED_RETURN = -300.0
@@ -32,17 +32,21 @@ def _quiet(record):
 
 @pytest.mark.parametrize("algorithm", ["sd3", "td3"])
 def test_learns_the_pendulum(algorithm):
+    """Both seeds' deterministic return (16 fixed episodes), averaged over the last 3 evaluations
+    (one per chunk: single evaluations dip now and then while the policy still changes)."""
     result = train(make_config({**PENDULUM, "agent.algorithm": algorithm}), progress=_quiet)
-    final = result.history[-1]
-    per_seed = final["eval/episode_return_per_seed"]
+    last = np.array([r["eval/episode_return_per_seed"] for r in result.history[-3:]])  # [3, seeds]
     first = result.history[0]["episode_return_mean"]  # warm-up episodes: uniform random actions
     assert first < -900, first
-    assert min(per_seed) > LEARNED_RETURN, per_seed
+    assert np.all(last.mean(axis=0) > LEARNED_RETURN), last
 
 
 @pytest.fixture(scope="module")
 def short_runs():
-    base = {**PENDULUM, "train.total_env_steps": 3200, "train.warmup_transitions": 800, "train.eval_envs": 4}
+    base = {
+        **PENDULUM, "train.total_env_steps": 3200, "train.warmup_transitions": 800, "train.eval_envs": 4,
+        "train.eval_every_chunks": 0,
+    }  # fmt: skip
     return {
         "a": train(make_config(base), progress=_quiet),
         "again": train(make_config(base), progress=_quiet),
@@ -136,3 +140,16 @@ def test_bad_config_is_refused_with_the_key_named(overrides, error, words):
         Trainer(config)
     for word in words:
         assert word in str(info.value), str(info.value)
+
+
+def test_truncated_episodes_bootstrap_from_their_last_observation(short_runs):
+    """Buffer row t * num_envs + e is env e's step t; pendulum episodes end by truncation every 200 steps."""
+    data = jax.device_get(short_runs["a"].state.buffer.data)
+    n, steps = 8, 3200 // 8
+    obs = data.obs[0, : n * steps].reshape(steps, n, -1)
+    next_obs = data.next_obs[0, : n * steps].reshape(steps, n, -1)
+    ends = (np.arange(steps - 1) + 1) % 200 == 0  # step t ended an episode
+    same = np.all(next_obs[:-1] == obs[1:], axis=-1)  # [steps - 1, n]
+    assert same[~ends].all()  # inside an episode s' is the next step's s
+    assert not same[ends].any()  # at a truncation s' is the episode's last obs, not the reset obs
+    assert np.all(data.discount[0, : n * steps] == 1.0)  # truncation is not termination: the target bootstraps

@@ -1,0 +1,181 @@
+"""Learner and training-chunk speed: SD3 / TD3 / DDPG updates per second at Table 2 sizes, the
+full training chunk's env steps per second, its compile time and the peak memory with a 5e6 buffer.
+
+Updates: batch 256, K 50, obs 339, act 22, hidden 256-128-64, Adam; one SD3 update = both halves,
+each with its own minibatch from a filled replay buffer (float16 obs). ``--updates`` updates run
+inside one compiled ``lax.scan``; each figure is the median of ``--repeats`` timings (the best is
+also written). With ``--torch PYTHON`` (an interpreter with torch, e.g. from the ``bench-torch``
+extra), the PyTorch peer (``torch_sd3_reference.py``, 2 threads) runs in the same session,
+alternating with the JAX timings, and the ratio is reported.
+
+    python benchmarks/learner_speed.py --torch .venv/bin/python --json benchmarks/results/learner_speed.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import resource
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--updates", type=int, default=20, help="updates per compiled scan")
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--algorithms", nargs="+", default=["sd3", "td3", "ddpg"])
+    parser.add_argument("--devices", type=int, default=1, help="XLA host devices to shard the minibatch over")
+    parser.add_argument("--torch", default=None, help="a Python with torch: run the PyTorch SD3 peer too")
+    parser.add_argument("--chunk", action="store_true", help="also time the l2m2019 training chunk")
+    parser.add_argument("--chunk-overrides", nargs="*", default=[], help="config overrides for --chunk (key=value)")
+    parser.add_argument("--json", type=Path, default=None)
+    args = parser.parse_args()
+
+    sys.path.insert(0, str(ROOT))
+    from atsd3_jax.runtime import start_jax
+
+    jax = start_jax(args.devices)
+    results: dict = {
+        "date": time.strftime("%Y-%m-%d"),
+        "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPUs",
+        "jax": jax.__version__,
+        "devices": len(jax.devices()),
+        "updates_per_scan": args.updates,
+        "repeats": args.repeats,
+    }
+    learners = {alg: _compiled_updates(alg, args.updates, args.devices) for alg in args.algorithms}
+    rows = []
+    torch_rates = []
+    rates = {alg: [] for alg in learners}
+    for _ in range(args.repeats):  # alternate the peer and ours so both see the same machine load
+        if args.torch:
+            torch_rates.append(_torch_rate(args.torch))
+        for alg, run in learners.items():
+            rates[alg].append(run())
+    for alg in learners:
+        results[f"{alg}_updates_per_s"] = _median(rates[alg])
+        results[f"{alg}_updates_per_s_best"] = max(rates[alg])
+        rows.append((f"{alg.upper()} updates/s", results[f"{alg}_updates_per_s"], max(rates[alg])))
+    if torch_rates:
+        results["torch_sd3_updates_per_s"] = _median(torch_rates)
+        results["sd3_vs_torch"] = results["sd3_updates_per_s"] / results["torch_sd3_updates_per_s"]
+        rows.append(("PyTorch SD3 updates/s", results["torch_sd3_updates_per_s"], max(torch_rates)))
+    if args.chunk:
+        results["chunk"] = _chunk(args.chunk_overrides)
+    print(f"\n{'':28s} {'median':>10s} {'best':>10s}")
+    for name, median, best in rows:
+        print(f"{name:28s} {median:10.2f} {best:10.2f}")
+    if torch_rates:
+        print(f"SD3 JAX / PyTorch: {results['sd3_vs_torch']:.2f}x (target >= 5x)")
+    if args.chunk:
+        c = results["chunk"]
+        print(
+            f"training chunk: {c['env_steps_per_s']:.0f} env steps/s ({c['updates_per_s']:.1f} updates/s), "
+            f"compile {c['compile_s']:.1f} s, peak RSS {c['peak_rss_gib']:.2f} GiB "
+            f"(buffer {c['buffer_gib']:.2f} GiB)"
+        )
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(results, indent=2) + "\n")
+    return 0
+
+
+def _median(xs):
+    xs = sorted(xs)
+    return xs[len(xs) // 2]
+
+
+def _compiled_updates(algorithm: str, n: int, devices: int):
+    import jax
+    import jax.numpy as jnp
+
+    from atsd3_jax import replay_buffer as rb
+    from atsd3_jax.config import AgentConfig
+    from atsd3_jax.learner import Learner
+    from atsd3_jax.networks import make_networks
+    from atsd3_jax.sharding import make_mesh, replicated, split_axis
+
+    agent = AgentConfig(algorithm=algorithm)
+    mesh = make_mesh(devices)
+    learner = Learner(make_networks(339, 22, agent, 0.0, 1.0), agent, mesh if mesh.size > 1 else None)
+    size = 100_000
+    keys = jax.random.split(jax.random.PRNGKey(0), 4)
+    data = rb.Transition(
+        jax.random.normal(keys[0], (size, 339)),
+        jax.random.uniform(keys[1], (size, 22)),
+        jax.random.normal(keys[2], (size,)),
+        jnp.ones((size,)),
+        jax.random.normal(keys[3], (size, 339)),
+    )
+    buffer = rb.add(rb.init(size, jax.tree.map(lambda x: x[0], data)), data)
+    buffer = jax.device_put(buffer, jax.tree.map(lambda x: split_axis(mesh, 0, x.ndim), buffer))
+    state = jax.device_put(learner.init(jax.random.PRNGKey(1)), replicated(mesh))
+
+    @jax.jit
+    def updates(state, key):
+        return jax.lax.scan(lambda s, k: learner.update(s, buffer, k), state, jax.random.split(key, n))
+
+    compiled = updates.lower(state, keys[0]).compile()
+    holder = {"state": state, "key": keys[0]}
+    jax.block_until_ready(compiled(state, keys[0]))
+
+    def run() -> float:
+        holder["key"] = jax.random.fold_in(holder["key"], 1)
+        start = time.perf_counter()
+        out, _ = compiled(holder["state"], holder["key"])
+        jax.block_until_ready(out)
+        holder["state"] = out
+        return n / (time.perf_counter() - start)
+
+    return run
+
+
+def _torch_rate(python: str) -> float:
+    out = subprocess.run(
+        [python, str(ROOT / "benchmarks" / "torch_sd3_reference.py"), "--updates", "15", "--repeats", "1"],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    return float(json.loads(out.stdout.strip().splitlines()[-1])["sd3_updates_per_s"])
+
+
+def _chunk(overrides: list[str]) -> dict:
+    """Two chunks of the leg env with a 5e6 buffer: compile time, then the second chunk's speed."""
+    import jax
+    import yaml
+
+    from atsd3_jax.config import make_config
+    from atsd3_jax.train import Trainer
+
+    values = {"train.num_envs": 32, "train.steps_per_chunk": 50, "train.warmup_transitions": 0}
+    values.update({k: yaml.safe_load(v) for k, v in (o.split("=", 1) for o in overrides)})
+    config = make_config(values)
+    trainer = Trainer(config)
+    state = trainer.init()
+    state, _ = trainer.chunk(state, 0)
+    jax.block_until_ready(state)
+    start = time.perf_counter()
+    state, metrics = trainer.chunk(state, config.train.transitions_per_chunk)
+    jax.block_until_ready(state)
+    seconds = time.perf_counter() - start
+    steps = config.train.transitions_per_chunk * config.train.num_seeds
+    return {
+        "overrides": values,
+        "compile_s": trainer.compile_s,
+        "env_steps_per_s": steps / seconds,
+        "updates_per_s": float(jax.device_get(metrics["updates"]).mean()) / seconds,
+        "buffer_gib": trainer.buffer_bytes() / 2**30,
+        "peak_rss_gib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20,
+    }
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,40 @@
+"""The recorded benchmark figures (benchmarks/results/*.json) against the issues' targets.
+
+Speed is measured by the benchmark scripts, never timed here; these tests keep each recorded
+figure next to its target, so a target not reached yet stays visible (strict xfail) until a new
+measurement reaches it.
+"""
+
+import json
+from pathlib import Path
+
+import pytest
+
+RESULTS = Path(__file__).resolve().parents[1] / "benchmarks" / "results"
+
+
+def _load(name):
+    return json.loads((RESULTS / name).read_text())
+
+
+def test_env_speed_target():
+    """Issue 3: at least 1,740 control steps/s at batch 256 (the batched MJX env, 2 cores)."""
+    assert _load("env_speed.json")["mjx_env_steps_per_s"] >= 1740
+
+
+def test_learner_speed_records_every_variant():
+    record = _load("learner_speed.json")
+    for key in ("sd3_updates_per_s", "td3_updates_per_s", "ddpg_updates_per_s", "torch_sd3_updates_per_s"):
+        assert record[key] > 0
+    chunk = record["chunk"]
+    assert chunk["buffer_gib"] > 6.7 and chunk["env_steps_per_s"] > 0 and chunk["compile_s"] > 0
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="measured SD3 JAX / PyTorch = 2.6x (benchmarks/RESULTS.md section 4), target 5x: "
+    "the K = 50 target is float32 matmul-bound on 2 cores",
+)
+def test_sd3_update_speed_target():
+    """Issue 4: SD3 updates/s at Table 2 sizes at least 5x the PyTorch peer, side by side."""
+    assert _load("learner_speed.json")["sd3_vs_torch"] >= 5.0
