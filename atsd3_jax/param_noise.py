@@ -1,0 +1,38 @@
+"""Parameter-space noise (Plappert et al. 2017; Li et al. 2023 Sec. 4.4, Table 2).
+
+The acting actor is a perturbed copy: every weight and bias plus N(0, sigma^2), layer-norm
+parameters left as they are (Plappert et al.'s recipe, with layer norm in the actor). Every
+adaptation period the distance d = sqrt(mean (pi(s) - pi~(s))^2) over recent states sets
+sigma /= alpha if d > delta else sigma *= alpha. Table 2: sigma_0 1.55, delta 0.001, alpha 1.05.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+from atsd3_jax.networks import Params
+
+
+def perturb(params: Params, key: jax.Array, sigma: jax.Array) -> Params:
+    """``params`` with N(0, sigma^2) added to every leaf outside LayerNorm modules."""
+    flat, treedef = jax.tree_util.tree_flatten_with_path(params)
+    keys = jax.random.split(key, len(flat))
+    out = []
+    for (path, leaf), k in zip(flat, keys, strict=True):
+        names = [str(getattr(p, "key", "")) for p in path]
+        if any(name.startswith("LayerNorm") for name in names):
+            out.append(leaf)
+        else:
+            out.append(leaf + sigma * jax.random.normal(k, leaf.shape, leaf.dtype))
+    return jax.tree_util.tree_unflatten(treedef, out)
+
+
+def action_distance(clean: jax.Array, perturbed: jax.Array) -> jax.Array:
+    """sqrt(mean((pi(s) - pi~(s))^2)) over states and action dimensions."""
+    return jnp.sqrt(jnp.mean((clean - perturbed) ** 2))
+
+
+def adapt_sigma(sigma: jax.Array, distance: jax.Array, desired: float = 0.001, coefficient: float = 1.05):
+    """Shrink sigma when the perturbed policy strays further than ``desired``, grow it otherwise."""
+    return jnp.where(distance > desired, sigma / coefficient, sigma * coefficient)
