@@ -9,7 +9,10 @@ with a message naming the key.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
+
+import yaml
 
 import envs
 from envs.config_utils import replace_fields
@@ -37,6 +40,30 @@ class AgentConfig:
     importance_sampling: bool = False
     policy_delay: int = 0  # actor and target updates every this many updates; 0: TD3 2, others 1
     actor_layer_norm: bool = False
+    # AT_SD3's key-value attention reconstruction (Sec. 6.2): s'' = s + sum_j softmax(Q(s, u_j) / T)_j s_j
+    attention: bool = False
+    attention_pairs: int = 10  # n (s_j, u_j) pairs from the replay buffer (the paper's code: 10)
+    attention_temperature: float = 1.0
+    attention_shared_pairs: bool = True  # one set of pairs for a whole minibatch / env batch, else per state
+    attention_critic: int = 0  # which critic scores (0: Q_1, as SPEC.md)
+    attention_stop_gradient: bool = True
+    # the autoencoder (Table 2): features phi(s'') for actor and critic
+    autoencoder: bool = False
+    ae_encoder_hidden: tuple = (256, 128, 64, 32, 16)
+    ae_latent_size: int = 3
+    ae_decoder_hidden: tuple = (16, 32, 64)
+    ae_learning_rate: float = 1e-4
+    ae_critic_gradient: bool = True  # SAC-AE style: the critic loss trains the encoder too
+    ae_actor_gradient: bool = False  # ... the actor loss does not
+    ae_paper_features: bool = False  # the paper code's reading: features = a 100-wide decoder output, no
+    ae_paper_feature_size: int = 100  # reconstruction loss, trained through the actor (and critic, as above)
+
+    @property
+    def feature_size_override(self) -> int | None:
+        """Size of what actor and critic see when the autoencoder is on (None: the observation)."""
+        if not self.autoencoder:
+            return None
+        return self.ae_paper_feature_size if self.ae_paper_features else self.ae_latent_size
 
     @property
     def num_actors(self) -> int:
@@ -106,6 +133,32 @@ def make_config(overrides: dict[str, Any] | None = None, base: Config | None = N
     return config
 
 
+def flatten(mapping: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    """``{"agent": {"batch_size": 64}}`` -> ``{"agent.batch_size": 64}`` (the env's config stays nested)."""
+    out: dict[str, Any] = {}
+    for key, value in mapping.items():
+        if isinstance(value, dict):
+            out.update(flatten(value, f"{prefix}{key}."))
+        else:
+            out[f"{prefix}{key}"] = value
+    return out
+
+
+def load_config(path: str | Path | None = None, overrides: dict[str, Any] | None = None) -> Config:
+    """A YAML preset (nested sections ``env_name``, ``env``, ``agent``, ``train``; see ``configs/``)
+    with dotted ``overrides`` on top, validated. No path: the defaults."""
+    values: dict[str, Any] = {}
+    if path is not None:
+        path = Path(path)
+        if not path.is_file():
+            raise FileNotFoundError(f"config file {str(path)!r} not found")
+        loaded = yaml.safe_load(path.read_text())
+        if loaded is not None and not isinstance(loaded, dict):
+            raise ValueError(f"config file {str(path)!r} must hold a mapping of sections, got {type(loaded).__name__}")
+        values = flatten(loaded or {})
+    return make_config({**values, **(overrides or {})})
+
+
 def validate(config: Config) -> None:
     """Raise ValueError naming the first impossible value."""
     a, t = config.agent, config.train
@@ -124,6 +177,14 @@ def validate(config: Config) -> None:
         ("agent.num_noise_samples", a.num_noise_samples >= 1, ">= 1"),
         ("agent.softmax_beta", a.softmax_beta >= 0, ">= 0 (inf gives the max)"),
         ("agent.policy_delay", a.policy_delay >= 0, ">= 0"),
+        ("agent.attention_pairs", a.attention_pairs >= 1, ">= 1"),
+        ("agent.attention_temperature", a.attention_temperature > 0, "> 0"),
+        ("agent.attention_critic", 0 <= a.attention_critic < a.num_critics, f"a critic index below {a.num_critics}"),
+        ("agent.ae_encoder_hidden", len(a.ae_encoder_hidden) >= 1 and min(a.ae_encoder_hidden) >= 1, "positive widths"),
+        ("agent.ae_decoder_hidden", min(a.ae_decoder_hidden, default=1) >= 1, "positive widths"),
+        ("agent.ae_latent_size", a.ae_latent_size >= 1, ">= 1"),
+        ("agent.ae_learning_rate", a.ae_learning_rate > 0, "> 0"),
+        ("agent.ae_paper_feature_size", a.ae_paper_feature_size >= 1, ">= 1"),
         ("train.num_envs", t.num_envs >= 1, ">= 1"),
         ("train.total_env_steps", t.total_env_steps >= 0, ">= 0"),
         ("train.steps_per_chunk", t.steps_per_chunk >= 1, ">= 1"),

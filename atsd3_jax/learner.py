@@ -16,7 +16,8 @@ import optax
 from flax import struct
 
 from atsd3_jax import losses, replay_buffer
-from atsd3_jax.networks import Params, SD3Networks, member, put, stack1, take
+from atsd3_jax.networks import Params, SD3Networks, make_networks, member, put, stack1, take
+from atsd3_jax.representation import Representation
 
 
 @struct.dataclass
@@ -28,6 +29,8 @@ class LearnerState:
     actor_opt_state: optax.OptState  # per member, stacked
     critic_opt_state: optax.OptState
     num_updates: jax.Array  # int32
+    ae_params: Params = struct.field(default_factory=dict)  # the autoencoder's ({} without one)
+    ae_opt_state: optax.OptState = struct.field(default_factory=tuple)
 
 
 def soft_update(target: Params, online: Params, tau: float) -> Params:
@@ -37,16 +40,30 @@ def soft_update(target: Params, online: Params, tau: float) -> Params:
 class Learner:
     """Static parts (networks, optimisers, hyperparameters); all state is in ``LearnerState``."""
 
-    def __init__(self, networks: SD3Networks, agent, mesh: jax.sharding.Mesh | None = None):
-        """``mesh``: a 1-D device mesh (axis ``"data"``) to shard each minibatch over (data-parallel)."""
+    def __init__(
+        self,
+        networks: SD3Networks,
+        agent,
+        mesh: jax.sharding.Mesh | None = None,
+        representation: Representation | None = None,
+    ):
+        """``mesh``: a 1-D device mesh (axis ``"data"``) to shard each minibatch over (data-parallel);
+        ``representation``: attention / autoencoder features (default: the observation itself)."""
         self.networks = networks
         self.agent = agent
         self.mesh = mesh
+        self.representation = representation or Representation(networks.critic.obs_size, agent)
+        if self.representation.feature_size != networks.critic.obs_size:
+            raise ValueError("the networks' input size must be the representation's feature size (use make_learner)")
         self.actor_optimizer = optax.adam(agent.actor_learning_rate)
         self.critic_optimizer = optax.adam(agent.critic_learning_rate)
+        self.ae_optimizer = optax.adam(agent.ae_learning_rate)
+        self.actor_trains_ae = agent.ae_actor_gradient or agent.ae_paper_features
 
     def init(self, key: jax.Array) -> LearnerState:
+        key, ae_key = jax.random.split(key)
         actor_params, critic_params = self.networks.init(key)
+        ae_params = self.representation.init(ae_key)
         return LearnerState(
             actor_params,
             critic_params,
@@ -55,6 +72,8 @@ class Learner:
             jax.vmap(self.actor_optimizer.init)(actor_params),
             jax.vmap(self.critic_optimizer.init)(critic_params),
             jnp.zeros((), jnp.int32),
+            ae_params,
+            self.ae_optimizer.init(ae_params) if ae_params else (),
         )
 
     def update(self, state: LearnerState, buffer: replay_buffer.ReplayBufferState, key: jax.Array):
@@ -77,23 +96,58 @@ class Learner:
     def _update_group(self, state, buffer, key, actor_index, critic_start, critic_count: int, update_actor):
         """Critics [critic_start, +critic_count) on a fresh minibatch, then actor ``actor_index`` against
         critic ``actor_index``, then their targets (actor and targets only when ``update_actor``)."""
-        agent, nets = self.agent, self.networks
-        batch_key, noise_key = jax.random.split(key)
+        agent, nets, rep = self.agent, self.networks, self.representation
+        batch_key, noise_key, pair_key = jax.random.split(key, 3)
         batch = self._shard_batch(replay_buffer.sample(buffer, batch_key, agent.batch_size))
+        ae_params = state.ae_params
+        if rep.identity:
+            next_features = batch.next_obs
+
+            def features(ae):
+                return batch.obs
+        else:  # the same pairs reconstruct s and s'
+            pairs = rep.sample_pairs(buffer, pair_key, agent.batch_size)
+            next_features = jax.lax.stop_gradient(
+                rep.features(ae_params, state.critic_params, batch.next_obs, pairs, nets)
+            )
+
+            def features(ae):
+                return rep.features(ae, state.critic_params, batch.obs, pairs, nets)
+
         target_actor = member(take(state.target_actor_params, actor_index, 1), 0)
-        targets = losses.target_values(target_actor, state.target_critic_params, batch, noise_key, nets, agent)
+        targets = losses.target_values(
+            target_actor, state.target_critic_params, batch._replace(next_obs=next_features), noise_key, nets, agent
+        )
+
+        def critic_objective(critics, ae):
+            obs = features(ae) if agent.ae_critic_gradient else jax.lax.stop_gradient(features(ae))
+            return losses.critic_loss(critics, batch._replace(obs=obs), targets, nets)
 
         critics = take(state.critic_params, critic_start, critic_count)
         critic_opt = take(state.critic_opt_state, critic_start, critic_count)
-        (c_loss, q_mean), grads = jax.value_and_grad(losses.critic_loss, has_aux=True)(critics, batch, targets, nets)
+        (c_loss, q_mean), (grads, ae_grads) = jax.value_and_grad(critic_objective, argnums=(0, 1), has_aux=True)(
+            critics, ae_params
+        )
         updates, critic_opt = jax.vmap(self.critic_optimizer.update)(grads, critic_opt, critics)
         critics = optax.apply_updates(critics, updates)
         critic_params = put(state.critic_params, critic_start, critics)
 
+        def actor_objective(actor, ae):
+            obs = features(ae) if self.actor_trains_ae else jax.lax.stop_gradient(features(ae))
+            return losses.actor_loss(actor, scoring_critic, obs, nets)
+
         actor = member(take(state.actor_params, actor_index, 1), 0)
         actor_opt = member(take(state.actor_opt_state, actor_index, 1), 0)
         scoring_critic = member(take(critic_params, actor_index, 1), 0)
-        a_loss, a_grads = jax.value_and_grad(losses.actor_loss)(actor, scoring_critic, batch.obs, nets)
+        a_loss, (a_grads, ae_actor_grads) = jax.value_and_grad(actor_objective, argnums=(0, 1))(actor, ae_params)
+        log = {}
+        if ae_params:  # the autoencoder: reconstruction + the critic's (+ the actor's) gradients, own Adam
+            r_loss, r_grads = jax.value_and_grad(rep.reconstruction_loss)(ae_params, batch.obs)
+            actor_weight = update_actor.astype(jnp.float32) if self.actor_trains_ae else 0.0
+            ae_grads = jax.tree.map(lambda r, c, a: r + c + actor_weight * a, r_grads, ae_grads, ae_actor_grads)
+            ae_updates, ae_opt = self.ae_optimizer.update(ae_grads, state.ae_opt_state, ae_params)
+            state = state.replace(ae_params=optax.apply_updates(ae_params, ae_updates), ae_opt_state=ae_opt)
+            log["reconstruction_loss"] = r_loss
         a_updates, new_actor_opt = self.actor_optimizer.update(a_grads, actor_opt, actor)
         new_actor = optax.apply_updates(actor, a_updates)
         new_target_actor = soft_update(target_actor, new_actor, agent.tau)
@@ -115,7 +169,7 @@ class Learner:
             target_actor_params=put(state.target_actor_params, actor_index, stack1(new_target_actor)),
             target_critic_params=put(state.target_critic_params, critic_start, new_target_critics),
         )
-        log = {"critic_loss": c_loss, "actor_loss": a_loss, "q_mean": q_mean, "target_mean": jnp.mean(targets)}
+        log.update(critic_loss=c_loss, actor_loss=a_loss, q_mean=q_mean, target_mean=jnp.mean(targets))
         return state, {f"learner/{k}": v for k, v in log.items()}
 
     def _shard_batch(self, batch: replay_buffer.Transition) -> replay_buffer.Transition:
@@ -124,8 +178,10 @@ class Learner:
         spec = jax.sharding.NamedSharding(self.mesh, jax.sharding.PartitionSpec("data"))
         return jax.lax.with_sharding_constraint(batch, spec)
 
-    def policy(self, state: LearnerState, obs: jax.Array) -> jax.Array:
-        """Deterministic action for obs [..., O]: the best actor by its own critic (SD3)."""
+    def policy(self, state: LearnerState, obs: jax.Array, pairs=None) -> jax.Array:
+        """Deterministic action for obs [B, O]: the best actor by its own critic (SD3), on the
+        representation's features (``pairs``: from ``representation.sample_pairs``, with attention)."""
+        obs = self.representation.features(state.ae_params, state.critic_params, obs, pairs, self.networks)
         actions = self.networks.actors(state.actor_params, obs)  # [members, ..., A]
         if self.networks.num_actors == 1:
             return actions[0]
@@ -135,8 +191,15 @@ class Learner:
         best = jnp.argmax(scores, axis=0)  # [...]
         return jnp.take_along_axis(actions, best[None, ..., None], axis=0)[0]
 
-    def explore(self, state: LearnerState, obs: jax.Array, key: jax.Array) -> jax.Array:
+    def explore(self, state: LearnerState, obs: jax.Array, key: jax.Array, pairs=None) -> jax.Array:
         """The policy's action plus Gaussian exploration noise, clipped to the bounds."""
-        action = self.policy(state, obs)
+        action = self.policy(state, obs, pairs)
         noisy = action + self.agent.exploration_noise * jax.random.normal(key, action.shape)
         return jnp.clip(noisy, self.networks.actor.low, self.networks.actor.high)
+
+
+def make_learner(obs_size: int, action_size: int, agent, low: float, high: float, mesh=None) -> Learner:
+    """The learner an ``AgentConfig`` asks for, networks sized to its representation's features."""
+    representation = Representation(obs_size, agent)
+    networks = make_networks(representation.feature_size, action_size, agent, low, high)
+    return Learner(networks, agent, mesh, representation)

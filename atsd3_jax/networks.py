@@ -79,6 +79,28 @@ class Critic(nn.Module):
         return self.head(self.embed(obs), action)
 
 
+class Autoencoder(nn.Module):
+    """Encoder MLP to a small latent and decoder MLP back out (Table 2: 256-128-64-32-16 -> 3 -> 16-32-64)."""
+
+    out_size: int  # the observation size (reconstruction) or the paper code's feature width
+    encoder_hidden: Sequence[int] = (256, 128, 64, 32, 16)
+    latent_size: int = 3
+    decoder_hidden: Sequence[int] = (16, 32, 64)
+
+    def setup(self):
+        self.encoder = MLP(tuple(self.encoder_hidden), self.latent_size)
+        self.decoder = MLP(tuple(self.decoder_hidden), self.out_size)
+
+    def encode(self, obs):
+        return self.encoder(obs)
+
+    def decode(self, latent):
+        return self.decoder(latent)
+
+    def __call__(self, obs):
+        return self.decode(self.encode(obs))
+
+
 def init_stacked(module: nn.Module, key: jax.Array, size: int, *example) -> Params:
     """Parameters of ``size`` independently initialised members, stacked on a leading axis."""
     return jax.vmap(lambda k: module.init(k, *example))(jax.random.split(key, size))

@@ -28,8 +28,7 @@ import envs
 from atsd3_jax import replay_buffer as rb
 from atsd3_jax import sharding
 from atsd3_jax.config import Config
-from atsd3_jax.learner import Learner, LearnerState
-from atsd3_jax.networks import make_networks
+from atsd3_jax.learner import LearnerState, make_learner
 from atsd3_jax.watchdog import Watchdog
 from envs.mjx_env import State
 from envs.wrappers import VmapWrapper, wrap_for_training
@@ -63,8 +62,9 @@ class Trainer:
             **{"train.num_envs": train.num_envs, "train.buffer_capacity": train.buffer_capacity},
             **({"agent.batch_size": agent.batch_size} if self.mesh.size > 1 else {}),
         )
-        self.networks = make_networks(self.obs_size, self.action_size, agent, self.action_low, self.action_high)
-        self.learner = Learner(self.networks, agent, self.mesh if self.mesh.size > 1 else None)
+        mesh = self.mesh if self.mesh.size > 1 else None
+        self.learner = make_learner(self.obs_size, self.action_size, agent, self.action_low, self.action_high, mesh)
+        self.networks = self.learner.networks
         zeros_obs = jnp.zeros((self.obs_size,), jnp.float32)
         self.example = rb.Transition(zeros_obs, jnp.zeros((self.action_size,)), jnp.zeros(()), jnp.ones(()), zeros_obs)
         self.obs_dtype = jnp.dtype(train.buffer_obs_dtype)
@@ -138,10 +138,11 @@ class Trainer:
             return learner_state, jax.tree.map(lambda s: jnp.zeros(s.shape, s.dtype), empty_learner_metrics)
 
         def step(carry: TrainState, t):
-            key, k_act, k_random, k_update = jax.random.split(carry.key, 4)
+            key, k_act, k_random, k_update, k_pairs = jax.random.split(carry.key, 5)
             seen = env_steps + t * n
             obs = carry.env_state.obs
-            explore = self.learner.explore(carry.learner, obs, k_act)
+            pairs = self.learner.representation.sample_pairs(carry.buffer, k_pairs, n)
+            explore = self.learner.explore(carry.learner, obs, k_act, pairs)
             uniform = jax.random.uniform(k_random, explore.shape, minval=low, maxval=high)
             action = jnp.where(seen < train.warmup_transitions, uniform, explore)
             nxt = self.env.step(carry.env_state, action)
@@ -181,8 +182,9 @@ class Trainer:
         metrics["buffer_size"] = state.buffer.size
         return state, metrics
 
-    def _evaluate_one(self, learner_state: LearnerState, key: jax.Array) -> dict[str, jax.Array]:
-        """Deterministic episodes (the policy without noise), one per eval env, up to ``eval_steps``."""
+    def _evaluate_one(self, learner_state: LearnerState, buffer: rb.ReplayBufferState, key: jax.Array):
+        """Deterministic episodes (the policy without noise), one per eval env, up to ``eval_steps``;
+        with attention, the pairs come from ``buffer`` (fixed draws)."""
         e = self.config.train.eval_envs
         env_state = self.eval_env.reset(jax.random.split(key, e))
         zeros = jnp.zeros((e,))
@@ -193,7 +195,8 @@ class Trainer:
 
         def body(carry):
             env_state, ret, length, alive, t = carry
-            env_state = self.eval_env.step(env_state, self.learner.policy(learner_state, env_state.obs))
+            pairs = self.learner.representation.sample_pairs(buffer, jax.random.fold_in(key, t), e)
+            env_state = self.eval_env.step(env_state, self.learner.policy(learner_state, env_state.obs, pairs))
             reward = jnp.where(alive, env_state.reward, 0.0)
             ret, length = ret + reward, length + alive
             alive = alive & (env_state.done == 0) & jnp.isfinite(env_state.reward)
@@ -221,10 +224,10 @@ class Trainer:
         if self.config.train.eval_envs == 0:
             return {}
         keys = jax.vmap(lambda k: jax.random.fold_in(k, 1))(self.seed_keys())
-        return jax.device_get(self._evaluate(state.learner, keys))
+        return jax.device_get(self._evaluate(state.learner, state.buffer, keys))
 
-    def policy(self) -> Callable[[LearnerState, jax.Array], jax.Array]:
-        """The deterministic policy ``(learner_state, obs) -> action`` of one seed."""
+    def policy(self) -> Callable[..., jax.Array]:
+        """The deterministic policy ``(learner_state, obs, pairs=None) -> action`` of one seed."""
         return self.learner.policy
 
 

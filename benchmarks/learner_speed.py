@@ -1,12 +1,14 @@
 """Learner and training-chunk speed: SD3 / TD3 / DDPG updates per second at Table 2 sizes, the
 full training chunk's env steps per second, its compile time and the peak memory with a 5e6 buffer.
 
-Updates: batch 256, K 50, obs 339, act 22, hidden 256-128-64, Adam; one SD3 update = both halves,
-each with its own minibatch from a filled replay buffer (float16 obs). ``--updates`` updates run
-inside one compiled ``lax.scan``; each figure is the median of ``--repeats`` timings (the best is
-also written). With ``--torch PYTHON`` (an interpreter with torch, e.g. from the ``bench-torch``
-extra), the PyTorch peer (``torch_sd3_reference.py``, 2 threads) runs in the same session,
-alternating with the JAX timings, and the ratio is reported.
+Updates (``--algorithms``: sd3 td3 ddpg, and AT_SD3's at_sd3 = attention over n = 10 pairs per
+state + autoencoder, sd3_ae = autoencoder only): batch 256, K 50, obs 339, act 22, hidden
+256-128-64, Adam; one SD3 update = both halves, each with its own minibatch from a filled
+replay buffer (float16 obs). ``--updates`` updates run inside one compiled ``lax.scan``; each
+figure is the median of ``--repeats`` timings (the best is also written). With ``--torch
+PYTHON`` (an interpreter with torch, e.g. from the ``bench-torch`` extra), the PyTorch peer
+(``torch_sd3_reference.py``, 2 threads) runs in the same session, alternating with the JAX
+timings, and the ratio is reported.
 
     python benchmarks/learner_speed.py --torch .venv/bin/python --json benchmarks/results/learner_speed.json
 """
@@ -30,7 +32,7 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--updates", type=int, default=20, help="updates per compiled scan")
     parser.add_argument("--repeats", type=int, default=5)
-    parser.add_argument("--algorithms", nargs="+", default=["sd3", "td3", "ddpg"])
+    parser.add_argument("--algorithms", nargs="+", default=["sd3", "td3", "ddpg"], help="sd3 td3 ddpg at_sd3 sd3_ae")
     parser.add_argument("--devices", type=int, default=1, help="XLA host devices to shard the minibatch over")
     parser.add_argument("--torch", default=None, help="a Python with torch: run the PyTorch SD3 peer too")
     parser.add_argument("--chunk", action="store_true", help="also time the l2m2019 training chunk")
@@ -72,6 +74,9 @@ def main() -> int:
     print(f"\n{'':28s} {'median':>10s} {'best':>10s}")
     for name, median, best in rows:
         print(f"{name:28s} {median:10.2f} {best:10.2f}")
+    if "at_sd3" in rates and "sd3" in rates:
+        results["at_sd3_vs_sd3"] = results["at_sd3_updates_per_s"] / results["sd3_updates_per_s"]
+        print(f"AT_SD3 / SD3: {results['at_sd3_vs_sd3']:.2f}x (target >= 0.5x)")
     if torch_rates:
         print(f"SD3 JAX / PyTorch: {results['sd3_vs_torch']:.2f}x (target >= 5x)")
     if args.chunk:
@@ -87,6 +92,15 @@ def main() -> int:
     return 0
 
 
+VARIANTS = {
+    "sd3": {"algorithm": "sd3"},
+    "td3": {"algorithm": "td3"},
+    "ddpg": {"algorithm": "ddpg"},
+    "at_sd3": {"algorithm": "sd3", "attention": True, "attention_pairs": 10, "autoencoder": True},
+    "sd3_ae": {"algorithm": "sd3", "autoencoder": True},
+}
+
+
 def _median(xs):
     xs = sorted(xs)
     return xs[len(xs) // 2]
@@ -98,13 +112,12 @@ def _compiled_updates(algorithm: str, n: int, devices: int):
 
     from atsd3_jax import replay_buffer as rb
     from atsd3_jax.config import AgentConfig
-    from atsd3_jax.learner import Learner
-    from atsd3_jax.networks import make_networks
+    from atsd3_jax.learner import make_learner
     from atsd3_jax.sharding import make_mesh, replicated, split_axis
 
-    agent = AgentConfig(algorithm=algorithm)
+    agent = AgentConfig(**VARIANTS[algorithm])
     mesh = make_mesh(devices)
-    learner = Learner(make_networks(339, 22, agent, 0.0, 1.0), agent, mesh if mesh.size > 1 else None)
+    learner = make_learner(339, 22, agent, 0.0, 1.0, mesh if mesh.size > 1 else None)
     size = 100_000
     keys = jax.random.split(jax.random.PRNGKey(0), 4)
     data = rb.Transition(

@@ -163,16 +163,19 @@ def test_policy_acts_with_the_actor_its_critic_prefers():
     agent = _agent(algorithm="sd3")
     nets = make_networks(OBS, ACT, agent, 0.0, 1.0)
     learner = Learner(nets, agent)
-    state = learner.init(jax.random.PRNGKey(4))
-    obs = jax.random.normal(jax.random.PRNGKey(5), (32, OBS)) * 3
-    action = np.asarray(learner.policy(state, obs))
-    actions = np.asarray(nets.actors(state.actor_params, obs))
-    scores = np.stack(
-        [np.asarray(nets.critic.apply(member(state.critic_params, i), obs, actions[i])) for i in range(2)]
-    )
-    expected = np.where((scores[1] > scores[0])[:, None], actions[1], actions[0])
-    np.testing.assert_allclose(action, expected, rtol=1e-6)
-    assert 0 < int((scores[1] > scores[0]).sum()) < 32  # both actors get picked somewhere
+    mixed = 0
+    for seed in range(6):
+        state = learner.init(jax.random.PRNGKey(seed))
+        obs = jax.random.normal(jax.random.PRNGKey(100 + seed), (64, OBS)) * 3
+        action = np.asarray(learner.policy(state, obs))
+        actions = np.asarray(nets.actors(state.actor_params, obs))
+        scores = np.stack(
+            [np.asarray(nets.critic.apply(member(state.critic_params, i), obs, actions[i])) for i in range(2)]
+        )
+        expected = np.where((scores[1] > scores[0])[:, None], actions[1], actions[0])
+        np.testing.assert_allclose(action, expected, rtol=1e-6)
+        mixed += 0 < int((scores[1] > scores[0]).sum()) < 64  # both actors picked for this init
+    assert mixed >= 1
     noisy = np.asarray(learner.explore(state, obs, jax.random.PRNGKey(6)))
     assert noisy.min() >= 0.0 and noisy.max() <= 1.0 and not np.allclose(noisy, action)
 

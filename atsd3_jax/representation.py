@@ -1,0 +1,88 @@
+"""What actor and critic see: the observation, AT_SD3's reconstructed state s'', and/or the
+autoencoder's features phi(.) (Li et al. 2023 Sec. 6.2; SPEC.md "Agent").
+
+``Representation.features(ae_params, critic_params, obs, pairs)`` is used the same way for acting
+and for the learner's s and s'. With attention, pairs (s_j, u_j) from the replay buffer are
+scored by a critic on the raw states' features, Q_c(phi(s), u_j) (gradient stopped by default),
+and s'' = s + sum_j w_j s_j; with the autoencoder, the features are the latent phi(s'') (or, in
+the paper code's reading, a 100-wide decoder output of it). With neither, features = obs and
+nothing is added to the computation.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+from atsd3_jax import attention
+from atsd3_jax import replay_buffer as rb
+from atsd3_jax.networks import Autoencoder, Params, SD3Networks, member
+
+
+class Representation:
+    """Static description (sizes and switches); its parameters live in ``LearnerState.ae_params``."""
+
+    def __init__(self, obs_size: int, agent):
+        self.agent = agent
+        self.obs_size = obs_size
+        self.attention = agent.attention
+        self.autoencoder = (
+            Autoencoder(
+                agent.ae_paper_feature_size if agent.ae_paper_features else obs_size,
+                tuple(agent.ae_encoder_hidden),
+                agent.ae_latent_size,
+                tuple(agent.ae_decoder_hidden),
+            )
+            if agent.autoencoder
+            else None
+        )
+        self.feature_size = agent.feature_size_override or obs_size
+
+    @property
+    def identity(self) -> bool:
+        return not self.attention and self.autoencoder is None
+
+    def init(self, key: jax.Array) -> Params:
+        if self.autoencoder is None:
+            return {}
+        return self.autoencoder.init(key, jnp.zeros((1, self.obs_size)))
+
+    def encode(self, ae_params: Params, obs: jax.Array) -> jax.Array:
+        """phi(obs): the latent, the paper code's decoder output, or obs itself."""
+        if self.autoencoder is None:
+            return obs
+        if self.agent.ae_paper_features:
+            return self.autoencoder.apply(ae_params, obs)
+        return self.autoencoder.apply(ae_params, obs, method=Autoencoder.encode)
+
+    def reconstruction_loss(self, ae_params: Params, obs: jax.Array) -> jax.Array:
+        """Mean squared error of decode(encode(s)) against s (0 where there is nothing to reconstruct)."""
+        if self.autoencoder is None or self.agent.ae_paper_features:
+            return jnp.zeros(())
+        return jnp.mean((self.autoencoder.apply(ae_params, obs) - obs) ** 2)
+
+    def sample_pairs(self, buffer: rb.ReplayBufferState, key: jax.Array, batch_size: int):
+        """The (s_j, u_j) pairs for a batch of states (None without attention)."""
+        if not self.attention:
+            return None
+        per_state = None if self.agent.attention_shared_pairs else batch_size
+        return attention.sample_pairs(buffer, key, self.agent.attention_pairs, per_state)
+
+    def features(self, ae_params: Params, critic_params: Params, obs: jax.Array, pairs, networks: SD3Networks):
+        """phi(s'') for obs [B, O]; ``critic_params`` are all critics (stacked), ``pairs`` from ``sample_pairs``."""
+        if self.attention:
+            scorer = member(critic_params, self.agent.attention_critic)
+
+            def score(states, actions):  # Q_c(phi(s), u_j): [B, n]
+                return networks.critic.apply(scorer, self.encode(ae_params, states)[:, None, :], actions)
+
+            pair_obs, pair_actions = pairs
+            obs = attention.reconstruct(
+                obs,
+                pair_obs,
+                pair_actions,
+                score,
+                self.agent.attention_temperature,
+                self.agent.attention_stop_gradient,
+            ).obs
+        return self.encode(ae_params, obs)

@@ -1,0 +1,146 @@
+"""AT_SD3's parts inside the learner: attention and autoencoder features, where gradients flow."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+import pytest
+
+from atsd3_jax import replay_buffer as rb
+from atsd3_jax.config import AgentConfig
+from atsd3_jax.learner import make_learner
+from atsd3_jax.representation import Representation
+
+OBS, ACT = 6, 2
+
+
+def _agent(**kw):
+    small = {"actor_hidden": (16,), "critic_hidden": (16,), "ae_encoder_hidden": (16, 8), "ae_decoder_hidden": (8,)}
+    return AgentConfig(batch_size=32, **{**small, **kw})
+
+
+@pytest.fixture(scope="module")
+def buffer():
+    n = 128
+    k = jax.random.split(jax.random.PRNGKey(0), 4)
+    data = rb.Transition(
+        jax.random.normal(k[0], (n, OBS)), jax.random.uniform(k[1], (n, ACT)), jax.random.normal(k[2], (n,)),
+        jnp.ones((n,)), jax.random.normal(k[3], (n, OBS)),
+    )  # fmt: skip
+    return rb.add(rb.init(n, jax.tree.map(lambda x: x[0], data), obs_dtype=jnp.float32), data)
+
+
+def test_feature_sizes():
+    assert make_learner(OBS, ACT, _agent(), 0, 1).networks.critic.obs_size == OBS
+    assert make_learner(OBS, ACT, _agent(autoencoder=True), 0, 1).networks.critic.obs_size == 3
+    paper = _agent(autoencoder=True, ae_paper_features=True)
+    assert make_learner(OBS, ACT, paper, 0, 1).networks.critic.obs_size == 100
+
+
+def test_reconstruction_loss_falls_on_a_fixed_batch(buffer):
+    rep = Representation(OBS, _agent(autoencoder=True, ae_latent_size=3))
+    params = rep.init(jax.random.PRNGKey(1))
+    obs = buffer.data.obs[:64]
+    opt = optax.adam(1e-2)
+    opt_state = opt.init(params)
+
+    @jax.jit
+    def step(params, opt_state):
+        loss, grads = jax.value_and_grad(rep.reconstruction_loss)(params, obs)
+        updates, opt_state = opt.update(grads, opt_state, params)
+        return optax.apply_updates(params, updates), opt_state, loss
+
+    losses = []
+    for _ in range(300):
+        params, opt_state, loss = step(params, opt_state)
+        losses.append(float(loss))
+    assert losses[-1] < 0.6 * losses[0], (losses[0], losses[-1])
+
+
+def _ae_step_on_reconstruction_only(learner, state, buffer, key):
+    """What the autoencoder becomes if only its reconstruction loss trains it (TD3: one group)."""
+    batch_key = jax.random.split(key, 3)[0]
+    obs = rb.sample(buffer, batch_key, learner.agent.batch_size).obs
+    grads = jax.grad(learner.representation.reconstruction_loss)(state.ae_params, obs)
+    updates, _ = learner.ae_optimizer.update(grads, state.ae_opt_state, state.ae_params)
+    return optax.apply_updates(state.ae_params, updates)
+
+
+@pytest.mark.parametrize("critic_gradient", [False, True])
+def test_actor_gradient_never_reaches_the_encoder_and_the_critic_only_when_asked(buffer, critic_gradient):
+    agent = _agent(algorithm="td3", autoencoder=True, attention=True, ae_critic_gradient=critic_gradient)
+    learner = make_learner(OBS, ACT, agent, 0.0, 1.0)
+    state = learner.init(jax.random.PRNGKey(2))
+    key = jax.random.PRNGKey(3)
+    new, metrics = jax.jit(learner.update)(state, buffer, key)
+    assert float(metrics["learner/reconstruction_loss"]) > 0
+    expected = _ae_step_on_reconstruction_only(learner, state, buffer, key)
+    same = all(
+        np.allclose(np.asarray(a), np.asarray(b), rtol=1e-5, atol=1e-7)
+        for a, b in zip(jax.tree.leaves(new.ae_params), jax.tree.leaves(expected), strict=True)
+    )
+    assert same == (not critic_gradient)  # the actor's gradient is never in it; the critic's only if asked
+
+
+def test_paper_features_train_through_the_actor(buffer):
+    agent = _agent(algorithm="td3", autoencoder=True, ae_paper_features=True, ae_critic_gradient=False)
+    learner = make_learner(OBS, ACT, agent, 0.0, 1.0)
+    state = learner.init(jax.random.PRNGKey(2))
+    new, metrics = jax.jit(learner.update)(state, buffer, jax.random.PRNGKey(3))
+    assert float(metrics["learner/reconstruction_loss"]) == 0.0  # no reconstruction target in that reading
+    moved = [
+        not np.array_equal(a, b)
+        for a, b in zip(jax.tree.leaves(state.ae_params), jax.tree.leaves(new.ae_params), strict=True)
+    ]
+    assert all(moved)  # the actor's gradient is what trains it
+
+
+def test_attention_acting_uses_the_pairs(buffer):
+    agent = _agent(algorithm="sd3", attention=True, attention_temperature=0.5)
+    learner = make_learner(OBS, ACT, agent, 0.0, 1.0)
+    state = learner.init(jax.random.PRNGKey(4))
+    obs = jax.random.normal(jax.random.PRNGKey(5), (8, OBS))
+    pairs_a = learner.representation.sample_pairs(buffer, jax.random.PRNGKey(6), 8)
+    pairs_b = learner.representation.sample_pairs(buffer, jax.random.PRNGKey(7), 8)
+    a, b = learner.policy(state, obs, pairs_a), learner.policy(state, obs, pairs_b)
+    assert a.shape == (8, ACT) and not np.allclose(np.asarray(a), np.asarray(b))
+    per_state = make_learner(OBS, ACT, _agent(attention=True, attention_shared_pairs=False), 0.0, 1.0)
+    pairs = per_state.representation.sample_pairs(buffer, jax.random.PRNGKey(6), 8)
+    assert pairs[0].shape == (8, 10, OBS)
+    assert per_state.policy(per_state.init(jax.random.PRNGKey(4)), obs, pairs).shape == (8, ACT)
+    _, metrics = jax.jit(learner.update)(state, buffer, jax.random.PRNGKey(8))
+    assert all(np.isfinite(float(v)) for v in metrics.values())
+
+
+# ----- training with the AT_SD3 parts (measured learning curves: benchmarks/RESULTS.md section 5)
+@pytest.mark.parametrize("preset", ["at_sd3", "sd3_ae"])
+def test_trains_on_the_pendulum_without_nan(preset):
+    from pathlib import Path
+
+    from test_train import PENDULUM
+
+    from atsd3_jax import load_config
+    from atsd3_jax.train import train
+
+    configs = Path(__file__).resolve().parents[1] / "configs"
+    overrides = {**PENDULUM, "train.total_env_steps": 6400, "train.eval_every_chunks": 2}
+    result = train(load_config(configs / f"{preset}.yaml", overrides), progress=lambda r: None)
+    for record in result.history:
+        assert all(np.all(np.isfinite(v)) for v in record.values() if isinstance(v, float | list)), record
+    assert result.history[-1]["learner/reconstruction_loss"] > 0
+    assert all(np.all(np.isfinite(x)) for x in jax.tree.leaves(jax.device_get(result.state.learner)))
+    assert result.trainer.networks.critic.obs_size == 3  # actor and critic see the 3-d latent
+
+
+def test_smoke_preset_trains_the_leg_without_nan():
+    from pathlib import Path
+
+    from atsd3_jax import load_config
+    from atsd3_jax.train import train
+
+    config = load_config(Path(__file__).resolve().parents[1] / "configs" / "smoke.yaml", {"train.eval_envs": 0})
+    result = train(config, progress=lambda r: None)
+    assert len(result.history) == 4 and result.history[-1]["updates"] == 10
+    for record in result.history:
+        assert all(np.isfinite(v) for v in record.values() if isinstance(v, float)), record
+    assert all(np.all(np.isfinite(x)) for x in jax.tree.leaves(jax.device_get(result.state.learner)))
