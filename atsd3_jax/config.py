@@ -58,6 +58,13 @@ class AgentConfig:
     ae_paper_features: bool = False  # the paper code's reading: features = a 100-wide decoder output, no
     ae_paper_feature_size: int = 100  # reconstruction loss, trained through the actor (and critic, as above)
 
+    # parameter-space noise (Sec. 4.4, Plappert et al. 2017) instead of Gaussian action noise
+    param_noise: bool = False
+    param_noise_sigma: float = 1.55  # initial sigma (Table 2)
+    param_noise_delta: float = 0.001  # desired action distance
+    param_noise_alpha: float = 1.05  # adaptation coefficient
+    param_noise_interval: int = 100  # env steps between adaptations (and fresh per-env perturbations)
+
     @property
     def feature_size_override(self) -> int | None:
         """Size of what actor and critic see when the autoencoder is on (None: the observation)."""
@@ -185,6 +192,10 @@ def validate(config: Config) -> None:
         ("agent.ae_latent_size", a.ae_latent_size >= 1, ">= 1"),
         ("agent.ae_learning_rate", a.ae_learning_rate > 0, "> 0"),
         ("agent.ae_paper_feature_size", a.ae_paper_feature_size >= 1, ">= 1"),
+        ("agent.param_noise_sigma", a.param_noise_sigma > 0, "> 0"),
+        ("agent.param_noise_delta", a.param_noise_delta > 0, "> 0"),
+        ("agent.param_noise_alpha", a.param_noise_alpha > 1, "> 1"),
+        ("agent.param_noise_interval", a.param_noise_interval >= 1, ">= 1"),
         ("train.num_envs", t.num_envs >= 1, ">= 1"),
         ("train.total_env_steps", t.total_env_steps >= 0, ">= 0"),
         ("train.steps_per_chunk", t.steps_per_chunk >= 1, ">= 1"),

@@ -181,14 +181,27 @@ class Learner:
     def policy(self, state: LearnerState, obs: jax.Array, pairs=None) -> jax.Array:
         """Deterministic action for obs [B, O]: the best actor by its own critic (SD3), on the
         representation's features (``pairs``: from ``representation.sample_pairs``, with attention)."""
-        obs = self.representation.features(state.ae_params, state.critic_params, obs, pairs, self.networks)
-        actions = self.networks.actors(state.actor_params, obs)  # [members, ..., A]
+        features = self.representation.features(state.ae_params, state.critic_params, obs, pairs, self.networks)
+        return self._best_action(state.actor_params, state.critic_params, features)
+
+    def perturbed_policy(self, state: LearnerState, env_actor_params: Params, obs: jax.Array, pairs=None):
+        """Per-env actors (parameter-space noise): env b acts with ``env_actor_params[b]`` (stacked
+        members), scored by the clean critics. obs [B, O] -> [B, A]."""
+        features = self.representation.features(state.ae_params, state.critic_params, obs, pairs, self.networks)
+
+        def one(actor_params, feature):
+            return self._best_action(actor_params, state.critic_params, feature[None])[0]
+
+        return jax.vmap(one)(env_actor_params, features)
+
+    def _best_action(self, actor_params: Params, critic_params: Params, features: jax.Array) -> jax.Array:
+        actions = self.networks.actors(actor_params, features)  # [members, B, A]
         if self.networks.num_actors == 1:
             return actions[0]
         scores = self.networks.critics_paired(
-            member(state.critic_params, slice(0, self.networks.num_actors)), obs, actions
+            member(critic_params, slice(0, self.networks.num_actors)), features, actions
         )
-        best = jnp.argmax(scores, axis=0)  # [...]
+        best = jnp.argmax(scores, axis=0)  # [B]
         return jnp.take_along_axis(actions, best[None, ..., None], axis=0)[0]
 
     def explore(self, state: LearnerState, obs: jax.Array, key: jax.Array, pairs=None) -> jax.Array:

@@ -10,8 +10,16 @@ from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
+from flax import struct
 
 from atsd3_jax.networks import Params
+
+
+@struct.dataclass
+class ParamNoiseState:
+    sigma: jax.Array  # [] the current perturbation scale
+    env_actor_params: Params  # [num_envs, num_actors, ...]: each env's perturbed actors
+    distance: jax.Array  # [] the last measured action distance
 
 
 def perturb(params: Params, key: jax.Array, sigma: jax.Array) -> Params:
@@ -36,3 +44,13 @@ def action_distance(clean: jax.Array, perturbed: jax.Array) -> jax.Array:
 def adapt_sigma(sigma: jax.Array, distance: jax.Array, desired: float = 0.001, coefficient: float = 1.05):
     """Shrink sigma when the perturbed policy strays further than ``desired``, grow it otherwise."""
     return jnp.where(distance > desired, sigma / coefficient, sigma * coefficient)
+
+
+def redraw(actor_params: Params, key: jax.Array, num_envs: int, sigma: jax.Array) -> Params:
+    """A fresh perturbation of the (stacked) actors for each env: [num_envs, members, ...]."""
+    return jax.vmap(lambda k: perturb(actor_params, k, sigma))(jax.random.split(key, num_envs))
+
+
+def init(actor_params: Params, key: jax.Array, num_envs: int, sigma: float) -> ParamNoiseState:
+    sigma = jnp.asarray(sigma, jnp.float32)
+    return ParamNoiseState(sigma, redraw(actor_params, key, num_envs, sigma), jnp.zeros((), jnp.float32))

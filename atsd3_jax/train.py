@@ -25,8 +25,8 @@ import numpy as np
 from flax import struct
 
 import envs
+from atsd3_jax import param_noise, sharding
 from atsd3_jax import replay_buffer as rb
-from atsd3_jax import sharding
 from atsd3_jax.config import Config
 from atsd3_jax.learner import LearnerState, make_learner
 from atsd3_jax.watchdog import Watchdog
@@ -42,6 +42,7 @@ class TrainState:
     buffer: rb.ReplayBufferState
     env_state: State
     key: jax.Array
+    noise: param_noise.ParamNoiseState | None = None  # with agent.param_noise: per-env perturbed actors
 
 
 class Trainer:
@@ -100,10 +101,13 @@ class Trainer:
             return jax.tree.map(lambda x: sharding.split_axis(mesh, 1, x.ndim), tree)
 
         rep = jax.tree.map(lambda _: sharding.replicated(mesh), abstract)
-        return rep.replace(
+        out = rep.replace(
             env_state=split(abstract.env_state),
             buffer=rep.buffer.replace(data=split(abstract.buffer.data)),
         )
+        if abstract.noise is not None:
+            out = out.replace(noise=rep.noise.replace(env_actor_params=split(abstract.noise.env_actor_params)))
+        return out
 
     def seed_keys(self) -> jax.Array:
         base = jax.random.PRNGKey(self.config.train.seed)
@@ -112,12 +116,17 @@ class Trainer:
     # ----- one seed ----------------------------------------------------------------------------
     def _init_one(self, key: jax.Array) -> TrainState:
         k_learner, k_env, k_run = jax.random.split(jax.random.fold_in(key, 0), 3)
-        n = self.config.train.num_envs
+        n, agent = self.config.train.num_envs, self.config.agent
+        learner = self.learner.init(k_learner)
+        noise = None
+        if agent.param_noise:
+            noise = param_noise.init(learner.actor_params, jax.random.fold_in(key, 2), n, agent.param_noise_sigma)
         return TrainState(
-            self.learner.init(k_learner),
+            learner,
             rb.init(self.config.train.buffer_capacity, self.example, self.obs_dtype),
             self.env.reset(jax.random.split(k_env, n)),
             k_run,
+            noise,
         )
 
     def _chunk_one(self, state: TrainState, env_steps: jax.Array):
@@ -142,7 +151,12 @@ class Trainer:
             seen = env_steps + t * n
             obs = carry.env_state.obs
             pairs = self.learner.representation.sample_pairs(carry.buffer, k_pairs, n)
-            explore = self.learner.explore(carry.learner, obs, k_act, pairs)
+            noise = carry.noise
+            if noise is None:
+                explore = self.learner.explore(carry.learner, obs, k_act, pairs)
+            else:
+                noise = self._adapt_noise(carry.learner, noise, obs, pairs, seen // n, jax.random.fold_in(k_act, 1))
+                explore = self.learner.perturbed_policy(carry.learner, noise.env_actor_params, obs, pairs)
             uniform = jax.random.uniform(k_random, explore.shape, minval=low, maxval=high)
             action = jnp.where(seen < train.warmup_transitions, uniform, explore)
             nxt = self.env.step(carry.env_state, action)
@@ -163,7 +177,10 @@ class Trainer:
                 **{k: jnp.mean(v) for k, v in nxt.metrics.items()},
                 **learner_metrics,
             }
-            return TrainState(learner_state, buffer, nxt, key), log
+            if noise is not None:
+                log["param_noise/sigma"] = noise.sigma
+                log["param_noise/distance"] = noise.distance
+            return TrainState(learner_state, buffer, nxt, key, noise), log
 
         state, logs = jax.lax.scan(step, state, jnp.arange(train.steps_per_chunk, dtype=jnp.int32))
         updated = jnp.sum(logs["updated"])
@@ -177,10 +194,26 @@ class Trainer:
         for k, v in logs.items():
             if k.startswith("learner/"):
                 metrics[k] = jnp.sum(v * logs["updated"]) / jnp.maximum(updated, 1)
-            elif k.startswith("reward"):
+            elif k.startswith(("reward", "param_noise")):
                 metrics[k] = jnp.mean(v)
         metrics["buffer_size"] = state.buffer.size
         return state, metrics
+
+    def _adapt_noise(self, learner_state, noise, obs, pairs, step_index, key):
+        """Every ``param_noise_interval`` env steps: measure the action distance between the clean
+        and the perturbed actors on the current states, adapt sigma, draw fresh perturbations."""
+        agent = self.config.agent
+
+        def adapt(noise):
+            clean = self.learner.policy(learner_state, obs, pairs)
+            perturbed = self.learner.perturbed_policy(learner_state, noise.env_actor_params, obs, pairs)
+            distance = param_noise.action_distance(clean, perturbed)
+            sigma = param_noise.adapt_sigma(noise.sigma, distance, agent.param_noise_delta, agent.param_noise_alpha)
+            fresh = param_noise.redraw(learner_state.actor_params, key, self.config.train.num_envs, sigma)
+            return param_noise.ParamNoiseState(sigma, fresh, distance)
+
+        due = (step_index > 0) & (step_index % agent.param_noise_interval == 0)
+        return jax.lax.cond(due, adapt, lambda noise: noise, noise)
 
     def _evaluate_one(self, learner_state: LearnerState, buffer: rb.ReplayBufferState, key: jax.Array):
         """Deterministic episodes (the policy without noise), one per eval env, up to ``eval_steps``;

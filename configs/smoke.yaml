@@ -4,6 +4,9 @@ agent:
   algorithm: sd3
   attention: true
   autoencoder: true
+  actor_layer_norm: true
+  param_noise: true
+  param_noise_interval: 5
   batch_size: 32
   actor_hidden: [64, 64]
   critic_hidden: [64, 64]

@@ -132,13 +132,19 @@ def test_trains_on_the_pendulum_without_nan(preset):
     assert result.trainer.networks.critic.obs_size == 3  # actor and critic see the 3-d latent
 
 
-def test_smoke_preset_trains_the_leg_without_nan():
+SD3_AE = {"agent.attention": False, "agent.param_noise": False, "agent.actor_layer_norm": False}
+
+
+@pytest.mark.parametrize("variant", ["at_sd3", "sd3_ae"])
+def test_smoke_preset_trains_the_leg_without_nan(variant):
     from pathlib import Path
 
     from atsd3_jax import load_config
     from atsd3_jax.train import train
 
-    config = load_config(Path(__file__).resolve().parents[1] / "configs" / "smoke.yaml", {"train.eval_envs": 0})
+    overrides = {"train.eval_envs": 0, **(SD3_AE if variant == "sd3_ae" else {})}
+    config = load_config(Path(__file__).resolve().parents[1] / "configs" / "smoke.yaml", overrides)
+    assert config.agent.autoencoder and config.agent.attention == (variant == "at_sd3")
     result = train(config, progress=lambda r: None)
     assert len(result.history) == 4 and result.history[-1]["updates"] == 10
     for record in result.history:

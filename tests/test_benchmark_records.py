@@ -38,3 +38,8 @@ def test_learner_speed_records_every_variant():
 def test_sd3_update_speed_target():
     """Issue 4: SD3 updates/s at Table 2 sizes at least 5x the PyTorch peer, side by side."""
     assert _load("learner_speed.json")["sd3_vs_torch"] >= 5.0
+
+
+def test_at_sd3_update_speed_target():
+    """Issue 5: AT_SD3 (attention over 10 pairs per state at batch 256) at least 0.5x plain SD3."""
+    assert _load("learner_speed_at_sd3.json")["at_sd3_vs_sd3"] >= 0.5

@@ -17,6 +17,7 @@ def test_presets_load(name):
     assert config.agent.algorithm == expected
     assert config.agent.attention == (name in ("at_sd3", "smoke"))
     assert config.agent.autoencoder == (name in ("at_sd3", "sd3_ae", "smoke"))
+    assert config.agent.param_noise == config.agent.actor_layer_norm == (name in ("at_sd3", "smoke"))
 
 
 def test_overrides_win_over_the_file_and_defaults_stay_table2():
