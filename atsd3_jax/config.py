@@ -66,13 +66,6 @@ class AgentConfig:
     param_noise_interval: int = 100  # env steps between adaptations (and fresh per-env perturbations)
 
     @property
-    def feature_size_override(self) -> int | None:
-        """Size of what actor and critic see when the autoencoder is on (None: the observation)."""
-        if not self.autoencoder:
-            return None
-        return self.ae_paper_feature_size if self.ae_paper_features else self.ae_latent_size
-
-    @property
     def num_actors(self) -> int:
         return 2 if self.algorithm == "sd3" else 1
 

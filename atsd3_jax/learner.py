@@ -100,51 +100,54 @@ class Learner:
         batch_key, noise_key, pair_key = jax.random.split(key, 3)
         batch = self._shard_batch(replay_buffer.sample(buffer, batch_key, agent.batch_size))
         ae_params = state.ae_params
+        features_vjp = None
         if rep.identity:
-            next_features = batch.next_obs
-
-            def features(ae):
-                return batch.obs
-        else:  # the same pairs reconstruct s and s'
+            obs_features, next_features = batch.obs, batch.next_obs
+        else:  # the same pairs reconstruct s and s'; features of s computed once, pulled back once
             pairs = rep.sample_pairs(buffer, pair_key, agent.batch_size)
             next_features = jax.lax.stop_gradient(
                 rep.features(ae_params, state.critic_params, batch.next_obs, pairs, nets)
             )
-
-            def features(ae):
-                return rep.features(ae, state.critic_params, batch.obs, pairs, nets)
+            obs_features, features_vjp = jax.vjp(
+                lambda ae: rep.features(ae, state.critic_params, batch.obs, pairs, nets), ae_params
+            )
+        trains_ae = bool(ae_params)  # then the losses' gradients w.r.t. the features are needed
+        argnums = (0, 1) if trains_ae else 0
 
         target_actor = member(take(state.target_actor_params, actor_index, 1), 0)
         targets = losses.target_values(
             target_actor, state.target_critic_params, batch._replace(next_obs=next_features), noise_key, nets, agent
         )
 
-        def critic_objective(critics, ae):
-            obs = features(ae) if agent.ae_critic_gradient else jax.lax.stop_gradient(features(ae))
+        def critic_objective(critics, obs):
             return losses.critic_loss(critics, batch._replace(obs=obs), targets, nets)
 
         critics = take(state.critic_params, critic_start, critic_count)
         critic_opt = take(state.critic_opt_state, critic_start, critic_count)
-        (c_loss, q_mean), (grads, ae_grads) = jax.value_and_grad(critic_objective, argnums=(0, 1), has_aux=True)(
-            critics, ae_params
-        )
+        (c_loss, q_mean), grads = jax.value_and_grad(critic_objective, argnums, has_aux=True)(critics, obs_features)
+        grads, d_obs_critic = grads if trains_ae else (grads, None)
         updates, critic_opt = jax.vmap(self.critic_optimizer.update)(grads, critic_opt, critics)
         critics = optax.apply_updates(critics, updates)
         critic_params = put(state.critic_params, critic_start, critics)
 
-        def actor_objective(actor, ae):
-            obs = features(ae) if self.actor_trains_ae else jax.lax.stop_gradient(features(ae))
+        def actor_objective(actor, obs):
             return losses.actor_loss(actor, scoring_critic, obs, nets)
 
         actor = member(take(state.actor_params, actor_index, 1), 0)
         actor_opt = member(take(state.actor_opt_state, actor_index, 1), 0)
         scoring_critic = member(take(critic_params, actor_index, 1), 0)
-        a_loss, (a_grads, ae_actor_grads) = jax.value_and_grad(actor_objective, argnums=(0, 1))(actor, ae_params)
+        a_loss, a_grads = jax.value_and_grad(actor_objective, argnums)(actor, obs_features)
+        a_grads, d_obs_actor = a_grads if trains_ae else (a_grads, None)
         log = {}
-        if ae_params:  # the autoencoder: reconstruction + the critic's (+ the actor's) gradients, own Adam
+        if trains_ae:  # the autoencoder: reconstruction + the critic's (+ the actor's) gradients, own Adam
             r_loss, r_grads = jax.value_and_grad(rep.reconstruction_loss)(ae_params, batch.obs)
-            actor_weight = update_actor.astype(jnp.float32) if self.actor_trains_ae else 0.0
-            ae_grads = jax.tree.map(lambda r, c, a: r + c + actor_weight * a, r_grads, ae_grads, ae_actor_grads)
+            d_obs = jnp.zeros_like(obs_features)
+            if agent.ae_critic_gradient:
+                d_obs = d_obs + d_obs_critic
+            if self.actor_trains_ae:
+                d_obs = d_obs + update_actor.astype(jnp.float32) * d_obs_actor
+            (feature_grads,) = features_vjp(d_obs)
+            ae_grads = jax.tree.map(jnp.add, r_grads, feature_grads)
             ae_updates, ae_opt = self.ae_optimizer.update(ae_grads, state.ae_opt_state, ae_params)
             state = state.replace(ae_params=optax.apply_updates(ae_params, ae_updates), ae_opt_state=ae_opt)
             log["reconstruction_loss"] = r_loss

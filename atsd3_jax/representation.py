@@ -26,17 +26,14 @@ class Representation:
         self.agent = agent
         self.obs_size = obs_size
         self.attention = agent.attention
-        self.autoencoder = (
-            Autoencoder(
-                agent.ae_paper_feature_size if agent.ae_paper_features else obs_size,
-                tuple(agent.ae_encoder_hidden),
-                agent.ae_latent_size,
-                tuple(agent.ae_decoder_hidden),
+        self.autoencoder = None
+        self.feature_size = obs_size  # what actor and critic see
+        if agent.autoencoder:
+            out = agent.ae_paper_feature_size if agent.ae_paper_features else obs_size
+            self.autoencoder = Autoencoder(
+                out, tuple(agent.ae_encoder_hidden), agent.ae_latent_size, tuple(agent.ae_decoder_hidden)
             )
-            if agent.autoencoder
-            else None
-        )
-        self.feature_size = agent.feature_size_override or obs_size
+            self.feature_size = out if agent.ae_paper_features else agent.ae_latent_size
 
     @property
     def identity(self) -> bool:

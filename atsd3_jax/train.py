@@ -69,7 +69,7 @@ class Trainer:
         zeros_obs = jnp.zeros((self.obs_size,), jnp.float32)
         self.example = rb.Transition(zeros_obs, jnp.zeros((self.action_size,)), jnp.zeros(()), jnp.ones(()), zeros_obs)
         self.obs_dtype = jnp.dtype(train.buffer_obs_dtype)
-        self.eval_steps = train.eval_max_steps or int(getattr(base_env, "episode_steps", 1000))
+        self.eval_steps = train.eval_max_steps or base_env.episode_steps
         self.update_start = max(train.warmup_transitions, agent.batch_size)
 
         shardings = self.state_shardings()

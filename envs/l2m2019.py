@@ -201,14 +201,6 @@ class L2M2019Env(MjxEnv):
         return self.physics.mjx_model
 
     @property
-    def dt(self) -> float:
-        return self.config.ctrl_dt
-
-    @property
-    def episode_steps(self) -> int:
-        return self.config.episode_steps
-
-    @property
     def observation_size(self) -> int:
         return MAP_SIZE + BODY_OBS_SIZE
 

@@ -63,9 +63,14 @@ class MjxEnv(abc.ABC):
     def mjx_model(self) -> mjx.Model: ...
 
     @property
-    @abc.abstractmethod
     def dt(self) -> float:
-        """Control step in seconds."""
+        """Control step in seconds (the config's ``ctrl_dt``)."""
+        return self.config.ctrl_dt
+
+    @property
+    def episode_steps(self) -> int:
+        """Steps before truncation (the config's ``episode_steps``)."""
+        return self.config.episode_steps
 
     @property
     def observation_size(self) -> int:

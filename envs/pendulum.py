@@ -109,14 +109,6 @@ class PendulumEnv(MjxEnv):
         return 1
 
     @property
-    def dt(self) -> float:
-        return self.config.ctrl_dt
-
-    @property
-    def episode_steps(self) -> int:
-        return self.config.episode_steps
-
-    @property
     def mj_model(self) -> mujoco.MjModel:
         if self._mj_model is None:
             self._mj_model = mujoco.MjModel.from_xml_string(_MJCF)
