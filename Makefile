@@ -12,9 +12,12 @@ $(BIN)/.installed: pyproject.toml
 .PHONY: install train test lint fidelity
 install: $(BIN)/.installed
 
-# The main job. Training arrives with the learner issues; until then this runs the model
-# fidelity report (MJCF leg vs OpenSim).
+# The main job: the default training run (AT_SD3 on the leg, about 30 min on 2 CPU cores),
+# written to runs/default-<time>/.
 train: install
+	$(BIN)/atsd3 train
+
+fidelity: install
 	$(BIN)/atsd3 fidelity
 
 test: install

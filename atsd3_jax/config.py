@@ -8,6 +8,7 @@ with a message naming the key.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -15,48 +16,49 @@ from typing import Any
 import yaml
 
 import envs
-from envs.config_utils import replace_fields
+from envs.config_utils import field_docs, replace_fields
 
-ALGORITHMS = ("ddpg", "td3", "sd3")
+ALGORITHMS = ("sd3", "td3", "ddpg", "ppo")
+OFF_POLICY = ("sd3", "td3", "ddpg")
 
 
 @dataclass(frozen=True)
 class AgentConfig:
     """The SD3-family learner. Defaults: Table 2 of Li et al. 2023 (SD3 as Pan et al. 2020)."""
 
-    algorithm: str = "sd3"  # ddpg: 1 actor, 1 critic; td3: 1 actor, clipped double Q; sd3: 2 actors, 2 critics
-    actor_hidden: tuple = (256, 128, 64)
-    critic_hidden: tuple = (256, 128, 64)
-    actor_learning_rate: float = 1e-4
-    critic_learning_rate: float = 1e-4
-    batch_size: int = 256
-    gamma: float = 0.99
-    tau: float = 0.005
+    algorithm: str = "sd3"  # sd3: 2 actors, 2 critics; td3: 1 actor, clipped double Q; ddpg: 1 and 1; ppo: brax PPO
+    actor_hidden: tuple = (256, 128, 64)  # actor MLP widths
+    critic_hidden: tuple = (256, 128, 64)  # critic MLP widths (on concat(obs, action))
+    actor_learning_rate: float = 1e-4  # Adam
+    critic_learning_rate: float = 1e-4  # Adam
+    batch_size: int = 256  # minibatch per update (per SD3 half)
+    gamma: float = 0.99  # discount
+    tau: float = 0.005  # soft target-update rate
     exploration_noise: float = 0.1  # std of the Gaussian action noise while training (action units)
     policy_noise: float = 0.2  # target smoothing noise std (action units); DDPG uses none
-    noise_clip: float = 0.5
+    noise_clip: float = 0.5  # target smoothing noise is clipped to +/- this
     num_noise_samples: int = 50  # K: noisy next actions per next state (SD3; TD3 and DDPG use 1)
-    softmax_beta: float = 0.05
-    importance_sampling: bool = False
+    softmax_beta: float = 0.05  # beta of SD3's softmax operator over the K target values
+    importance_sampling: bool = False  # weight the K samples by 1 / density of their noise (Pan et al.)
     policy_delay: int = 0  # actor and target updates every this many updates; 0: TD3 2, others 1
-    actor_layer_norm: bool = False
+    actor_layer_norm: bool = False  # LayerNorm after each actor hidden layer (with param noise, Plappert et al.)
     # AT_SD3's key-value attention reconstruction (Sec. 6.2): s'' = s + sum_j softmax(Q(s, u_j) / T)_j s_j
     attention: bool = False
     attention_pairs: int = 10  # n (s_j, u_j) pairs from the replay buffer (the paper's code: 10)
-    attention_temperature: float = 1.0
+    attention_temperature: float = 1.0  # T of the attention softmax
     attention_shared_pairs: bool = True  # one set of pairs for a whole minibatch / env batch, else per state
     attention_critic: int = 0  # which critic scores (0: Q_1, as SPEC.md)
-    attention_stop_gradient: bool = True
+    attention_stop_gradient: bool = True  # no gradient from the attention into the scoring critic
     # the autoencoder (Table 2): features phi(s'') for actor and critic
     autoencoder: bool = False
-    ae_encoder_hidden: tuple = (256, 128, 64, 32, 16)
-    ae_latent_size: int = 3
-    ae_decoder_hidden: tuple = (16, 32, 64)
-    ae_learning_rate: float = 1e-4
+    ae_encoder_hidden: tuple = (256, 128, 64, 32, 16)  # encoder widths (Table 2)
+    ae_latent_size: int = 3  # latent (feature) size (Table 2)
+    ae_decoder_hidden: tuple = (16, 32, 64)  # decoder widths, back to the observation
+    ae_learning_rate: float = 1e-4  # Adam, its own optimizer
     ae_critic_gradient: bool = True  # SAC-AE style: the critic loss trains the encoder too
     ae_actor_gradient: bool = False  # ... the actor loss does not
-    ae_paper_features: bool = False  # the paper code's reading: features = a 100-wide decoder output, no
-    ae_paper_feature_size: int = 100  # reconstruction loss, trained through the actor (and critic, as above)
+    ae_paper_features: bool = False  # the paper code's reading: features = a 100-wide decoder output, no recon loss
+    ae_paper_feature_size: int = 100  # width of that decoder output (with ae_paper_features)
 
     # parameter-space noise (Sec. 4.4, Plappert et al. 2017) instead of Gaussian action noise
     param_noise: bool = False
@@ -87,23 +89,50 @@ class AgentConfig:
 
 
 @dataclass(frozen=True)
-class TrainConfig:
-    """The training loop: batched envs, replay, chunks, evaluation, seeds and devices."""
+class PPOConfig:
+    """brax's PPO (``brax.training.agents.ppo``), used when ``agent.algorithm`` is ``ppo``. The env
+    batch, run length, seed and evaluation come from ``train``; defaults follow MuJoCo Playground's
+    locomotion settings, scaled to CPU batches."""
 
-    num_envs: int = 16
-    total_env_steps: int = 1_000_000  # transitions per seed
+    learning_rate: float = 3e-4  # Adam
+    entropy_cost: float = 1e-2  # entropy bonus weight
+    discounting: float = 0.99  # gamma
+    gae_lambda: float = 0.95  # GAE lambda
+    clipping_epsilon: float = 0.2  # PPO ratio clip
+    unroll_length: int = 20  # env steps per rollout segment
+    batch_size: int = 64  # segments per minibatch
+    num_minibatches: int = 8  # minibatches per rollout batch (batch_size * num_minibatches % num_envs == 0)
+    num_updates_per_batch: int = 4  # SGD epochs over each rollout batch
+    normalize_observations: bool = True  # running mean/std observation normalisation
+    reward_scaling: float = 1.0  # rewards are multiplied by this
+    max_grad_norm: float = 1.0  # global gradient clipping; 0 turns it off
+    policy_hidden: tuple = (256, 128, 64)  # policy MLP widths
+    value_hidden: tuple = (256, 128, 64)  # value MLP widths
+    num_evals: int = 20  # evaluations (and metrics lines, checkpoints) over the run
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """The training loop: batched envs, replay, chunks, evaluation, checkpoints, seeds and devices."""
+
+    num_envs: int = 16  # batched envs stepping together
+    total_env_steps: int = 1_000_000  # transitions per seed (the run length; raise it on --resume to extend)
     steps_per_chunk: int = 100  # batched env steps per compiled chunk
     updates_per_step: int = 1  # gradient updates per batched env step (UTD = this / num_envs)
     warmup_transitions: int = 10_000  # uniform random actions, no updates, until this many
-    buffer_capacity: int = 5_000_000
+    buffer_capacity: int = 5_000_000  # replay transitions per seed
     buffer_obs_dtype: str = "float16"  # "float16" or "float32"
     num_seeds: int = 1  # independent runs vmapped in one process
-    seed: int = 0
+    seed: int = 0  # base PRNG seed (seed s of a multi-seed run folds in s)
     eval_every_chunks: int = 10  # 0: only at the end
     eval_envs: int = 4  # deterministic evaluation episodes (one per env)
     eval_max_steps: int = 0  # 0: the env's episode limit
     num_devices: int = 0  # shard the env batch and the replay buffer over this many local devices; 0: all
     watchdog_s: float = 1800.0  # abort (exit 124, stacks dumped) if a chunk takes longer
+    checkpoint_every_chunks: int = 50  # orbax checkpoint every this many chunks (and at the end); 0: end only
+    keep_checkpoints: int = 2  # the last this many checkpoints are kept
+    checkpoint_buffer: bool = True  # include the replay buffer (exact resume; its size is printed at start)
+    tensorboard: bool = False  # also write TensorBoard event files (tensorboardX) to <run>/tensorboard
 
     @property
     def transitions_per_chunk(self) -> int:
@@ -112,22 +141,48 @@ class TrainConfig:
 
 @dataclass(frozen=True)
 class Config:
-    env_name: str = "l2m2019"
-    env: Any = field(default_factory=lambda: envs.get_default_config("l2m2019"))
+    env_name: str = "l2m2019"  # the env (envs.ALL_ENVS)
+    env: Any = field(default_factory=lambda: envs.get_default_config("l2m2019"))  # the env's own config
     agent: AgentConfig = field(default_factory=AgentConfig)
+    ppo: PPOConfig = field(default_factory=PPOConfig)
     train: TrainConfig = field(default_factory=TrainConfig)
+
+
+# What ``atsd3 train`` runs with no arguments: AT_SD3 on the leg, sized to show a learning curve in
+# about 30 minutes on 2 CPU cores (benchmarks/RESULTS.md, "the default run").
+DEFAULT_RUN: dict[str, Any] = {
+    "agent.attention": True,
+    "agent.autoencoder": True,
+    "agent.actor_layer_norm": True,
+    "agent.param_noise": True,
+    "train.num_envs": 32,
+    "train.steps_per_chunk": 50,
+    "train.total_env_steps": 500_000,
+    "train.buffer_capacity": 500_000,
+    "train.eval_every_chunks": 25,
+}
+
+# Keys ``--resume`` accepts: run length, evaluation, checkpointing and logging. Everything else
+# would change the trajectory the checkpoint belongs to.
+RESUME_KEYS = (
+    "train.total_env_steps", "train.eval_every_chunks", "train.eval_envs", "train.eval_max_steps",
+    "train.watchdog_s", "train.checkpoint_every_chunks", "train.keep_checkpoints", "train.checkpoint_buffer",
+    "train.tensorboard", "ppo.num_evals",
+)  # fmt: skip
 
 
 def make_config(overrides: dict[str, Any] | None = None, base: Config | None = None) -> Config:
     """``base`` (default ``Config()``) with dotted overrides applied, validated."""
     overrides = dict(overrides or {})
     config = base or Config()
+    if isinstance(overrides.get("agent"), str):  # ``agent=ppo``: shorthand for agent.algorithm
+        overrides["agent.algorithm"] = overrides.pop("agent")
     if "env_name" in overrides:
         name = overrides.pop("env_name")
         if name not in envs.ALL_ENVS:
             raise ValueError(f"config key 'env_name': unknown env {name!r}; available: {', '.join(envs.ALL_ENVS)}")
         if name != config.env_name:
-            config = Config(name, envs.get_default_config(name), config.agent, config.train)
+            config = dataclasses.replace(config, env_name=name, env=envs.get_default_config(name))
     config = replace_fields(config, overrides)
     validate(config)
     return config
@@ -161,7 +216,7 @@ def load_config(path: str | Path | None = None, overrides: dict[str, Any] | None
 
 def validate(config: Config) -> None:
     """Raise ValueError naming the first impossible value."""
-    a, t = config.agent, config.train
+    a, t, p = config.agent, config.train, config.ppo
     checks = [
         ("agent.algorithm", a.algorithm in ALGORITHMS, f"one of {', '.join(ALGORITHMS)}"),
         ("agent.actor_hidden", len(a.actor_hidden) >= 1 and min(a.actor_hidden) >= 1, "positive widths"),
@@ -203,9 +258,73 @@ def validate(config: Config) -> None:
         ("train.eval_max_steps", t.eval_max_steps >= 0, ">= 0"),
         ("train.num_devices", t.num_devices >= 0, ">= 0 (0: all local devices)"),
         ("train.watchdog_s", t.watchdog_s > 0, "> 0"),
+        ("train.checkpoint_every_chunks", t.checkpoint_every_chunks >= 0, ">= 0 (0: at the end only)"),
+        ("train.keep_checkpoints", t.keep_checkpoints >= 1, ">= 1"),
+        ("ppo.learning_rate", p.learning_rate > 0, "> 0"),
+        ("ppo.entropy_cost", p.entropy_cost >= 0, ">= 0"),
+        ("ppo.discounting", 0 <= p.discounting <= 1, "in [0, 1]"),
+        ("ppo.gae_lambda", 0 <= p.gae_lambda <= 1, "in [0, 1]"),
+        ("ppo.clipping_epsilon", p.clipping_epsilon > 0, "> 0"),
+        ("ppo.unroll_length", p.unroll_length >= 1, ">= 1"),
+        ("ppo.num_minibatches", p.num_minibatches >= 1, ">= 1"),
+        ("ppo.batch_size", p.batch_size >= 1 and (p.batch_size * p.num_minibatches) % t.num_envs == 0,
+         f">= 1, with ppo.batch_size * ppo.num_minibatches a multiple of train.num_envs ({t.num_envs})"),
+        ("ppo.num_updates_per_batch", p.num_updates_per_batch >= 1, ">= 1"),
+        ("ppo.reward_scaling", p.reward_scaling > 0, "> 0"),
+        ("ppo.max_grad_norm", p.max_grad_norm >= 0, ">= 0 (0: no clipping)"),
+        ("ppo.policy_hidden", len(p.policy_hidden) >= 1 and min(p.policy_hidden) >= 1, "positive widths"),
+        ("ppo.value_hidden", len(p.value_hidden) >= 1 and min(p.value_hidden) >= 1, "positive widths"),
+        ("ppo.num_evals", p.num_evals >= 1, ">= 1"),
     ]  # fmt: skip
     for key, ok, allowed in checks:
         if not ok:
-            section, name = key.split(".")
-            value = getattr(getattr(config, section), name)
+            value = lookup(config, key)
             raise ValueError(f"config key {key!r} must be {allowed}, got {value!r}")
+
+
+def lookup(config: Config, key: str) -> Any:
+    """The value at a dotted key."""
+    value: Any = config
+    for part in key.split("."):
+        value = getattr(value, part)
+    return value
+
+
+def to_dict(config: Config) -> dict[str, Any]:
+    """Nested plain values (tuples as lists), the form the run directory's config.yaml holds."""
+
+    def plain(value):
+        if dataclasses.is_dataclass(value):
+            return {f.name: plain(getattr(value, f.name)) for f in dataclasses.fields(value)}
+        return list(value) if isinstance(value, tuple) else value
+
+    return plain(config)
+
+
+def from_dict(values: dict[str, Any]) -> Config:
+    """Inverse of ``to_dict`` (validated, unknown keys refused)."""
+    return make_config(flatten(values))
+
+
+def differences(a: Config, b: Config) -> dict[str, tuple[Any, Any]]:
+    """``{dotted key: (value in a, value in b)}`` for every field that differs."""
+    fa, fb = flatten(to_dict(a)), flatten(to_dict(b))
+    return {k: (fa.get(k), fb.get(k)) for k in sorted(set(fa) | set(fb)) if fa.get(k) != fb.get(k)}
+
+
+def describe(config: Config | None = None) -> list[tuple[str, Any, str]]:
+    """``(dotted key, value, meaning)`` for every field, from the dataclasses' own comments."""
+    config = config or Config()
+    rows: list[tuple[str, Any, str]] = []
+
+    def walk(obj, prefix):
+        docs = field_docs(type(obj))
+        for f in dataclasses.fields(obj):
+            value = getattr(obj, f.name)
+            if dataclasses.is_dataclass(value):
+                walk(value, f"{prefix}{f.name}.")
+            else:
+                rows.append((f"{prefix}{f.name}", value, docs.get(f.name, "")))
+
+    walk(config, "")
+    return rows

@@ -27,7 +27,7 @@ from flax import struct
 import envs
 from atsd3_jax import param_noise, sharding
 from atsd3_jax import replay_buffer as rb
-from atsd3_jax.config import Config
+from atsd3_jax.config import OFF_POLICY, Config
 from atsd3_jax.learner import LearnerState, make_learner
 from atsd3_jax.watchdog import Watchdog
 from envs.mjx_env import State
@@ -51,6 +51,8 @@ class Trainer:
     def __init__(self, config: Config):
         self.config = config
         agent, train = config.agent, config.train
+        if agent.algorithm not in OFF_POLICY:
+            raise ValueError(f"Trainer runs {', '.join(OFF_POLICY)}, not agent.algorithm={agent.algorithm!r}")
         base_env = envs.load(config.env_name, config=config.env)
         self.base_env = base_env
         self.env = wrap_for_training(base_env)
@@ -109,6 +111,17 @@ class Trainer:
             out = out.replace(noise=rep.noise.replace(env_actor_params=split(abstract.noise.env_actor_params)))
         return out
 
+    def empty_buffer(self) -> rb.ReplayBufferState:
+        """Empty replay buffers for every seed, placed like the state's."""
+        shardings = self.state_shardings().buffer
+        seeds = self.config.train.num_seeds
+
+        def empty():
+            one = rb.init(self.config.train.buffer_capacity, self.example, self.obs_dtype)
+            return jax.tree.map(lambda x: jnp.broadcast_to(x, (seeds, *x.shape)), one)
+
+        return jax.jit(empty, out_shardings=shardings)()
+
     def seed_keys(self) -> jax.Array:
         base = jax.random.PRNGKey(self.config.train.seed)
         return jax.vmap(lambda s: jax.random.fold_in(base, s))(jnp.arange(self.config.train.num_seeds))
@@ -146,11 +159,13 @@ class Trainer:
         def no_updates(learner_state, buffer, key):
             return learner_state, jax.tree.map(lambda s: jnp.zeros(s.shape, s.dtype), empty_learner_metrics)
 
-        def step(carry: TrainState, t):
+        def step(carry, t):
+            # the attention pairs of this step were drawn at the end of the previous one: a gather from
+            # the buffer before the insert of the same step made XLA copy the whole buffer every step
+            carry, pairs = carry
             key, k_act, k_random, k_update, k_pairs = jax.random.split(carry.key, 5)
             seen = env_steps + t * n
             obs = carry.env_state.obs
-            pairs = self.learner.representation.sample_pairs(carry.buffer, k_pairs, n)
             noise = carry.noise
             if noise is None:
                 explore = self.learner.explore(carry.learner, obs, k_act, pairs)
@@ -163,7 +178,9 @@ class Trainer:
             terminal = nxt.done * (1.0 - nxt.info["truncation"])
             transition = rb.Transition(obs, action, nxt.reward, 1.0 - terminal, nxt.info["last_obs"])
             buffer = rb.add(carry.buffer, transition)
-            do_update = (seen + n >= self.update_start) & (train.updates_per_step > 0)
+            # a run resumed without its buffer refills it before updating again
+            refilled = buffer.size >= min(self.update_start, train.buffer_capacity)
+            do_update = (seen + n >= self.update_start) & refilled & (train.updates_per_step > 0)
             learner_state, learner_metrics = jax.lax.cond(
                 do_update, updates, no_updates, carry.learner, buffer, k_update
             )
@@ -180,9 +197,15 @@ class Trainer:
             if noise is not None:
                 log["param_noise/sigma"] = noise.sigma
                 log["param_noise/distance"] = noise.distance
-            return TrainState(learner_state, buffer, nxt, key, noise), log
+            next_pairs = self.learner.representation.sample_pairs(buffer, k_pairs, n)
+            return (TrainState(learner_state, buffer, nxt, key, noise), next_pairs), log
 
-        state, logs = jax.lax.scan(step, state, jnp.arange(train.steps_per_chunk, dtype=jnp.int32))
+        first_pairs = None
+        if self.learner.representation.attention:
+            key, k_pairs = jax.random.split(state.key)
+            first_pairs = self.learner.representation.sample_pairs(state.buffer, k_pairs, n)
+            state = state.replace(key=key)
+        (state, _), logs = jax.lax.scan(step, (state, first_pairs), jnp.arange(train.steps_per_chunk, dtype=jnp.int32))
         updated = jnp.sum(logs["updated"])
         metrics = {
             "episodes": jnp.sum(logs["episodes"]),
@@ -265,10 +288,22 @@ class Trainer:
 
 
 @dataclass
+class Position:
+    """Where a run stands between chunks (what a checkpoint stores besides the state)."""
+
+    chunk: int = 0
+    env_steps: int = 0  # transitions per seed so far
+    episodes_total: float = 0.0  # finished episodes, mean over seeds
+    wall_s: float = 0.0  # training wall time before this process (resumed runs)
+
+
+@dataclass
 class TrainResult:
     state: TrainState
     history: list[dict[str, Any]] = field(default_factory=list)
     trainer: Trainer | None = None
+    position: Position = field(default_factory=Position)
+    stopped: bool = False  # ended early by ``after_chunk`` (a signal)
 
 
 def _summary(metrics: dict[str, np.ndarray]) -> dict[str, Any]:
@@ -297,63 +332,87 @@ def format_progress(record: dict[str, Any]) -> str:
     return " | ".join(parts)
 
 
+def num_chunks(config: Config) -> int:
+    """Chunks a run of ``train.total_env_steps`` takes (the last one may go past it)."""
+    return math.ceil(config.train.total_env_steps / config.train.transitions_per_chunk)
+
+
 def train(
     config: Config,
     progress: Callable[[dict[str, Any]], None] | None = None,
     log: Callable[[str], None] | None = None,
+    *,
+    start: Callable[[Trainer], tuple[TrainState, Position]] | None = None,
+    after_chunk: Callable[[Trainer, TrainState, dict[str, Any], Position, bool], bool] | None = None,
 ) -> TrainResult:
     """Run ``config`` to ``train.total_env_steps`` transitions per seed; returns the final state and
-    one record per chunk (env steps, wall time, returns, reward terms, losses, SPS, eval)."""
+    one record per chunk (env steps, wall time, returns, reward terms, losses, SPS, eval).
+
+    ``start(trainer)`` gives the state and position to continue from (a checkpoint); default: a
+    fresh ``trainer.init()``. ``after_chunk(trainer, state, record, position, last)`` runs after
+    every chunk (checkpoints, files) and returns True to stop the run there."""
     log = log or (lambda msg: print(msg, file=sys.stderr, flush=True))
     train_cfg = config.train
     trainer = Trainer(config)
     per_chunk = train_cfg.transitions_per_chunk
-    num_chunks = math.ceil(train_cfg.total_env_steps / per_chunk)
+    total_chunks = num_chunks(config)
     gib = trainer.buffer_bytes() / 2**30
     log(
         f"replay buffer: {train_cfg.num_seeds} x {train_cfg.buffer_capacity:,} transitions, "
         f"obs in {train_cfg.buffer_obs_dtype}: {gib:.2f} GiB"
     )
     _check_host_memory(trainer.buffer_bytes())
-    start = time.perf_counter()
+    start_time = time.perf_counter()
     watchdog = Watchdog(train_cfg.watchdog_s).start()
     result = TrainResult(None, [], trainer)
     try:
         watchdog.beat("initialising the envs, networks and replay buffer")
-        state = trainer.init()
-        env_steps, episodes = 0, 0.0
-        for i in range(num_chunks):
-            watchdog.beat(f"chunk {i + 1}/{num_chunks}" + (" (compiling)" if i == 0 else ""))
-            if i == 0:
+        state, position = start(trainer) if start is not None else (trainer.init(), Position())
+        if position.chunk >= total_chunks:
+            log(
+                f"the run is complete at {position.env_steps:,} env steps "
+                f"(train.total_env_steps={train_cfg.total_env_steps:,}); raise it to train further"
+            )
+        first = position.chunk
+        for i in range(first, total_chunks):
+            watchdog.beat(f"chunk {i + 1}/{total_chunks}" + (" (compiling)" if i == first else ""))
+            if i == first:
                 log(
                     f"compiling the training chunk ({train_cfg.steps_per_chunk} steps x {train_cfg.num_envs} envs"
                     f" x {train_cfg.num_seeds} seeds) ..."
                 )
             chunk_start = time.perf_counter()
-            state, metrics = trainer.chunk(state, env_steps)
-            if i == 0:
+            state, metrics = trainer.chunk(state, position.env_steps)
+            if i == first:
                 log(f"compiled in {trainer.compile_s:.1f} s")
             metrics = jax.device_get(metrics)
-            chunk_s = time.perf_counter() - chunk_start - (trainer.compile_s if i == 0 else 0.0)
-            env_steps += per_chunk
-            record = {"chunk": i + 1, "env_steps": env_steps, **_summary(metrics)}
-            episodes += record["episodes"]
-            record["episodes_total"] = episodes
+            chunk_s = time.perf_counter() - chunk_start - (trainer.compile_s if i == first else 0.0)
+            position.chunk, position.env_steps = i + 1, position.env_steps + per_chunk
+            record = {"chunk": i + 1, "env_steps": position.env_steps, **_summary(metrics)}
+            if record["episodes"] == 0:  # no episode ended in this chunk: no mean to report
+                record["episode_return_mean"] = record["episode_length_mean"] = None
+            position.episodes_total += record["episodes"]
+            record["episodes_total"] = position.episodes_total
             record["chunk_s"] = chunk_s
             record["sps"] = per_chunk * train_cfg.num_seeds / max(chunk_s, 1e-9)
-            last = i + 1 == num_chunks
+            last = i + 1 == total_chunks
             every = train_cfg.eval_every_chunks
             if train_cfg.eval_envs and (last or (every and (i + 1) % every == 0)):
                 watchdog.beat(f"evaluating after chunk {i + 1}")
                 record.update(_summary(trainer.evaluate(state)))
-            record["wall_s"] = time.perf_counter() - start
-            record["eta_s"] = (num_chunks - i - 1) * chunk_s
+            record["wall_s"] = position.wall_s + time.perf_counter() - start_time
+            record["eta_s"] = (total_chunks - i - 1) * chunk_s
             result.history.append(record)
             if progress is not None:
                 progress(record)
             else:
                 log(format_progress(record))
-        result.state = state
+            if after_chunk is not None:
+                watchdog.beat(f"saving after chunk {i + 1}")
+                if after_chunk(trainer, state, record, position, last):
+                    result.stopped = True
+                    break
+        result.state, result.position = state, position
     finally:
         watchdog.stop()
     return result

@@ -54,3 +54,35 @@ def coerce(key: str, current: Any, value: Any) -> Any:
     if not isinstance(value, expected) or (expected is int and isinstance(value, bool)):
         raise TypeError(f"config key {key!r} expects {expected.__name__}, got {type(value).__name__} {value!r}")
     return value
+
+
+def field_docs(cls) -> dict[str, str]:
+    """The comment that documents each field of a config dataclass: the trailing ``# ...`` on the
+    field's line, else the comment lines right above it (the source is the single place of record)."""
+    import inspect
+    import io
+    import tokenize
+
+    source = inspect.getsource(cls)
+    comments: dict[int, str] = {}
+    code_lines: set[int] = set()
+    for tok in tokenize.generate_tokens(io.StringIO(source).readline):
+        if tok.type == tokenize.COMMENT:
+            comments[tok.start[0]] = tok.string.lstrip("#").strip()
+        elif tok.type not in (tokenize.NL, tokenize.NEWLINE, tokenize.INDENT, tokenize.DEDENT, tokenize.ENDMARKER):
+            code_lines.add(tok.start[0])
+    names = {f.name for f in dataclasses.fields(cls)}
+    docs: dict[str, str] = {}
+    for number, line in enumerate(source.splitlines(), start=1):
+        name = line.strip().split(":", 1)[0]
+        if name not in names or name in docs:
+            continue
+        if number in comments:
+            docs[name] = comments[number]
+            continue
+        above, k = [], number - 1
+        while k in comments and k not in code_lines:
+            above.insert(0, comments[k])
+            k -= 1
+        docs[name] = " ".join(above)
+    return docs

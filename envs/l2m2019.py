@@ -59,27 +59,27 @@ class L2M2019Config:
     """Every constant of the env. Defaults are L2M2019's unless noted."""
 
     difficulty: int = 2  # 0: constant 1.4 m/s; 1: straight; 2: +/-90 deg (the paper's code); 3: +/-180, 2 targets
-    ctrl_dt: float = 0.01
+    ctrl_dt: float = 0.01  # s per control step (10 physics steps of 1 ms)
     reset_pelvis_height: float = 0.94  # m; every joint angle 0
     time_limit: int = 0  # steps; 0 = L2M2019's (1000 at difficulty 0-2, 2500 at 3)
     termination_height: float = 0.6  # m, pelvis origin
-    init_activation: float = 0.05
+    init_activation: float = 0.05  # every muscle's activation at reset
     init_qpos_noise: float = 0.0  # std of a Gaussian added to the reset joint angles (rad); 0 = deterministic
     clip_observation: bool = False  # L2M2019's get_observation_clipped bounds
     footstep_threshold_bw: float = 0.05  # vertical GRF above this (in body weights) counts as contact
     # target velocity field (envs.target_field.FieldParams)
-    sink_distance_min: float = 5.0
-    sink_distance_max: float = 7.0
-    target_speed_min: float = 0.8
-    target_speed_max: float = 1.8
-    slow_down_radius: float = 1.0
-    reach_radius: float = 0.3
-    reach_time_min: float = 2.0
-    reach_time_max: float = 4.0
+    sink_distance_min: float = 5.0  # m: the next sink lies this far away (min..max)
+    sink_distance_max: float = 7.0  # m
+    target_speed_min: float = 0.8  # m/s: target speed range away from a sink
+    target_speed_max: float = 1.8  # m/s
+    slow_down_radius: float = 1.0  # m: the target speed falls to 0 within this of a sink
+    reach_radius: float = 0.3  # m: a sink counts as reached within this
+    reach_time_min: float = 2.0  # s: ... after staying this long (U(min, max))
+    reach_time_max: float = 4.0  # s
     constant_target_speed: float = 1.4  # difficulty 0
-    alive_reward: float = 0.1
-    footstep_weight: float = 10.0
-    effort_weight: float = 1.0
+    alive_reward: float = 0.1  # per step alive
+    footstep_weight: float = 10.0  # L2M2019's footstep reward scale
+    effort_weight: float = 1.0  # weight of the summed squared activations in the footstep reward
     velocity_weight: float = -1.0  # < 0: L2M2019's (1 at difficulty 0-2, 3 at 3); 0 turns it off
     target_bonus: float = 500.0  # per reached target, difficulty 3 only
     time_limit_bonus: bool = True  # L2M2019's reward at the step limit (see module docstring)
@@ -92,14 +92,14 @@ class L2M2019Config:
     gait_phase: str = "contact"  # "contact": from each leg's heel strikes; "clock": open loop
     gait_clock_period: float = 1.5  # s, for gait_phase = "clock" (the paper's code: 1.5 s)
     gait_default_stride: float = 1.1  # s, phase rate before a leg's first full stride
-    w_hip_flexion: float = 0.125
+    w_hip_flexion: float = 0.125  # gait reward weight of the hip flexion angle (per leg)
     w_hip_adduction: float = 0.125  # 0 reproduces the paper's Eq. 13 (three joints)
-    w_knee: float = 0.125
-    w_ankle: float = 0.125
-    w_F: float = 1.0
-    w_G: float = 0.005
+    w_knee: float = 0.125  # ... of the knee angle
+    w_ankle: float = 0.125  # ... of the ankle angle
+    w_F: float = 1.0  # weight of the in-band part F of R_g
+    w_G: float = 0.005  # weight of the out-of-band penalty G of R_g (per degree)
     reset_from_gait: bool = False  # start each episode in the normative pose at a random phase
-    impl: str = "jax"
+    impl: str = "jax"  # MJX implementation (only jax: the force laws are JAX)
 
     def replace(self, **overrides: Any) -> L2M2019Config:
         return apply_overrides(self, overrides)

@@ -38,13 +38,13 @@ _MJCF = """
 
 @dataclass(frozen=True)
 class PendulumConfig:
-    max_torque: float = 2.0
-    max_speed: float = 8.0
-    ctrl_dt: float = 0.05
-    gravity: float = 10.0
-    mass: float = 1.0
-    length: float = 1.0
-    episode_steps: int = 200
+    max_torque: float = 2.0  # N m, the action bound
+    max_speed: float = 8.0  # rad/s, angular speed clip
+    ctrl_dt: float = 0.05  # s per step
+    gravity: float = 10.0  # m/s^2
+    mass: float = 1.0  # kg
+    length: float = 1.0  # m
+    episode_steps: int = 200  # truncation (Gym's TimeLimit)
 
     def replace(self, **overrides: Any) -> PendulumConfig:
         return replace_fields(self, overrides)

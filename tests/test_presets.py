@@ -41,3 +41,24 @@ def test_bad_files_are_named(tmp_path):
     bad.write_text("- 1\n- 2\n")
     with pytest.raises(ValueError, match="mapping"):
         load_config(bad)
+
+
+def test_ppo_preset_and_the_agent_shorthand():
+    config = load_config(CONFIGS / "ppo.yaml")
+    assert config.agent.algorithm == "ppo" and config.ppo.num_evals == 20 and config.train.num_envs == 32
+    assert load_config(None, {"agent": "td3"}).agent.algorithm == "td3"
+
+
+def test_every_config_key_is_documented():
+    from atsd3_jax.config import Config, describe, make_config
+
+    for config in (Config(), make_config({"env_name": "pendulum"})):
+        undocumented = [key for key, _, doc in describe(config) if not doc]
+        assert undocumented == [], undocumented
+
+
+def test_config_round_trips_through_the_run_directory_form():
+    from atsd3_jax.config import from_dict, to_dict
+
+    config = load_config(CONFIGS / "at_sd3.yaml", {"env.difficulty": 3, "agent.actor_hidden": [64, 32]})
+    assert from_dict(to_dict(config)) == config

@@ -118,6 +118,25 @@ def test_leg_env_trains_a_few_chunks_without_nan():
     assert "reward/gait_F" in result.history[-1] and result.history[-1]["learner/critic_loss"] > 0
 
 
+def test_the_chunk_never_copies_the_replay_buffer():
+    """The buffer is read (attention pairs, minibatches) and written in place every step; an XLA
+    copy of it per step (what a gather before the same step's insert caused) costs 4x on the leg."""
+    config = make_config({
+        "env_name": "pendulum", "agent.attention": True, "agent.autoencoder": True, "agent.param_noise": True,
+        "agent.batch_size": 32, "agent.actor_hidden": [16], "agent.critic_hidden": [16],
+        "agent.num_noise_samples": 4, "train.num_envs": 4, "train.steps_per_chunk": 4,
+        "train.buffer_capacity": 12_344, "train.eval_envs": 0,
+    })  # fmt: skip
+    from atsd3_jax.train import Trainer
+
+    trainer = Trainer(config)
+    hlo = trainer._chunk.lower(trainer.init(), np.int32(0)).compile().as_text()
+    obs_buffer = "[1,12344,3]"
+    assert obs_buffer in hlo
+    copies = [line for line in hlo.splitlines() if obs_buffer in line and " copy(" in line]
+    assert copies == [], copies[:3]
+
+
 @pytest.mark.parametrize(
     "overrides, error, words",
     [

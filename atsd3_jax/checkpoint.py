@@ -1,0 +1,139 @@
+"""Checkpoints of a run: orbax's ``CheckpointManager`` over named items, with errors that say what
+is wrong instead of a traceback from inside orbax.
+
+A checkpoint is one step directory (the chunk index) under ``<run>/checkpoints`` holding
+pytree items (the training state, optionally the replay buffer, ...) and a JSON ``meta`` item
+(position, config, which items are present and the key paths of their leaves). Each pytree is
+stored as a flat mapping ``leaf_00000, leaf_00001, ...`` of its non-empty leaves (orbax refuses
+zero-size arrays, which MJX's ``Data`` has); restoring rebuilds the tree from the abstract target
+and checks that the key paths match. orbax writes each step into a temporary
+directory and renames it when complete, so a process killed mid-save leaves the earlier
+checkpoints intact; only the last ``keep`` are kept.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import jax
+import orbax.checkpoint as ocp
+
+
+class CheckpointError(RuntimeError):
+    """A checkpoint that is missing, unreadable or from another config."""
+
+
+class Checkpoints:
+    """The checkpoints of one run directory."""
+
+    def __init__(self, directory: str | Path, keep: int = 2, *, create: bool = True):
+        self.directory = Path(directory).absolute()
+        if not create and not self.directory.is_dir():
+            raise CheckpointError(f"no checkpoints in {str(directory)!r} (the directory does not exist)")
+        options = ocp.CheckpointManagerOptions(max_to_keep=keep, create=create, enable_async_checkpointing=False)
+        self._manager = ocp.CheckpointManager(self.directory, options=options)
+
+    def steps(self) -> list[int]:
+        """Complete checkpoints, oldest first."""
+        self._manager.reload()
+        return sorted(self._manager.all_steps())
+
+    def latest(self) -> int | None:
+        steps = self.steps()
+        return steps[-1] if steps else None
+
+    def save(self, step: int, items: dict[str, Any], meta: dict[str, Any]) -> Path:
+        """Write ``items`` (pytrees of arrays, ``None`` ones skipped) and ``meta`` as checkpoint ``step``."""
+        present = {k: v for k, v in items.items() if v is not None}
+        args = {k: ocp.args.StandardSave(_flat(v)) for k, v in present.items()}
+        meta = {**meta, "items": sorted(present), "layout": {k: _paths(v) for k, v in present.items()}}
+        self._manager.save(step, args=ocp.args.Composite(meta=ocp.args.JsonSave(meta), **args), force=True)
+        self._manager.wait_until_finished()
+        return self.directory / str(step)
+
+    def meta(self, step: int) -> dict[str, Any]:
+        """The JSON ``meta`` item of checkpoint ``step``."""
+        path = self.directory / str(step) / "meta" / "metadata"
+        try:
+            return json.loads(path.read_text())
+        except (OSError, ValueError) as error:
+            raise CheckpointError(
+                f"checkpoint {self._where(step)} is unreadable: its meta item ({path.name}) could not be read "
+                f"({type(error).__name__}: {error}).{self._hint(step)}"
+            ) from None
+
+    def restore(self, step: int, targets: dict[str, Any]) -> dict[str, Any]:
+        """The items named in ``targets`` of checkpoint ``step``; targets are abstract pytrees
+        (``jax.ShapeDtypeStruct`` leaves with shardings)."""
+        meta = self.meta(step)
+        missing = sorted(set(targets) - set(meta.get("items", [])))
+        if missing:
+            raise CheckpointError(f"checkpoint {self._where(step)} has no {', '.join(missing)} item")
+        for name, target in targets.items():
+            if meta.get("layout", {}).get(name) != _paths(target):
+                raise CheckpointError(
+                    f"checkpoint {self._where(step)}: item {name!r} has another structure than this config's "
+                    "(written by another version or config)"
+                )
+        args = {k: ocp.args.StandardRestore(_flat(v)) for k, v in targets.items()}
+        try:
+            restored = self._manager.restore(step, args=ocp.args.Composite(**args))
+        except Exception as error:  # orbax raises many kinds (ValueError, FileNotFoundError, tensorstore errors)
+            first = str(error).strip().splitlines()[0][:300] if str(error).strip() else ""
+            raise CheckpointError(
+                f"checkpoint {self._where(step)} could not be restored ({type(error).__name__}: {first}). "
+                f"It is corrupt, or it was written for different shapes.{self._hint(step)}"
+            ) from None
+        out = {k: _unflat(targets[k], restored[k]) for k in targets}
+        for name, target in targets.items():
+            want = [(x.shape, x.dtype) for x in jax.tree.leaves(target)]
+            got = [(x.shape, x.dtype) for x in jax.tree.leaves(out[name])]
+            if want != got:
+                raise CheckpointError(f"checkpoint {self._where(step)}: item {name!r} has other shapes than expected")
+        return out
+
+    def close(self) -> None:
+        self._manager.close()
+
+    def _where(self, step: int) -> str:
+        return repr(str(self.directory / str(step)))
+
+    def _hint(self, step: int) -> str:
+        earlier = [s for s in self.steps() if s < step]
+        if not earlier:
+            return ""
+        return f" Move it away to resume from the one before (chunk {earlier[-1]})."
+
+
+def abstract_like(tree: Any, shardings: Any) -> Any:
+    """``jax.ShapeDtypeStruct`` leaves (shape, dtype of ``tree``, placement from ``shardings``)."""
+    return jax.tree.map(lambda x, s: jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=s), tree, shardings)
+
+
+def _paths(tree: Any) -> list[str]:
+    """The key path of every leaf (empty ones included), as text."""
+    return [jax.tree_util.keystr(path) for path, _ in jax.tree_util.tree_flatten_with_path(tree)[0]]
+
+
+def _flat(tree: Any) -> dict[str, Any]:
+    """``{leaf_00000: leaf, ...}`` of the leaves with at least one element."""
+    return {f"leaf_{i:05d}": x for i, x in enumerate(jax.tree.leaves(tree)) if x.size > 0}
+
+
+def _unflat(target: Any, flat: dict[str, Any]) -> Any:
+    """``target``'s tree with the restored leaves; zero-size leaves are created empty, placed as the target says."""
+    leaves, treedef = jax.tree.flatten(target)
+
+    def leaf(i, x):
+        if x.size > 0:
+            return flat[f"leaf_{i:05d}"]
+        sharding = getattr(x, "sharding", None)
+        return (
+            jax.device_put(jax.numpy.zeros(x.shape, x.dtype), sharding)
+            if sharding
+            else jax.numpy.zeros(x.shape, x.dtype)
+        )
+
+    return jax.tree.unflatten(treedef, [leaf(i, x) for i, x in enumerate(leaves)])

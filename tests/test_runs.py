@@ -1,0 +1,323 @@
+"""Runs on disk: run directory, exact resume, kill and resume, signals, bad input, load_policy, the CLI."""
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import jax
+import numpy as np
+import pytest
+import yaml
+
+from atsd3_jax import cli
+from atsd3_jax import run as runs
+from atsd3_jax.checkpoint import CheckpointError, Checkpoints
+from atsd3_jax.config import make_config
+
+ROOT = Path(__file__).resolve().parents[1]
+
+# AT_SD3 on the pendulum, small: every part of the state (AE, attention, param noise) is checkpointed.
+RUN = {
+    "env_name": "pendulum", "agent.attention": True, "agent.autoencoder": True, "agent.param_noise": True,
+    "agent.actor_layer_norm": True, "agent.param_noise_interval": 10, "agent.actor_hidden": [32, 32],
+    "agent.critic_hidden": [32, 32], "agent.batch_size": 32, "agent.num_noise_samples": 8,
+    "train.num_envs": 4, "train.steps_per_chunk": 25, "train.warmup_transitions": 200,
+    "train.buffer_capacity": 2000, "train.total_env_steps": 800, "train.eval_envs": 2,
+    "train.eval_every_chunks": 0, "train.checkpoint_every_chunks": 2, "train.keep_checkpoints": 3,
+}  # fmt: skip
+ARGS = [f"{k}={json.dumps(v)}" for k, v in RUN.items()]
+
+
+def _params(state):
+    return jax.tree.leaves(jax.device_get(state.learner))
+
+
+def _assert_same(a, b):
+    for x, y in zip(a, b, strict=True):
+        np.testing.assert_array_equal(x, y)
+
+
+@pytest.fixture(scope="module")
+def full_run(tmp_path_factory):
+    """8 chunks in one go: the reference trajectory."""
+    path = tmp_path_factory.mktemp("full") / "run"
+    result, code = runs.start_run(make_config(RUN), path)
+    assert code == 0
+    return path, result
+
+
+def test_run_directory_holds_config_metrics_log_and_checkpoints(full_run):
+    path, _ = full_run
+    saved = yaml.safe_load((path / "config.yaml").read_text())
+    assert saved["env_name"] == "pendulum" and saved["agent"]["batch_size"] == 32
+    assert json.loads((path / "config.json").read_text()) == saved
+    records = [json.loads(line) for line in (path / "metrics.jsonl").read_text().splitlines()]
+    assert [r["chunk"] for r in records] == list(range(1, 9))
+    for key in ("env_steps", "wall_s", "episode_return_mean", "reward/cost", "learner/critic_loss", "sps"):
+        assert key in records[-1], key
+    assert records[-1]["env_steps"] == 800 and "eval/episode_return" in records[-1]
+    assert Checkpoints(path / "checkpoints").steps() == [4, 6, 8]  # every 2 chunks, the last 3 kept
+    log = (path / "console.log").read_text()
+    assert "compiled in" in log and "checkpoint 8 saved" in log
+
+
+def test_resume_continues_the_same_trajectory(full_run, tmp_path):
+    """4 chunks, then --resume to 8 chunks: the same parameters as 8 chunks in one go."""
+    _, full = full_run
+    path = tmp_path / "run"
+    _, code = runs.start_run(make_config({**RUN, "train.total_env_steps": 400}), path)
+    assert code == 0
+    resumed, code = runs.resume_run(path, {"train.total_env_steps": 800})
+    assert code == 0 and resumed.position.env_steps == 800
+    _assert_same(_params(full.state), _params(resumed.state))
+    noise = [jax.tree.leaves(jax.device_get(r.state.noise)) for r in (full, resumed)]
+    _assert_same(*noise)
+    records = [json.loads(line) for line in (path / "metrics.jsonl").read_text().splitlines()]
+    assert [r["chunk"] for r in records] == list(range(1, 9))  # appended
+    assert yaml.safe_load((path / "config.yaml").read_text())["train"]["total_env_steps"] == 800
+
+
+def test_resume_without_the_buffer_refills_it_first(tmp_path):
+    path = tmp_path / "run"
+    runs.start_run(make_config({**RUN, "train.total_env_steps": 400, "train.checkpoint_buffer": False}), path)
+    resumed, _ = runs.resume_run(path, {"train.total_env_steps": 800})
+    updates = [r["updates"] for r in resumed.history]
+    # 200 transitions to refill (the warm-up) = 2 chunks of 4 envs x 25 steps: updates resume at the
+    # last step of the second chunk, as in the original warm-up
+    assert updates[:3] == [0.0, 1.0, 25.0], updates
+    assert np.all(np.isfinite(np.concatenate([np.ravel(x) for x in _params(resumed.state)])))
+
+
+def test_finished_run_resumed_without_extension_does_nothing(full_run, tmp_path):
+    path = tmp_path / "run"
+    shutil.copytree(full_run[0], path)
+    result, code = runs.resume_run(path)
+    assert code == 0 and result.history == [] and "the run is complete" in (path / "console.log").read_text()
+
+
+def test_load_policy_acts_as_the_training_time_policy(full_run):
+    path, result = full_run
+    policy = runs.load_policy(path)
+    learner = result.trainer.learner
+    seed0 = jax.tree.map(lambda x: np.asarray(x)[0], jax.device_get(result.state.learner))
+    obs = np.random.default_rng(0).normal(size=(5, 3)).astype(np.float32)
+    pairs = policy.sample_pairs(jax.random.PRNGKey(7), 5)
+    np.testing.assert_array_equal(policy(obs, pairs), jax.jit(learner.policy)(seed0, obs, pairs))
+    np.testing.assert_allclose(policy(obs, pairs), learner.policy(seed0, obs, pairs), rtol=1e-6)  # op by op
+    other = policy.sample_pairs(jax.random.PRNGKey(8), 5)
+    assert not np.array_equal(policy(obs, other), policy(obs, pairs))  # the pairs matter (attention)
+    assert policy(obs[0]).shape == (1,)
+    with pytest.raises(ValueError, match="seed 3"):
+        runs.load_policy(path, seed=3)
+
+
+@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")  # orbax's event loop, on failure
+def test_corrupt_and_mismatched_checkpoints_give_clear_errors(full_run, tmp_path):
+    path = tmp_path / "run"
+    shutil.copytree(full_run[0], path)
+    for f in (path / "checkpoints" / "8" / "state").rglob("*"):
+        if f.is_file() and f.parent.name == "d":
+            f.write_bytes(b"garbage")
+    with pytest.raises(CheckpointError, match=r"checkpoints/8.*could not be restored.*chunk 6"):
+        runs.resume_run(path, {"train.total_env_steps": 900})
+    (path / "checkpoints" / "6" / "meta" / "metadata").write_text("{not json")
+    with pytest.raises(CheckpointError, match=r"checkpoints/6.*unreadable"):
+        runs.load_policy(path, checkpoint=6)
+    other = tmp_path / "other"
+    shutil.copytree(full_run[0], other)
+    config = yaml.safe_load((other / "config.yaml").read_text())
+    config["agent"]["batch_size"] = 16
+    (other / "config.yaml").write_text(yaml.safe_dump(config))
+    with pytest.raises(CheckpointError, match=r"another config \(agent\.batch_size: 32 in the checkpoint, 16 here"):
+        runs.resume_run(other, {"train.total_env_steps": 900})
+    with pytest.raises(CheckpointError, match="no complete checkpoint"):
+        empty = tmp_path / "empty"
+        runs.RunDir.create(empty, make_config(RUN))
+        runs.resume_run(empty)
+
+
+def _cli(*argv, expect=0):
+    code = cli.main(list(argv))
+    assert code == expect
+    return code
+
+
+@pytest.mark.parametrize(
+    "argv, words",
+    [
+        (["agent.batch_sise=3"], ["agent.batch_sise", "unknown config key"]),
+        (["agent.batch_size=abc"], ["agent.batch_size", "int", "abc"]),
+        (["agent.batch_size=-4"], ["agent.batch_size", ">= 1", "-4"]),
+        (["train.buffer_capacity=100"], ["train.buffer_capacity", "agent.batch_size (256)"]),
+        (["agent=ppo3"], ["agent.algorithm", "sd3, td3, ddpg, ppo"]),
+        (["--config", "configs/nope.yaml"], ["configs/nope.yaml", "not found"]),
+        (["batch_size"], ["key=value", "batch_size"]),
+        (["ppo.batch_size=3"], ["ppo.batch_size", "multiple of train.num_envs (32)"]),
+    ],
+)
+def test_bad_arguments_fail_before_anything_runs(argv, words, capsys, tmp_path):
+    _cli("train", "--run-dir", str(tmp_path / "run"), *argv, expect=2)
+    err = capsys.readouterr().err
+    assert err.startswith("atsd3: error: ") and len(err.strip().splitlines()) == 1, err
+    for word in words:
+        assert word in err, (word, err)
+    assert not (tmp_path / "run").exists()
+
+
+def test_bad_resume_requests_are_refused_and_nothing_is_lost(full_run, tmp_path, capsys):
+    path = tmp_path / "run"
+    shutil.copytree(full_run[0], path)
+    before = {p: p.read_bytes() for p in path.rglob("*") if p.is_file()}
+    _cli("train", "--resume", str(path), "agent.batch_size=64", expect=2)
+    assert "agent.batch_size cannot change" in capsys.readouterr().err
+    _cli("train", "--resume", str(tmp_path / "missing"), expect=2)
+    assert "not a run directory" in capsys.readouterr().err
+    _cli("train", "--run-dir", str(path), *ARGS, expect=2)
+    assert "already exists and is not empty" in capsys.readouterr().err
+    assert before == {p: p.read_bytes() for p in path.rglob("*") if p.is_file()}
+
+
+def test_show_config_and_help(capsys):
+    _cli("show-config", "--config", str(ROOT / "configs" / "td3.yaml"), "agent.batch_size=64")
+    shown = yaml.safe_load(capsys.readouterr().out)
+    assert shown["agent"]["algorithm"] == "td3" and shown["agent"]["batch_size"] == 64
+    _cli("show-config", "--json")
+    default = json.loads(capsys.readouterr().out)
+    assert default["agent"]["attention"] and default["agent"]["param_noise"] and default["env_name"] == "l2m2019"
+    for argv in (["--help"], ["train", "--help"]):
+        with pytest.raises(SystemExit):
+            cli.main(argv)
+        out = capsys.readouterr().out
+        assert "agent.batch_size=256" in out and "minibatch per update" in out and "train.total_env_steps=" in out
+
+
+def test_parse_overrides():
+    got = cli.parse_overrides(["a=1e6", "b=0.5", "c=true", "d=[64, 64]", "e=sd3", "f=1e-4", "g="])
+    assert got == {"a": 1_000_000, "b": 0.5, "c": True, "d": [64, 64], "e": "sd3", "f": 1e-4, "g": ""}
+
+
+# ----- the real command line, in subprocesses ----------------------------------------------------
+def _spawn(*argv):
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    return subprocess.Popen(
+        [sys.executable, "-m", "atsd3_jax.cli", *argv],
+        cwd=ROOT,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+
+
+def _wait_for(predicate, proc, timeout=300):
+    end = time.time() + timeout
+    while time.time() < end:
+        if predicate():
+            return
+        if proc.poll() is not None:
+            raise AssertionError(f"exited early ({proc.returncode}):\n{proc.stdout.read()}")
+        time.sleep(0.2)
+    proc.kill()
+    raise AssertionError("timed out")
+
+
+def _records(path):
+    return runs.RunDir(path).read_metrics()
+
+
+def test_sigint_saves_a_checkpoint_and_resume_finishes_the_same_run(full_run, tmp_path):
+    path = tmp_path / "run"
+    proc = _spawn("train", "--run-dir", str(path), *ARGS, "train.checkpoint_every_chunks=1")
+    _wait_for(lambda: len(_records(path)) >= 1, proc)
+    proc.send_signal(signal.SIGINT)
+    out, _ = proc.communicate(timeout=300)
+    assert proc.returncode == 128 + signal.SIGINT, out
+    stopped_at = Checkpoints(path / "checkpoints").latest()
+    assert "SIGINT: finishing the chunk in flight" in out and f"checkpoint {stopped_at} saved" in out
+    assert stopped_at == len(_records(path)) < 8
+    resumed, code = runs.resume_run(path)
+    assert code == 0
+    _assert_same(_params(full_run[1].state), _params(resumed.state))
+
+
+def test_sigkill_keeps_earlier_checkpoints_and_resume_finishes_the_same_run(full_run, tmp_path):
+    path = tmp_path / "run"
+    proc = _spawn("train", "--run-dir", str(path), *ARGS, "train.checkpoint_every_chunks=1")
+
+    def saved():
+        return Checkpoints(path / "checkpoints", create=False).steps() if (path / "checkpoints").is_dir() else []
+
+    _wait_for(lambda: len(saved()) >= 2, proc)
+    proc.kill()
+    proc.communicate()
+    steps = saved()
+    assert steps and steps[-1] < 8
+    for step in steps:  # every complete checkpoint is readable
+        runs.load_policy(path, checkpoint=step)
+    resumed, code = runs.resume_run(path)
+    assert code == 0
+    assert [r["chunk"] for r in _records(path)] == list(range(1, 9))
+    _assert_same(_params(full_run[1].state), _params(resumed.state))
+
+
+def test_cli_smoke_run_on_the_leg(tmp_path):
+    """configs/smoke.yaml through `atsd3 train` in a fresh process: completes, writes everything."""
+    path = tmp_path / "smoke"
+    proc = _spawn("train", "--config", "configs/smoke.yaml", "--run-dir", str(path))
+    out, _ = proc.communicate(timeout=900)
+    assert proc.returncode == 0, out
+    assert "compiling the training chunk" in out and "compiled in" in out
+    records = _records(path)
+    assert len(records) == 4 and records[-1]["env_steps"] == 160
+    assert all(np.isfinite(r["learner/critic_loss"]) for r in records)
+    assert Checkpoints(path / "checkpoints").latest() == 4
+    policy = runs.load_policy(path)
+    action = policy(np.zeros(339, np.float32))
+    assert action.shape == (22,) and np.all((action >= 0) & (action <= 1))
+
+
+PPO_ARGS = [
+    "agent=ppo", "env_name=pendulum", "train.num_envs=8", "train.total_env_steps=20000", "train.eval_envs=4",
+    "ppo.batch_size=16", "ppo.num_minibatches=4", "ppo.unroll_length=10", "ppo.num_evals=4",
+    "ppo.policy_hidden=[32,32]", "ppo.value_hidden=[32,32]",
+]  # fmt: skip
+
+
+def test_ppo_through_the_same_cli_run_directory_and_checkpoints(tmp_path):
+    path = tmp_path / "ppo"
+    _cli("train", "--run-dir", str(path), *PPO_ARGS)
+    records = _records(path)
+    assert [r["chunk"] for r in records] == [1, 2, 3, 4] and records[0]["env_steps"] == 0
+    assert records[-1]["env_steps"] >= 20000
+    for key in ("episode_return_mean", "eval/episode_return", "reward/cost", "learner/policy_loss", "sps", "wall_s"):
+        assert key in records[-1] and np.isfinite(records[-1][key]), key
+    assert Checkpoints(path / "checkpoints").steps() == [3, 4]  # keep 2
+    policy = runs.load_policy(path)
+    action = policy(np.zeros((6, 3), np.float32))
+    assert action.shape == (6, 1) and np.all(np.abs(action) <= 2.0)
+    steps_before = records[-1]["env_steps"]
+    _cli("train", "--resume", str(path), "train.total_env_steps=40000")
+    records = _records(path)
+    assert records[-1]["env_steps"] > steps_before and records[-1]["chunk"] > 4
+    assert "resumed PPO from checkpoint 4" in (path / "console.log").read_text()
+
+
+@pytest.mark.slow
+def test_ppo_preset_runs_on_the_leg(tmp_path):
+    """configs/ppo.yaml, shortened: brax PPO on the 22-muscle leg, actions mapped onto [0, 1]."""
+    path = tmp_path / "ppo_leg"
+    _cli(
+        "train", "--config", str(ROOT / "configs" / "ppo.yaml"), "--run-dir", str(path), "train.num_envs=8",
+        "train.total_env_steps=2000", "train.eval_envs=2", "train.eval_max_steps=50", "ppo.batch_size=8",
+        "ppo.num_minibatches=2", "ppo.unroll_length=10", "ppo.num_evals=2", "ppo.policy_hidden=[64,64]",
+        "ppo.value_hidden=[64,64]",
+    )  # fmt: skip
+    records = _records(path)
+    assert len(records) == 2 and all(np.isfinite(r["eval/episode_return"]) for r in records)
+    action = runs.load_policy(path)(np.zeros(339, np.float32))
+    assert action.shape == (22,) and np.all((action >= 0) & (action <= 1))
