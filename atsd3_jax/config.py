@@ -68,6 +68,13 @@ class AgentConfig:
     param_noise_interval: int = 100  # env steps between adaptations (and fresh per-env perturbations)
 
     @property
+    def variant(self) -> str:
+        """The paper's name for this configuration (AT_SD3, SD3_AE, SD3, TD3, DDPG, PPO)."""
+        if self.algorithm == "sd3" and self.autoencoder:
+            return "AT_SD3" if self.attention else "SD3_AE"
+        return self.algorithm.upper() + ("+attention" if self.attention else "")
+
+    @property
     def num_actors(self) -> int:
         return 2 if self.algorithm == "sd3" else 1
 

@@ -287,7 +287,7 @@ def _describe_start(config: Config, run: RunDir) -> None:
         per = t.transitions_per_chunk
         buffer = "with the replay buffer" if t.checkpoint_buffer else "without the replay buffer (resume refills it)"
         run.log(
-            f"{config.agent.algorithm} on {config.env_name}: {num_chunks(config)} chunks of {per:,} transitions "
+            f"{config.agent.variant} on {config.env_name}: {num_chunks(config)} chunks of {per:,} transitions "
             f"({t.num_envs} envs x {t.steps_per_chunk} steps) x {t.num_seeds} seed(s); "
             f"checkpoints every {t.checkpoint_every_chunks or math.inf} chunks and at the end, keeping "
             f"{t.keep_checkpoints}, {buffer}"
