@@ -135,7 +135,9 @@ def test_trains_on_the_pendulum_without_nan(preset):
 SD3_AE = {"agent.attention": False, "agent.param_noise": False, "agent.actor_layer_norm": False}
 
 
-@pytest.mark.parametrize("variant", ["at_sd3", "sd3_ae"])
+# AT_SD3 itself (the smoke preset as it is) trains the leg through the CLI in
+# tests/test_runs.py::test_cli_smoke_run_on_the_leg, with the same checks.
+@pytest.mark.parametrize("variant", ["sd3_ae"])
 def test_smoke_preset_trains_the_leg_without_nan(variant):
     from pathlib import Path
 

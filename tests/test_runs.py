@@ -273,8 +273,10 @@ def test_cli_smoke_run_on_the_leg(tmp_path):
     assert proc.returncode == 0, out
     assert "compiling the training chunk" in out and "compiled in" in out
     records = _records(path)
-    assert len(records) == 4 and records[-1]["env_steps"] == 160
-    assert all(np.isfinite(r["learner/critic_loss"]) for r in records)
+    assert len(records) == 4 and records[-1]["env_steps"] == 160 and records[-1]["updates"] == 10
+    for record in records:  # AT_SD3 (attention, AE, param noise) on the leg: no NaN, no unstable reset
+        assert all(np.isfinite(v) for v in record.values() if isinstance(v, float)), record
+        assert record["unstable_resets"] == 0
     assert Checkpoints(path / "checkpoints").latest() == 4
     policy = runs.load_policy(path)
     action = policy(np.zeros(339, np.float32))
@@ -307,7 +309,7 @@ def test_ppo_through_the_same_cli_run_directory_and_checkpoints(tmp_path):
     assert "resumed PPO from checkpoint 4" in (path / "console.log").read_text()
 
 
-@pytest.mark.slow
+@pytest.mark.extended  # 286 s on a cold cache in CI (brax compiles 4 MJX programs): `pytest -m extended`
 def test_ppo_preset_runs_on_the_leg(tmp_path):
     """configs/ppo.yaml, shortened: brax PPO on the 22-muscle leg, actions mapped onto [0, 1]."""
     path = tmp_path / "ppo_leg"
