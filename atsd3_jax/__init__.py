@@ -1,10 +1,15 @@
-"""atsd3-jax: AT_SD3 gait adjustment on a batched MJX musculoskeletal leg."""
+"""atsd3-jax: AT_SD3 gait adjustment on a batched MJX musculoskeletal leg.
 
-from atsd3_jax.config import load_config
-from atsd3_jax.softmax_operator import softmax_operator
+The names below load lazily, so ``import atsd3_jax`` (and the ``atsd3`` command line) imports
+neither JAX nor MuJoCo until they are needed (``atsd3 render`` picks MuJoCo's GL backend first).
+"""
+
+from __future__ import annotations
+
+from typing import Any
 
 __version__ = "0.1.0"
-__all__ = ["load_config", "load_policy", "softmax_operator"]
+__all__ = ["evaluate_run", "load_config", "load_policy", "softmax_operator"]
 
 
 def load_policy(run_dir, seed: int = 0, checkpoint: int | None = None):
@@ -12,3 +17,19 @@ def load_policy(run_dir, seed: int = 0, checkpoint: int | None = None):
     from atsd3_jax.run import load_policy as load
 
     return load(run_dir, seed, checkpoint)
+
+
+def __getattr__(name: str) -> Any:
+    if name == "load_config":
+        from atsd3_jax.config import load_config
+
+        return load_config
+    if name == "softmax_operator":
+        from atsd3_jax.softmax_operator import softmax_operator
+
+        return softmax_operator
+    if name == "evaluate_run":
+        from atsd3_jax.evaluation import evaluate_run
+
+        return evaluate_run
+    raise AttributeError(f"module 'atsd3_jax' has no attribute {name!r}")

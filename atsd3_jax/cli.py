@@ -1,4 +1,5 @@
-"""The ``atsd3`` command line: ``train``, ``show-config`` and ``fidelity``."""
+"""The ``atsd3`` command line: ``train``, ``show-config``, ``evaluate``, ``compare``, ``report``, ``render``
+and ``fidelity``."""
 
 from __future__ import annotations
 
@@ -139,6 +140,72 @@ def _fidelity(args: argparse.Namespace) -> int:
     return 0 if report["targets_met"] else 1
 
 
+def _open_run(path: Path) -> None:
+    """Refuse a path that is not a run directory before JAX starts."""
+    from atsd3_jax.run import RunDir
+
+    RunDir.open(path)
+
+
+def _evaluate(args: argparse.Namespace) -> int:
+    from atsd3_jax.evaluation import evaluate_run
+
+    _open_run(args.run_dir)
+    _start_jax(args)
+    evaluate_run(args.run_dir, args.episodes, args.seconds, args.seed, args.checkpoint, args.speed)
+    return 0
+
+
+def _compare(args: argparse.Namespace) -> int:
+    from atsd3_jax.compare import compare_runs
+
+    compare_runs(args.run_dirs, args.out, args.label, args.smooth)
+    return 0
+
+
+def _report(args: argparse.Namespace) -> int:
+    from atsd3_jax.report import write_report
+
+    _open_run(args.run_dir)
+    _start_jax(args)
+    write_report(args.run_dir, args.out, episodes=args.episodes, seconds=args.seconds)
+    return 0
+
+
+def _render(args: argparse.Namespace) -> int:
+    from atsd3_jax import render
+    from atsd3_jax.evaluation import gait_env, record_rollout
+    from atsd3_jax.run import load_policy
+
+    _open_run(args.run_dir)
+    _start_jax(args)
+    policy = load_policy(args.run_dir, seed=args.seed, checkpoint=args.checkpoint)
+    env = gait_env(policy)
+    record = record_rollout(policy, 1, args.seconds, seed=args.episode_seed)
+    frames = render.frames_from_record(env, record, 0, args.fps, args.width, args.height)
+    out = render.write_video(args.out, frames, args.fps)
+    alive = record["alive"][:, 0]
+    fell = "" if alive.all() else f" (fell after {alive.sum() * env.dt:.2f} s)"
+    print(f"wrote {out}: {len(frames)} frames at {args.fps} fps{fell}")
+    return 0
+
+
+def _eval_args(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--episodes", type=int, default=8, help="envs rolled out together (default 8)")
+    parser.add_argument("--seconds", type=float, default=10.0, help="length of each rollout in s (default 10)")
+
+
+def _policy_args(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("run_dir", type=Path, metavar="RUN_DIR", help="a run directory of `atsd3 train`")
+    parser.add_argument("--seed", type=int, default=0, help="which seed of a multi-seed run (default 0)")
+    parser.add_argument("--checkpoint", type=int, default=None, help="checkpoint number (default: the last)")
+
+
+def _command(sub, name: str, help_line: str, description: str) -> argparse.ArgumentParser:
+    """A subcommand whose description is filled to the help width."""
+    return sub.add_parser(name, help=help_line, description=textwrap.fill(description, CONFIG_HELP_WIDTH))
+
+
 def build_parser(with_reference: bool = True) -> argparse.ArgumentParser:
     reference = config_reference() if with_reference else ""
     raw = argparse.RawDescriptionHelpFormatter
@@ -191,6 +258,66 @@ def build_parser(with_reference: bool = True) -> argparse.ArgumentParser:
     show.add_argument("overrides", nargs="*", metavar="key=value", help="config overrides")
     show.set_defaults(func=_show_config)
 
+    ev = _command(
+        sub,
+        "evaluate",
+        "gait-cycle metrics of a run's policy against the normative data (the paper's Tables 3-4)",
+        "Roll out the run's deterministic policy, cut each leg's trajectory into gait cycles at heel "
+        "strike, and compare the mean cycle of hip ad/abduction, hip flexion, knee and ankle with the "
+        "Schwartz et al. 2008 curves (RMSE, MAE in degrees and normative SDs, time inside +/-1 SD); "
+        "also walking speed vs target, cadence, step length, stance, survival and falls. Writes "
+        "RUN_DIR/eval/gait_metrics.json and eval/rollout.npz (eval/seed<k>/ for --seed k > 0).",
+    )
+    _policy_args(ev)
+    _eval_args(ev)
+    ev.add_argument("--speed", default=None, help="normative speed group (default: the run's env.gait_speed)")
+    _runtime_args(ev)
+    ev.set_defaults(func=_evaluate)
+
+    cmp = _command(
+        sub,
+        "compare",
+        "learning curves of several runs, mean over seeds +/- SD (the paper's Fig. 8)",
+        "Plot training return vs episodes, env steps and wall time, and evaluation return vs env steps "
+        "and wall time, per group (a run's algorithm variant, or --label), with the mean over seeds and a "
+        "+/-SD band; runs with the same label pool their seeds. Writes PNG and SVG figures and "
+        "comparison.json to --out and prints a summary table.",
+    )
+    cmp.add_argument("run_dirs", type=Path, nargs="+", metavar="RUN_DIR")
+    cmp.add_argument("--out", type=Path, required=True, help="directory for the figures and comparison.json")
+    cmp.add_argument("--label", action="append", default=None, help="a label per run, in order (default: variant)")
+    cmp.add_argument("--smooth", type=int, default=5, help="moving mean over this many chunks (default 5; 1: raw)")
+    cmp.set_defaults(func=_compare)
+
+    rep = sub.add_parser(
+        "report",
+        help="one self-contained report.html: config, curves, gait table, figures, speed",
+        description="Write RUN_DIR/report.html (evaluates the run first if it has no eval/gait_metrics.json).",
+    )
+    rep.add_argument("run_dir", type=Path, metavar="RUN_DIR")
+    rep.add_argument("--out", type=Path, default=None, help="where to write the page (default RUN_DIR/report.html)")
+    _eval_args(rep)
+    _runtime_args(rep)
+    rep.set_defaults(func=_report)
+
+    ren = _command(
+        sub,
+        "render",
+        "an MP4 of the policy walking (offscreen MuJoCo, tracking camera, muscles by activation)",
+        "Render one deterministic rollout offscreen with mujoco.Renderer and write it with mediapy. Needs "
+        "an offscreen OpenGL backend: EGL (apt install libegl1 libgl1-mesa-dri) or OSMesa (apt install "
+        "libosmesa6); MUJOCO_GL picks one, else EGL then OSMesa are tried.",
+    )
+    _policy_args(ren)
+    ren.add_argument("--seconds", type=float, default=10.0, help="rollout length in s (default 10)")
+    ren.add_argument("--out", type=Path, default=Path("walk.mp4"), help="video file (default walk.mp4)")
+    ren.add_argument("--fps", type=int, default=30)
+    ren.add_argument("--width", type=int, default=640)
+    ren.add_argument("--height", type=int, default=480)
+    ren.add_argument("--episode-seed", type=int, default=0, help="PRNG seed of the episode (target field)")
+    _runtime_args(ren)
+    ren.set_defaults(func=_render)
+
     fid = sub.add_parser(
         "fidelity",
         help="measure the MJCF leg against OpenSim (geometry at reference poses, dynamics replays)",
@@ -223,12 +350,21 @@ def main(argv: list[str] | None = None) -> int:
     wants_help = any(a in ("-h", "--help") for a in argv)
     parser = build_parser(with_reference=wants_help)
     args = parser.parse_args(argv)
+    from atsd3_jax.render import RenderError, choose_gl_backend
+
+    if args.command == "render":  # MuJoCo reads MUJOCO_GL when it is first imported
+        try:
+            print(f"OpenGL backend: {choose_gl_backend()}", file=sys.stderr)
+        except RenderError as error:
+            print(f"atsd3: error: {error}", file=sys.stderr)
+            return 2
     from atsd3_jax.checkpoint import CheckpointError
+    from atsd3_jax.evaluation import EvaluationError
     from atsd3_jax.run import RunError
 
     try:
         return args.func(args)
-    except (UsageError, RunError, CheckpointError) as error:
+    except (UsageError, RunError, CheckpointError, EvaluationError, RenderError, FileNotFoundError) as error:
         print(f"atsd3: error: {error}", file=sys.stderr)
         return 2
 

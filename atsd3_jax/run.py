@@ -14,8 +14,8 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import functools
 import json
-import math
 import signal
 import sys
 import time
@@ -193,19 +193,25 @@ def _state_items(trainer, state, save_buffer: bool) -> dict[str, Any]:
 def _policy_pool(trainer, buffer):
     """Per seed, POLICY_POOL transitions drawn from the buffer: what ``load_policy`` samples its
     attention pairs from when the buffer itself is not loaded."""
-    size = min(POLICY_POOL, trainer.config.train.buffer_capacity)
+    keys = jax.vmap(lambda k: jax.random.fold_in(k, 3))(trainer.seed_keys())
+    return _pool_sampler(trainer.config.train.buffer_capacity)(buffer, keys)
+
+
+@functools.cache
+def _pool_sampler(capacity: int):
+    """The jitted, seed-vmapped pool draw (built once per buffer capacity, not per checkpoint)."""
+    size = min(POLICY_POOL, capacity)
 
     def one(buffer, key):
         data = rb.sample(buffer, key, size)
         count = jnp.minimum(buffer.size, size).astype(jnp.int32)
         return rb.ReplayBufferState(data, jnp.zeros((), jnp.int32), count)
 
-    keys = jax.vmap(lambda k: jax.random.fold_in(k, 3))(trainer.seed_keys())
-    return jax.jit(jax.vmap(one))(buffer, keys)
+    return jax.jit(jax.vmap(one))
 
 
 def _abstract_items(trainer, with_buffer: bool) -> dict[str, Any]:
-    full = jax.eval_shape(jax.vmap(trainer._init_one), trainer.seed_keys())
+    full = trainer.abstract_state()
     shardings = trainer.state_shardings()
     targets = {"state": abstract_like(full.replace(buffer=None), shardings.replace(buffer=None))}
     if with_buffer:
@@ -214,19 +220,17 @@ def _abstract_items(trainer, with_buffer: bool) -> dict[str, Any]:
 
 
 def _check_same_config(checkpoints: Checkpoints, step: int, meta: dict[str, Any], config: Config) -> None:
+    where = str(checkpoints.directory / str(step))
     if meta.get("format") != CHECKPOINT_FORMAT or "config" not in meta:
-        raise CheckpointError(f"checkpoint {str(checkpoints.directory / str(step))!r} was not written by atsd3-jax")
+        raise CheckpointError(f"checkpoint {where!r} was not written by atsd3-jax")
     try:
         saved = config_lib.from_dict(meta["config"])
     except (KeyError, TypeError, ValueError) as error:
-        where = str(checkpoints.directory / str(step))
         raise CheckpointError(f"checkpoint {where!r} holds an unusable config: {error}") from None
     changed = {k: v for k, v in config_lib.differences(saved, config).items() if k not in config_lib.RESUME_KEYS}
     if changed:
         listed = "; ".join(f"{k}: {a!r} in the checkpoint, {b!r} here" for k, (a, b) in list(changed.items())[:6])
-        raise CheckpointError(
-            f"checkpoint {str(checkpoints.directory / str(step))!r} belongs to another config ({listed})"
-        )
+        raise CheckpointError(f"checkpoint {where!r} belongs to another config ({listed})")
 
 
 def _train_off_policy(config: Config, run: RunDir, resume_step: int | None, stop: StopRequest):
@@ -286,11 +290,12 @@ def _describe_start(config: Config, run: RunDir) -> None:
 
         per = t.transitions_per_chunk
         buffer = "with the replay buffer" if t.checkpoint_buffer else "without the replay buffer (resume refills it)"
+        every = t.checkpoint_every_chunks
+        saves = f"checkpoints every {every} chunks and at the end" if every else "a checkpoint at the end"
         run.log(
             f"{config.agent.variant} on {config.env_name}: {num_chunks(config)} chunks of {per:,} transitions "
             f"({t.num_envs} envs x {t.steps_per_chunk} steps) x {t.num_seeds} seed(s); "
-            f"checkpoints every {t.checkpoint_every_chunks or math.inf} chunks and at the end, keeping "
-            f"{t.keep_checkpoints}, {buffer}"
+            f"{saves}, keeping {t.keep_checkpoints}, {buffer}"
         )
 
 
@@ -405,7 +410,7 @@ def _load_off_policy(config: Config, checkpoints: Checkpoints, step: int, seed: 
     trainer = Trainer(config)
     targets = _abstract_items(trainer, with_buffer=False)
     if config.agent.attention:
-        abstract_buffer = jax.eval_shape(jax.vmap(trainer._init_one), trainer.seed_keys()).buffer
+        abstract_buffer = trainer.abstract_state().buffer
         pool = jax.eval_shape(lambda b: _policy_pool(trainer, b), abstract_buffer)
         rep = sharding.replicated(trainer.mesh)
         targets["policy_pool"] = jax.tree.map(lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=rep), pool)

@@ -50,6 +50,7 @@ class Trainer:
 
     def __init__(self, config: Config):
         self.config = config
+        self._abstract_state: TrainState | None = None
         agent, train = config.agent, config.train
         if agent.algorithm not in OFF_POLICY:
             raise ValueError(f"Trainer runs {', '.join(OFF_POLICY)}, not agent.algorithm={agent.algorithm!r}")
@@ -94,9 +95,15 @@ class Trainer:
             self.config.train.buffer_capacity, self.example, self.obs_dtype
         )
 
+    def abstract_state(self) -> TrainState:
+        """Shapes and dtypes of every seed's initial state (traced once: the env reset is costly to trace)."""
+        if self._abstract_state is None:
+            self._abstract_state = jax.eval_shape(jax.vmap(self._init_one), self.seed_keys())
+        return self._abstract_state
+
     def state_shardings(self):
         """Env batch and buffer split over the mesh (axis 1, after seeds); everything else replicated."""
-        abstract = jax.eval_shape(jax.vmap(self._init_one), self.seed_keys())
+        abstract = self.abstract_state()
         mesh = self.mesh
 
         def split(tree):
@@ -391,6 +398,11 @@ def train(
             record = {"chunk": i + 1, "env_steps": position.env_steps, **_summary(metrics)}
             if record["episodes"] == 0:  # no episode ended in this chunk: no mean to report
                 record["episode_return_mean"] = record["episode_length_mean"] = None
+            counts = np.asarray(metrics["episodes"]).reshape(train_cfg.num_seeds, -1).sum(axis=1)
+            record["episodes_per_seed"] = [float(c) for c in counts]
+            record["episode_return_mean_per_seed"] = [  # None for a seed none of whose episodes ended
+                r if c > 0 else None for r, c in zip(record["episode_return_mean_per_seed"], counts, strict=True)
+            ]
             position.episodes_total += record["episodes"]
             record["episodes_total"] = position.episodes_total
             record["chunk_s"] = chunk_s

@@ -2,7 +2,14 @@
 
 from __future__ import annotations
 
+import os
+import sys
 from typing import Any
+
+# MuJoCo reads MUJOCO_GL once, at import. Without a display its default (GLFW) cannot render;
+# EGL renders offscreen (also in software, through Mesa). See atsd3_jax.render.
+if "mujoco" not in sys.modules and sys.platform.startswith("linux") and not os.environ.get("DISPLAY"):
+    os.environ.setdefault("MUJOCO_GL", "egl")
 
 from envs.leg_model import COORDINATES, MUSCLES, coordinates_to_qpos, load_mj_model
 

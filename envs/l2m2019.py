@@ -40,6 +40,8 @@ L2M_MUSCLE_ORDER = (
 L2M_MUSCLE_LABELS = ("HAB", "HAD", "HFL", "GLU", "HAM", "RF", "VAS", "BFSH", "GAS", "SOL", "TA")
 MAP_SIZE = 2 * 11 * 11
 BODY_OBS_SIZE = 97
+PELVIS_OBS_SIZE = 9  # then per leg: 3 GRF, 4 angles, 4 rates, 11 x 3 muscle values
+LEG_OBS_SIZE = (BODY_OBS_SIZE - PELVIS_OBS_SIZE) // 2
 # L2M2019Env.observation_space bounds (applied by get_observation_clipped), body part.
 _DEG = np.pi / 180
 
@@ -186,6 +188,7 @@ class L2M2019Env(MjxEnv):
                                         self.config.w_knee, self.config.w_ankle])  # fmt: skip
         self._contact_sites = np.asarray(self.physics.params.contact.site_id)
         self._contact_radius = np.asarray(self.physics.params.contact.radius)
+        self._heel_bodies = np.array([m.body(f"calcn_{side}").id for side in "rl"])
 
     # -- MjxEnv interface -------------------------------------------------------------------
     @property
@@ -203,6 +206,11 @@ class L2M2019Env(MjxEnv):
     @property
     def observation_size(self) -> int:
         return MAP_SIZE + BODY_OBS_SIZE
+
+    @property
+    def action_actuators(self) -> np.ndarray:
+        """[22] the MJCF actuator of each action / observation muscle (right then left, L2M order)."""
+        return self._muscle_to_obs
 
     def reset(self, rng: jax.Array) -> State:
         c = self.config
@@ -332,6 +340,37 @@ class L2M2019Env(MjxEnv):
         stride = jnp.full(2, c.gait_default_stride, jnp.float32)
         phase = gait_reward.PhaseState(both / 100.0 * stride, stride)
         return qpos, phase
+
+    # -- evaluation -------------------------------------------------------------------------
+    def gait_record(self, state: State) -> dict[str, jax.Array]:
+        """What gait analysis (``atsd3_jax.gait``) records after a step, for one env.
+
+        angles [2 legs, 4 joints]: clinical degrees in ``gait_reward.JOINTS`` order (flexion,
+        adduction, knee flexion, dorsiflexion +); grf [2]: vertical GRF in body weights; contact
+        [2]: the env's foot contact (GRF above ``footstep_threshold_bw``); activation [22]:
+        muscle activations in the action order (right then left, ``L2M_MUSCLE_LABELS``);
+        pelvis_xy, pelvis_velocity, target_velocity [2]: the ground plane of L2M2019's target
+        map; heel_xy [2 legs, 2]: calcaneus origins on the ground plane; pelvis_height; fallen
+        (pelvis below ``termination_height``); qpos (for rendering).
+        """
+        d, c, a = state.data, self.config, self._qadr
+        xy = jnp.stack([d.qpos[a["pelvis_tx"]], -d.qpos[a["pelvis_tz"]]])
+        velocity = jnp.stack([d.qvel[a["pelvis_tx"]], -d.qvel[a["pelvis_tz"]]])
+        grf_z = [state.obs[MAP_SIZE + PELVIS_OBS_SIZE + k * LEG_OBS_SIZE + 2] for k in (0, 1)]
+        heels = d.xpos[self._heel_bodies]  # world (x, y_w, z_w); the map's ground plane is (x, y_w)
+        return {
+            "angles": gait_reward.clinical_angles_deg(d.qpos, a),
+            "grf": jnp.stack(grf_z),
+            "contact": state.info["contact"],
+            "activation": state.info["muscle"].activation[self._muscle_to_obs],
+            "pelvis_xy": xy,
+            "pelvis_velocity": velocity,
+            "target_velocity": target_field.global_velocity(state.info["field"], xy, c.difficulty, self._field),
+            "heel_xy": heels[:, :2],
+            "pelvis_height": d.qpos[a["pelvis_ty"]],
+            "fallen": d.qpos[a["pelvis_ty"]] < c.termination_height,
+            "qpos": d.qpos,
+        }
 
     # -- observation ------------------------------------------------------------------------
     def _foot_force(self, forces: StepInfo) -> jax.Array:

@@ -50,3 +50,26 @@ def mjx_replays(physics, rollouts):
     actions = np.stack([np.asarray(r["actions"])[:n] for r in rollouts["rollouts"]])
     qpos, compiled = replay_mjx(physics, actions)
     return {r["pattern"]: qpos[i] for i, r in enumerate(rollouts["rollouts"])}, compiled
+
+
+@pytest.fixture(scope="session")
+def smoke_leg_run(tmp_path_factory):
+    """``atsd3 train --config configs/smoke.yaml`` in a fresh process (tiny AT_SD3 on the leg), run once
+    per session: (run directory, the process's output). Tests that write into it use a copy."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    path = tmp_path_factory.mktemp("smoke_leg") / "smoke"
+    done = subprocess.run(
+        [sys.executable, "-m", "atsd3_jax.cli", "train", "--config", "configs/smoke.yaml", "--run-dir", str(path)],
+        cwd=root,
+        env={**os.environ, "PYTHONUNBUFFERED": "1"},
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
+    output = done.stdout + done.stderr
+    assert done.returncode == 0, output
+    return path, output

@@ -123,7 +123,7 @@ def test_trains_on_the_pendulum_without_nan(preset):
     from atsd3_jax.train import train
 
     configs = Path(__file__).resolve().parents[1] / "configs"
-    overrides = {**PENDULUM, "train.total_env_steps": 6400, "train.eval_every_chunks": 2}
+    overrides = {**PENDULUM, "train.total_env_steps": 3200, "train.eval_every_chunks": 2}  # 1 warm-up chunk, 1 training
     result = train(load_config(configs / f"{preset}.yaml", overrides), progress=lambda r: None)
     for record in result.history:
         assert all(np.all(np.isfinite(v)) for v in record.values() if isinstance(v, float | list)), record
@@ -136,7 +136,8 @@ SD3_AE = {"agent.attention": False, "agent.param_noise": False, "agent.actor_lay
 
 
 # AT_SD3 itself (the smoke preset as it is) trains the leg through the CLI in
-# tests/test_runs.py::test_cli_smoke_run_on_the_leg, with the same checks.
+# tests/test_runs.py::test_cli_smoke_run_on_the_leg, with the same checks; the autoencoder is part of it.
+@pytest.mark.extended  # 109 s on CI's cold cache; `pytest -m extended`
 @pytest.mark.parametrize("variant", ["sd3_ae"])
 def test_smoke_preset_trains_the_leg_without_nan(variant):
     from pathlib import Path

@@ -43,3 +43,16 @@ def test_sd3_update_speed_target():
 def test_at_sd3_update_speed_target():
     """Issue 5: AT_SD3 (attention over 10 pairs per state at batch 256) at least 0.5x plain SD3."""
     assert _load("learner_speed_at_sd3.json")["at_sd3_vs_sd3"] >= 0.5
+
+
+def test_the_six_algorithm_comparison_is_recorded():
+    """Issue 7: the paper's six algorithms on l2m2019, 3 seeds each, one sample budget, with figures and gait."""
+    summary = _load("comparison/comparison.json")["summary"]
+    assert set(summary) == {"AT_SD3", "SD3_AE", "SD3", "TD3", "DDPG", "PPO"}
+    assert all(s["seeds"] == 3 for s in summary.values())
+    budgets = {s["env_steps_per_seed"] for k, s in summary.items() if k != "PPO"}
+    assert budgets == {64_000} and summary["PPO"]["env_steps_per_seed"] >= 64_000
+    for stem in ("train_return_vs_episodes", "eval_return_vs_env_steps", "eval_return_vs_wall_s"):
+        assert (RESULTS / "comparison" / f"{stem}.png").is_file() and (RESULTS / "comparison" / f"{stem}.svg").is_file()
+    gait = _load("comparison/gait_summary.json")
+    assert set(gait) == set(summary) and all(g["seeds"] == 3 and g["episodes_per_seed"] == 8 for g in gait.values())

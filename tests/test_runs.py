@@ -265,12 +265,9 @@ def test_sigkill_keeps_earlier_checkpoints_and_resume_finishes_the_same_run(full
     _assert_same(_params(full_run[1].state), _params(resumed.state))
 
 
-def test_cli_smoke_run_on_the_leg(tmp_path):
+def test_cli_smoke_run_on_the_leg(smoke_leg_run):
     """configs/smoke.yaml through `atsd3 train` in a fresh process: completes, writes everything."""
-    path = tmp_path / "smoke"
-    proc = _spawn("train", "--config", "configs/smoke.yaml", "--run-dir", str(path))
-    out, _ = proc.communicate(timeout=900)
-    assert proc.returncode == 0, out
+    path, out = smoke_leg_run
     assert "compiling the training chunk" in out and "compiled in" in out
     records = _records(path)
     assert len(records) == 4 and records[-1]["env_steps"] == 160 and records[-1]["updates"] == 10

@@ -103,6 +103,9 @@ def test_two_devices_match_one():
     assert diff < 1e-5, out.stdout
 
 
+# Plain SD3 on the leg also trains (with these checks) in notebooks/02_gait_analysis.ipynb, which
+# tests/test_notebooks.py runs; AT_SD3 on the leg: tests/test_runs.py::test_cli_smoke_run_on_the_leg.
+@pytest.mark.extended  # 93 s on CI's cold cache; `pytest -m extended`
 def test_leg_env_trains_a_few_chunks_without_nan():
     overrides = {
         "agent.batch_size": 32, "train.num_envs": 4, "train.steps_per_chunk": 10, "train.updates_per_step": 1,

@@ -1,0 +1,157 @@
+"""Learning curves of several runs side by side (the paper's Fig. 8) and their summary numbers.
+
+Runs are grouped by label (default: the run's algorithm variant, e.g. ``AT_SD3``), so the seeds
+of one group may come from one multi-seed run (``train.num_seeds``) and from separate runs. The
+training curve of a seed is its chunk-mean return of the episodes that ended in each chunk,
+against the run's episodes per seed, env steps per seed and wall time. The evaluation curve is
+the deterministic evaluation's return (``train.eval_every_chunks``; for PPO, brax's evaluations,
+which are also PPO's only return: brax reports no training episodes).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from atsd3_jax import figures
+from atsd3_jax.figures import Curve
+from atsd3_jax.run import RunDir
+
+LAST_POINTS = 5  # the final training return: mean of a seed's last this many chunk means
+
+
+def _values(records: list[dict[str, Any]], key: str, seed: int) -> np.ndarray:
+    out = []
+    for r in records:
+        per_seed = r.get(f"{key}_per_seed")
+        value = per_seed[seed] if per_seed is not None else r.get(key)
+        if r.get(key) is None:  # no episode ended in the chunk (older runs wrote 0 per seed then)
+            value = None
+        out.append(np.nan if value is None else float(value))
+    return np.asarray(out, np.float64)
+
+
+def run_curves(run_dir: str | Path, label: str | None = None) -> dict[str, Any]:
+    """One run's training and evaluation curves per seed, and what they ran."""
+    run = RunDir.open(run_dir)
+    config = run.read_config()
+    records = run.read_metrics()
+    if not records:
+        raise FileNotFoundError(f"run {str(run.path)!r} has no metrics yet (metrics.jsonl is empty or missing)")
+    label = label or config.agent.variant
+    seeds = 1 if config.agent.algorithm == "ppo" else config.train.num_seeds
+    evals = [r for r in records if "eval/episode_return" in r]
+    train_curves, eval_curves = [], []
+    for s in range(seeds):
+        if config.agent.algorithm != "ppo":
+            x = {k: np.array([r.get(k, np.nan) for r in records], np.float64) for k in ("env_steps", "wall_s")}
+            x["episodes"] = np.array([r.get("episodes_total", np.nan) for r in records], np.float64)
+            train_curves.append(Curve(label, x, _values(records, "episode_return_mean", s)))
+        if evals:
+            x = {k: np.array([r.get(k, np.nan) for r in evals], np.float64) for k in ("env_steps", "wall_s")}
+            x["episodes"] = np.array([r.get("episodes_total", np.nan) for r in evals], np.float64)
+            eval_curves.append(Curve(label, x, _values(evals, "eval/episode_return", s)))
+    return {
+        "label": label,
+        "run_dir": str(run.path),
+        "seeds": seeds,
+        "train": train_curves,
+        "eval": eval_curves,
+        "env_steps": int(records[-1]["env_steps"]),
+        "wall_s": float(records[-1]["wall_s"]),
+        "sps_median": float(np.median([r["sps"] for r in records if r.get("sps")] or [np.nan])),
+    }
+
+
+def group_runs(run_dirs: list[str | Path], labels: list[str] | None = None) -> dict[str, list[dict[str, Any]]]:
+    """Runs grouped by label (``labels`` one per run, or each run's variant)."""
+    if labels and len(labels) != len(run_dirs):
+        raise ValueError(f"--label given {len(labels)} times for {len(run_dirs)} runs: give one per run or none")
+    groups: dict[str, list[dict[str, Any]]] = {}
+    for i, d in enumerate(run_dirs):
+        info = run_curves(d, labels[i] if labels else None)
+        groups.setdefault(info["label"], []).append(info)
+    return groups
+
+
+def _final(curves: list[Curve], points: int) -> list[float]:
+    out = []
+    for c in curves:
+        y = c.y[np.isfinite(c.y)]
+        if len(y):
+            out.append(float(y[-points:].mean()))
+    return out
+
+
+def _mean_sd(values: list[float]) -> dict[str, float | None]:
+    if not values:
+        return {"mean": None, "sd": None}
+    return {"mean": float(np.mean(values)), "sd": float(np.std(values))}
+
+
+def summarize(groups: dict[str, list[dict[str, Any]]]) -> dict[str, dict[str, Any]]:
+    """Per group: seeds, env steps, wall time, final training and evaluation return (mean, SD over seeds)."""
+    out = {}
+    for label, runs in groups.items():
+        train = [c for r in runs for c in r["train"]]
+        evals = [c for r in runs for c in r["eval"]]
+        out[label] = {
+            "runs": [r["run_dir"] for r in runs],
+            "seeds": sum(r["seeds"] for r in runs),
+            "env_steps_per_seed": max(r["env_steps"] for r in runs),
+            "wall_min_per_run": [round(r["wall_s"] / 60.0, 2) for r in runs],
+            "sps_median": [r["sps_median"] for r in runs],
+            "final_train_return": _mean_sd(_final(train, LAST_POINTS)),
+            "final_eval_return": _mean_sd(_final(evals, 1)),
+            "best_eval_return": _mean_sd([float(np.nanmax(c.y)) for c in evals if np.isfinite(c.y).any()]),
+        }
+    return out
+
+
+def format_summary(summary: dict[str, dict[str, Any]]) -> str:
+    def ms(d):
+        return "-" if d["mean"] is None else f"{d['mean']:8.2f} +/- {d['sd']:5.2f}"
+
+    lines = [f"{'group':<10}{'seeds':>6}{'env steps':>11}{'wall min (per run)':>20}  {'final train return':>20}"
+             f"  {'final eval return':>20}  {'best eval return':>20}"]  # fmt: skip
+    for label, s in summary.items():
+        wall = "/".join(f"{w:.1f}" for w in s["wall_min_per_run"])
+        lines.append(f"{label:<10}{s['seeds']:>6}{s['env_steps_per_seed']:>11,}{wall:>20}  "
+                     f"{ms(s['final_train_return']):>20}  {ms(s['final_eval_return']):>20}  "
+                     f"{ms(s['best_eval_return']):>20}")  # fmt: skip
+    return "\n".join(lines)
+
+
+def compare_runs(run_dirs: list[str | Path], out_dir: str | Path, labels: list[str] | None = None,
+                 smooth: int = 5, log=print) -> dict[str, Any]:  # fmt: skip
+    """Fig. 8 for ``run_dirs``: training return vs episodes / env steps / wall time, evaluation
+    return vs env steps / wall time, and ``comparison.json`` (summary and the figure paths)."""
+    groups = group_runs(run_dirs, labels)
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths: list[Path] = []
+    train = {
+        label: [Curve(c.label, c.x, figures.smooth(c.y, smooth)) for r in runs for c in r["train"]]
+        for label, runs in groups.items()
+    }
+    train = {k: v for k, v in train.items() if v}
+    evals = {label: [c for r in runs for c in r["eval"]] for label, runs in groups.items()}
+    evals = {k: v for k, v in evals.items() if v}
+    note = f" (moving mean over {smooth} chunks)" if smooth > 1 else ""
+    for axis in ("episodes", "env_steps", "wall_s"):
+        if train:
+            paths += figures.learning_curves(train, axis, out_dir / f"train_return_vs_{axis}",
+                                             title="training episodes" + note)  # fmt: skip
+    for axis in ("env_steps", "wall_s"):
+        if evals:
+            paths += figures.learning_curves(evals, axis, out_dir / f"eval_return_vs_{axis}",
+                                             title="deterministic evaluation", ylabel="evaluation return")  # fmt: skip
+    summary = summarize(groups)
+    result = {"summary": summary, "figures": [str(p) for p in paths], "smooth": smooth}
+    (out_dir / "comparison.json").write_text(json.dumps(result, indent=1) + "\n")
+    log(format_summary(summary))
+    log(f"wrote {len(paths)} figure files and comparison.json to {out_dir}")
+    return result

@@ -1,0 +1,135 @@
+"""Evaluate a trained run: a deterministic batched rollout, recorded, then gait analysis.
+
+``record_rollout`` steps ``episodes`` envs for ``seconds`` in one jitted ``lax.scan`` with the
+run's deterministic policy and records what ``L2M2019Env.gait_record`` gives after every step,
+plus ``alive`` (False from the step a pelvis falls below the termination height on). Truncation
+at the env's step limit is ignored, so a rollout may be longer than a training episode.
+``evaluate_run`` writes ``<run>/eval/gait_metrics.json`` and ``eval/rollout.npz`` (seed k > 0 of a
+multi-seed run: ``eval/seed<k>/``).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from pathlib import Path
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+import envs
+from atsd3_jax import gait
+from atsd3_jax.run import Policy, RunDir, load_policy
+from envs.gait_reward import load_normative
+from envs.wrappers import VmapWrapper
+
+EVAL_DIR = "eval"
+
+
+class EvaluationError(Exception):
+    """The run cannot be evaluated as asked (wrong env, bad sizes)."""
+
+
+def gait_env(policy: Policy):
+    """The run's env, which must record gait (``l2m2019``)."""
+    env = envs.load(policy.config.env_name, config=policy.config.env)
+    if not hasattr(env, "gait_record"):
+        raise EvaluationError(f"gait evaluation needs the l2m2019 env; this run trained on {policy.config.env_name!r}")
+    return env
+
+
+def record_rollout(policy: Policy, episodes: int = 8, seconds: float = 10.0, seed: int = 0) -> dict[str, np.ndarray]:
+    """Roll out ``policy`` deterministically in ``episodes`` envs for ``seconds``: [T, B, ...] arrays."""
+    if episodes < 1 or seconds <= 0:
+        raise EvaluationError(f"need episodes >= 1 and seconds > 0, got {episodes} and {seconds}")
+    env = gait_env(policy)
+    steps = max(1, math.ceil(seconds / env.dt - 1e-9))
+    run = _rollout_program(policy.config, episodes, steps, policy)
+    out = jax.device_get(run(policy.params, policy.pool, jax.random.PRNGKey(seed)))
+    return {k: np.asarray(v) for k, v in out.items()}
+
+
+_PROGRAMS: dict[tuple, Any] = {}
+
+
+def _rollout_program(config, episodes: int, steps: int, policy: Policy):
+    """The jitted rollout of one config and size, built once per process (policies of the same
+    config compute the same function; their parameters are arguments)."""
+    key = (config, episodes, steps)
+    if key not in _PROGRAMS:
+        env = gait_env(policy)
+        batched = VmapWrapper(env)
+        apply, sampler = policy.apply, policy.sampler
+
+        def run(params, pool, key):
+            state = batched.reset(jax.random.split(key, episodes))
+
+            def step(carry, t):
+                state, alive = carry
+                pairs = None if sampler is None else sampler(pool, jax.random.fold_in(key, t), episodes)
+                state = batched.step(state, apply(params, state.obs, pairs))
+                record = jax.vmap(env.gait_record)(state)
+                alive = alive & ~record["fallen"] & jnp.isfinite(state.reward)
+                return (state, alive), {**record, "alive": alive, "reward": state.reward}
+
+            _, records = jax.lax.scan(step, (state, jnp.ones(episodes, bool)), jnp.arange(steps))
+            return records
+
+        _PROGRAMS[key] = jax.jit(run)
+    return _PROGRAMS[key]
+
+
+def analyse_record(record: dict[str, np.ndarray], dt: float, speed_group: str,
+                   cfg: gait.SegmentationConfig | None = None) -> gait.GaitAnalysis:  # fmt: skip
+    """``gait.analyse`` against the Schwartz 2008 curves of ``speed_group``."""
+    return gait.analyse(record, dt, load_normative(speed_group), speed_group, cfg)
+
+
+def evaluate_run(run_dir: str | Path, episodes: int = 8, seconds: float = 10.0, seed: int = 0,
+                 checkpoint: int | None = None, speed_group: str | None = None,
+                 log=print) -> dict[str, Any]:  # fmt: skip
+    """Evaluate a run's policy; writes ``eval/gait_metrics.json`` and ``eval/rollout.npz``; returns the JSON."""
+    run = RunDir.open(run_dir)
+    policy = load_policy(run.path, seed=seed, checkpoint=checkpoint)
+    env = gait_env(policy)
+    speed_group = speed_group or policy.config.env.gait_speed
+    start = time.perf_counter()
+    record = record_rollout(policy, episodes, seconds)
+    rollout_s = time.perf_counter() - start
+    analysis = analyse_record(record, env.dt, speed_group)
+    result = analysis.to_json()
+    result["run"] = {"run_dir": str(run.path), "variant": policy.config.agent.variant, "seed": seed,
+                     "checkpoint": checkpoint, "episodes": episodes, "seconds": seconds,
+                     "rollout_s": rollout_s}  # fmt: skip
+    result["episode_return"] = [float(x) for x in (record["reward"] * record["alive"]).sum(axis=0)]
+    out = eval_dir(run.path, seed)
+    out.mkdir(parents=True, exist_ok=True)
+    _write_json(out / "gait_metrics.json", result)
+    np.savez_compressed(out / "rollout.npz", dt=env.dt, **record)
+    log(gait.format_table(result))
+    log(f"wrote {out / 'gait_metrics.json'} and rollout.npz ({rollout_s:.1f} s of rollout incl. compile)")
+    return result
+
+
+def eval_dir(run_dir: str | Path, seed: int = 0) -> Path:
+    """Where ``evaluate_run`` writes: ``<run>/eval`` for seed 0, ``<run>/eval/seed<k>`` for the others."""
+    return Path(run_dir) / EVAL_DIR / (f"seed{seed}" if seed else "")
+
+
+def _write_json(path: Path, data: dict[str, Any]) -> None:
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(data, indent=1) + "\n")
+    tmp.replace(path)
+
+
+def load_rollout(run_dir: str | Path, seed: int = 0) -> tuple[dict[str, np.ndarray], float]:
+    """The rollout ``evaluate_run`` saved, and its control step."""
+    path = eval_dir(run_dir, seed) / "rollout.npz"
+    if not path.is_file():
+        raise FileNotFoundError(f"{path} not found: run `atsd3 evaluate {run_dir}` first")
+    with np.load(path) as f:
+        data = {k: f[k] for k in f.files}
+    return data, float(data.pop("dt"))

@@ -1,0 +1,174 @@
+"""The paper's figures with matplotlib (Agg), each written as PNG and SVG.
+
+- ``learning_curves``: Fig. 8, return vs episodes / env steps / wall time, mean over seeds +/- SD.
+- ``joint_cycles``: Figs. 9-10, per joint the simulated mean cycle +/- SD against the normative
+  mean and its +/-1 SD band.
+- ``muscle_patterns``: mean activation of the 11 muscles over the gait cycle, per leg.
+- ``reward_terms``: each reward term (mean per step) over training.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+
+from atsd3_jax import gait
+from envs.gait_reward import JOINTS
+
+FORMATS = ("png", "svg")
+X_LABELS = {"episodes": "episodes (per seed)", "env_steps": "env steps (per seed)", "wall_s": "wall time (min)"}
+# Figs. 9-10 panel order: ankle, knee, hip ad/abduction, hip flexion/extension.
+FIGURE_JOINTS = ("ankle_dorsiflexion", "knee_flexion", "hip_adduction", "hip_flexion")
+MUSCLES = ("HAB", "HAD", "HFL", "GLU", "HAM", "RF", "VAS", "BFSH", "GAS", "SOL", "TA")
+
+
+@dataclass
+class Curve:
+    """One seed's curve: x values per axis (episodes, env_steps, wall_s) and the return at each."""
+
+    label: str
+    x: dict[str, np.ndarray]
+    y: np.ndarray
+
+
+def save(fig, out_stem: str | Path) -> list[Path]:
+    """Write ``fig`` as ``<out_stem>.png`` and ``.svg``; returns the paths."""
+    out_stem = Path(out_stem)
+    out_stem.parent.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for fmt in FORMATS:
+        path = out_stem.with_suffix(f".{fmt}")
+        fig.savefig(path, dpi=120, bbox_inches="tight")
+        paths.append(path)
+    plt.close(fig)
+    return paths
+
+
+def smooth(y: np.ndarray, window: int) -> np.ndarray:
+    """Trailing moving average over ``window`` finite points (NaNs stay out of the mean)."""
+    if window <= 1:
+        return y
+    out = np.full_like(y, np.nan)
+    for i in range(len(y)):
+        part = y[max(0, i - window + 1) : i + 1]
+        part = part[np.isfinite(part)]
+        if len(part) and np.isfinite(y[i]):
+            out[i] = part.mean()
+    return out
+
+
+def band(curves: list[Curve], axis: str, points: int = 200) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Mean and SD over seeds on a common grid over the range all seeds cover (linear interpolation)."""
+    series = []
+    for c in curves:
+        ok = np.isfinite(c.y)
+        series.append((np.asarray(c.x[axis], np.float64)[ok], c.y[ok]))
+    series = [(x, y) for x, y in series if len(x) >= 1]
+    if not series:
+        return np.zeros(0), np.zeros(0), np.zeros(0)
+    lo, hi = max(x[0] for x, _ in series), min(x[-1] for x, _ in series)
+    grid = np.linspace(lo, hi, points) if hi > lo else np.array([hi])
+    ys = np.stack([np.interp(grid, x, y) for x, y in series])
+    return grid, ys.mean(axis=0), ys.std(axis=0)
+
+
+def learning_curves(groups: dict[str, list[Curve]], axis: str, out_stem: str | Path, title: str = "",
+                    ylabel: str = "average episode return") -> list[Path]:  # fmt: skip
+    """Fig. 8: per group the mean over its seeds with a +/-SD band, against ``axis``."""
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for label, curves in groups.items():
+        grid, mean, sd = band(curves, axis)
+        if len(grid) == 0:
+            continue
+        x = grid / 60.0 if axis == "wall_s" else grid
+        (line,) = ax.plot(x, mean, label=f"{label} ({len(curves)} seed{'s' if len(curves) > 1 else ''})")
+        ax.fill_between(x, mean - sd, mean + sd, color=line.get_color(), alpha=0.2, linewidth=0)
+    ax.set_xlabel(X_LABELS[axis])
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    return save(fig, out_stem)
+
+
+def joint_cycles(
+    analysis: dict[str, Any], out_stem: str | Path, legs: tuple[str, ...] = ("right", "left")
+) -> list[Path]:
+    """Figs. 9-10: per joint, the simulated mean cycle (+/- SD over cycles) of each leg against the
+    normative mean and its +/-1 SD band. ``analysis``: ``GaitAnalysis.to_json()``."""
+    from envs.gait_reward import load_normative
+
+    norm = load_normative(analysis["speed_group"])
+    pct = np.asarray(analysis["pct_gait_cycle"])
+    fig, axes = plt.subplots(2, 2, figsize=(9, 6.5), sharex=True)
+    for ax, joint in zip(axes.ravel(), FIGURE_JOINTS, strict=True):
+        k = JOINTS.index(joint)
+        ax.fill_between(norm.pct, norm.mean[k] - norm.sd[k], norm.mean[k] + norm.sd[k], color="tab:red", alpha=0.15,
+                        linewidth=0, label="desired +/-1 SD")  # fmt: skip
+        ax.plot(norm.pct, norm.mean[k], color="tab:red", label=f"desired ({analysis['speed_group']})")
+        for leg, color in zip(legs, ("tab:blue", "tab:green"), strict=False):
+            mean = analysis["mean_cycle_deg"][leg]
+            if mean is None:
+                continue
+            m, s = np.asarray(mean[joint]), np.asarray(analysis["sd_cycle_deg"][leg][joint])
+            n = analysis["cycles"][leg]
+            ax.plot(pct, m, color=color, label=f"simulated, {leg} ({n} cycles)")
+            ax.fill_between(pct, m - s, m + s, color=color, alpha=0.15, linewidth=0)
+        ax.set_title(gait.JOINT_LABELS[joint])
+        ax.set_ylabel("degrees")
+        ax.grid(alpha=0.3)
+    for ax in axes[1]:
+        ax.set_xlabel("gait cycle (%)")
+    axes[0, 0].legend(fontsize=7)
+    if all(analysis["mean_cycle_deg"][leg] is None for leg in legs):
+        fig.suptitle("no complete gait cycle in the rollout: desired curves only", fontsize=10)
+    return save(fig, out_stem)
+
+
+def muscle_patterns(analysis: dict[str, Any], out_stem: str | Path) -> list[Path]:
+    """Mean activation of each muscle over the gait cycle, right and left leg."""
+    pct = np.asarray(analysis["pct_gait_cycle"])
+    fig, axes = plt.subplots(3, 4, figsize=(11, 7), sharex=True, sharey=True)
+    for i, ax in enumerate(axes.ravel()):
+        if i >= len(MUSCLES):
+            ax.axis("off")
+            continue
+        for leg, color in (("right", "tab:blue"), ("left", "tab:green")):
+            act = analysis["activation_cycle"][leg]
+            if act is not None:
+                ax.plot(pct, np.asarray(act)[:, i], color=color, label=leg)
+        ax.set_title(MUSCLES[i], fontsize=9)
+        ax.set_ylim(0, 1)
+        ax.grid(alpha=0.3)
+    if any(analysis["activation_cycle"][leg] is not None for leg in ("right", "left")):
+        axes[0, 0].legend(fontsize=7)
+    else:
+        fig.text(0.5, 0.5, "no complete gait cycle in the rollout", ha="center", fontsize=12)
+    for ax in axes[-1]:
+        ax.set_xlabel("gait cycle (%)")
+    fig.suptitle("muscle activation over the gait cycle")
+    return save(fig, out_stem)
+
+
+def reward_terms(records: list[dict[str, Any]], out_stem: str | Path) -> list[Path]:
+    """Each ``reward/<term>`` (mean per step over a chunk) against env steps."""
+    terms = sorted({k for r in records for k in r if k.startswith("reward/")})
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    steps = np.array([r["env_steps"] for r in records], np.float64)
+    for term in terms:
+        y = np.array([np.nan if r.get(term) is None else r[term] for r in records], np.float64)
+        if np.nanmax(np.abs(y), initial=0.0) > 0:
+            ax.plot(steps, y, label=term.removeprefix("reward/"))
+    ax.set_xlabel("env steps (per seed)")
+    ax.set_ylabel("reward per step (chunk mean)")
+    ax.set_title("reward terms over training")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    return save(fig, out_stem)

@@ -1,0 +1,150 @@
+"""Fig. 8 on this machine: the paper's six algorithms on ``l2m2019`` at one fixed sample budget.
+
+Every algorithm gets the same env (the default ``l2m2019`` config, R_b + R_g), the same 32 envs,
+the same number of transitions per seed and the same seeds. The SD3 family (AT_SD3, SD3_AE, SD3,
+TD3, DDPG) vmaps its seeds in one process (``train.num_seeds``); brax PPO runs one process per
+seed (``train.seed`` = 0, 1, 2). Each run is an ordinary ``atsd3 train`` run directory, so
+``atsd3 compare``, ``atsd3 evaluate`` and ``atsd3 report`` read them afterwards. Runs already
+complete are skipped, so the script can be restarted after an interruption.
+
+    python benchmarks/algorithm_comparison.py --out runs/comparison            # train (skips finished runs)
+    python benchmarks/algorithm_comparison.py --out runs/comparison --evaluate \
+        --json benchmarks/results/comparison/gait_summary.json                  # gait of every seed
+    atsd3 compare runs/comparison/*/ --out benchmarks/results/comparison      # Fig. 8
+
+brax PPO trains in iterations of ppo.batch_size * ppo.num_minibatches * ppo.unroll_length =
+10,240 transitions and rounds its run up to whole iterations per evaluation epoch; with
+``ppo.num_evals=3`` it takes 81,920 transitions for a budget of 64,000 (the log says so).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+OFF_POLICY_PRESETS = ("at_sd3", "sd3_ae", "sd3", "td3", "ddpg")
+
+
+def common_overrides(budget: int) -> list[str]:
+    return [
+        "train.num_envs=32",
+        "train.steps_per_chunk=50",
+        f"train.total_env_steps={budget}",
+        f"train.buffer_capacity={max(budget, 1600)}",
+        "train.eval_every_chunks=10",
+        "train.eval_envs=4",
+        "train.checkpoint_every_chunks=0",
+        "train.keep_checkpoints=1",
+        "train.checkpoint_buffer=false",
+    ]
+
+
+def planned_runs(budget: int, seeds: int) -> list[tuple[str, list[str]]]:
+    runs = []
+    for preset in OFF_POLICY_PRESETS:
+        runs.append(
+            (preset, ["--config", f"configs/{preset}.yaml", *common_overrides(budget), f"train.num_seeds={seeds}"])
+        )
+    for seed in range(seeds):
+        argv = ["--config", "configs/ppo.yaml", *common_overrides(budget), f"train.seed={seed}", "ppo.num_evals=3"]
+        runs.append((f"ppo-seed{seed}", argv))
+    return runs
+
+
+def is_complete(run_dir: Path) -> bool:
+    return (
+        (run_dir / "checkpoints").is_dir()
+        and any((run_dir / "checkpoints").iterdir())
+        and (run_dir / "finished.json").exists()
+    )
+
+
+def evaluate_all(out: Path, episodes: int, seconds: float, only=None, skip_done: bool = False) -> dict:
+    """``evaluate_run`` for every seed of every finished run; per group the gait summary (mean over seeds)."""
+    from atsd3_jax import evaluation
+    from atsd3_jax.runtime import enable_compilation_cache
+
+    enable_compilation_cache()
+    groups: dict[str, list[dict]] = {}
+    for run_dir in sorted(p for p in out.iterdir() if is_complete(p) and (not only or p.name in only)):
+        config = json.loads((run_dir / "config.json").read_text())
+        seeds = 1 if config["agent"]["algorithm"] == "ppo" else config["train"]["num_seeds"]
+        for seed in range(seeds):
+            done = evaluation.eval_dir(run_dir, seed) / "gait_metrics.json"
+            if skip_done and done.is_file():
+                result = json.loads(done.read_text())
+            else:
+                result = evaluation.evaluate_run(run_dir, episodes, seconds, seed=seed, log=lambda *_: None)
+            groups.setdefault(result["run"]["variant"], []).append(result)
+            b = result["basics"]
+            print(f"{run_dir.name} seed {seed}: survival {b['survival_s_mean']:.2f} s, {b['falls']} falls, "
+                  f"{result['cycles']['both']} gait cycles, return {sum(result['episode_return']) / episodes:.2f}",
+                  flush=True)  # fmt: skip
+    summary = {}
+    for variant, results in groups.items():
+        basics = [r["basics"] for r in results]
+        with_cycles = [r for r in results if r["metrics"]["both"] is not None]
+        summary[variant] = {
+            "seeds": len(results),
+            "episodes_per_seed": episodes,
+            "seconds": seconds,
+            "survival_s_mean": float(sum(b["survival_s_mean"] for b in basics) / len(basics)),
+            "survival_s_per_seed": [round(b["survival_s_mean"], 3) for b in basics],
+            "falls": sum(b["falls"] for b in basics),
+            "walking_speed_mps": float(sum(b["walking_speed_mps"] for b in basics) / len(basics)),
+            "gait_cycles_per_seed": [r["cycles"]["both"] for r in results],
+            "eval_return_per_seed": [round(sum(r["episode_return"]) / episodes, 3) for r in results],
+            "metrics_both_legs_per_seed_with_cycles": [r["metrics"]["both"] for r in with_cycles],
+        }
+    return summary
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--out", type=Path, default=Path("runs/comparison"), help="parent of the run directories")
+    parser.add_argument("--budget", type=int, default=64_000, help="transitions per seed")
+    parser.add_argument("--seeds", type=int, default=3)
+    parser.add_argument("--only", nargs="*", default=None, help="run names to run (default: all)")
+    parser.add_argument("--evaluate", action="store_true", help="evaluate the finished runs' gait instead")
+    parser.add_argument("--episodes", type=int, default=8, help="with --evaluate: episodes per seed")
+    parser.add_argument("--seconds", type=float, default=10.0, help="with --evaluate: seconds per episode")
+    parser.add_argument("--json", type=Path, default=None, help="with --evaluate: write the gait summary here")
+    parser.add_argument("--skip-evaluated", action="store_true", help="with --evaluate: reuse gait_metrics.json files")
+    args = parser.parse_args()
+    if args.evaluate:
+        summary = evaluate_all(args.out, args.episodes, args.seconds, args.only, args.skip_evaluated)
+        print(json.dumps(summary, indent=1))
+        if args.json:
+            args.json.parent.mkdir(parents=True, exist_ok=True)
+            args.json.write_text(json.dumps(summary, indent=1) + "\n")
+        return 0
+    args.out.mkdir(parents=True, exist_ok=True)
+    summary = []
+    for name, argv in planned_runs(args.budget, args.seeds):
+        if args.only and name not in args.only:
+            continue
+        run_dir = args.out / name
+        if is_complete(run_dir):
+            print(f"{name}: complete, skipped", flush=True)
+            continue
+        cmd = [sys.executable, "-m", "atsd3_jax.cli", "train", "--run-dir", str(run_dir), *argv]
+        if run_dir.exists():
+            cmd = [sys.executable, "-m", "atsd3_jax.cli", "train", "--resume", str(run_dir)]
+        print(f"{name}: {' '.join(cmd[2:])}", flush=True)
+        start = time.perf_counter()
+        code = subprocess.call(cmd, cwd=ROOT)
+        wall = time.perf_counter() - start
+        summary.append({"run": name, "exit_code": code, "process_wall_s": wall})
+        print(f"{name}: exit {code} after {wall:.0f} s", flush=True)
+        if code == 0:
+            (run_dir / "finished.json").write_text(json.dumps(summary[-1]) + "\n")
+    return 0 if all(s["exit_code"] == 0 for s in summary) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

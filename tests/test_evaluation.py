@@ -1,0 +1,102 @@
+"""The evaluation commands on a real (tiny) leg run: evaluate, report, render, compare, and their errors."""
+
+import json
+import shutil
+
+import numpy as np
+import pytest
+
+from atsd3_jax import cli, evaluation, render
+from atsd3_jax.config import make_config
+from atsd3_jax.run import Policy
+
+SECONDS = "0.3"
+
+
+@pytest.fixture(scope="module")
+def evaluated_run(smoke_leg_run, tmp_path_factory):
+    """A copy of the smoke run, evaluated by `atsd3 evaluate` (1 episode x 0.3 s)."""
+    path = tmp_path_factory.mktemp("evaluated") / "smoke"
+    shutil.copytree(smoke_leg_run[0], path)
+    assert cli.main(["evaluate", str(path), "--episodes", "1", "--seconds", SECONDS]) == 0
+    return path
+
+
+def test_evaluate_writes_gait_metrics_and_the_recorded_rollout(evaluated_run, capsys):
+    data = json.loads((evaluated_run / "eval" / "gait_metrics.json").read_text())
+    for key in ("speed_group", "cycles", "dropped_cycles", "metrics", "mean_cycle_deg", "basics", "run"):
+        assert key in data
+    assert data["speed_group"] == "free" and data["run"]["episodes"] == 1 and data["run"]["variant"] == "AT_SD3"
+    assert data["basics"]["episodes"] == 1 and data["basics"]["recorded_s"] == pytest.approx(0.3)
+    record, dt = evaluation.load_rollout(evaluated_run)
+    assert dt == pytest.approx(0.01)
+    assert record["angles"].shape == (30, 1, 2, 4) and record["activation"].shape == (30, 1, 22)
+    assert record["qpos"].shape[:2] == (30, 1) and record["alive"].shape == (30, 1)
+    assert np.all((record["activation"] >= 0) & (record["activation"] <= 1))
+    # starting upright from the all-zero pose: small angles, the pelvis near its 0.94 m reset height
+    assert np.abs(record["angles"][0]).max() < 10 and abs(record["pelvis_height"][0, 0] - 0.94) < 0.05
+    assert record["contact"][0, 0].all() and record["grf"][0, 0].sum() > 0.5  # both feet loaded at first
+
+
+def test_report_is_one_self_contained_page(evaluated_run):
+    assert cli.main(["report", str(evaluated_run)]) == 0
+    page = (evaluated_run / "report.html").read_text()
+    for words in ("AT_SD3 on l2m2019", "Hip Ad/Abduction", "RMSE (SD)", "Speed", "compile_s", "agent.attention"):
+        assert words in page
+    assert page.count("data:image/png;base64,") >= 4  # curves, reward terms, joints, muscles
+    assert 'src="http' not in page and "src='http" not in page
+
+
+def test_render_writes_a_video_of_the_rollout(evaluated_run, tmp_path):
+    import os
+
+    import imageio_ffmpeg
+
+    backend = os.environ.get("MUJOCO_GL", "egl")
+    if not render.probe_backend(backend):
+        pytest.skip(f"no offscreen OpenGL here (MUJOCO_GL={backend}): {render.INSTALL_HINT}")
+
+    out = tmp_path / "walk.mp4"
+    assert cli.main(["render", str(evaluated_run), "--seconds", SECONDS, "--out", str(out), "--fps", "50",
+                     "--width", "160", "--height", "120"]) == 0  # fmt: skip
+    reader = imageio_ffmpeg.read_frames(str(out))
+    meta = next(reader)
+    frames = [np.frombuffer(f, np.uint8) for f in reader]
+    assert meta["size"] == (160, 120) and 1 <= len(frames) <= 15  # 0.3 s at 50 fps, or up to a fall
+    assert frames[0].std() > 5  # not a blank image
+
+
+def test_muscle_colours_follow_activation():
+    colours = render.activation_colors(np.array([0.0, 0.5, 1.0]))
+    assert colours[0, 2] > colours[0, 0] and colours[2, 0] > colours[2, 2]  # blue at rest, red when active
+    assert colours.shape == (3, 4) and np.all(colours[:, 3] == 1.0)
+
+
+def test_no_gl_backend_says_how_to_install_one(monkeypatch):
+    monkeypatch.delenv("MUJOCO_GL", raising=False)
+    monkeypatch.setattr(render, "BACKENDS", ("no-such-backend",))
+    with pytest.raises(render.RenderError, match="apt install libegl1"):
+        render.choose_gl_backend()
+
+
+def test_evaluation_refuses_an_env_without_gait(capsys):
+    policy = Policy(make_config({"env_name": "pendulum"}), None, None)
+    with pytest.raises(evaluation.EvaluationError, match="needs the l2m2019 env"):
+        evaluation.gait_env(policy)
+
+
+@pytest.mark.parametrize(
+    "argv, words",
+    [
+        (["evaluate", "no/such/run"], ["no/such/run"]),
+        (["report", "no/such/run"], ["no/such/run"]),
+        (["compare", "no/such/run", "--out", "x"], ["no/such/run"]),
+    ],
+)
+def test_bad_evaluation_arguments_fail_in_one_line(argv, words, capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert cli.main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("atsd3: error:") and len(err.strip().splitlines()) == 1
+    assert all(w in err for w in words), err
+    assert not (tmp_path / "x").exists()
