@@ -26,7 +26,7 @@ def test_notebook_runs_top_to_bottom(path, smoke_leg_run, tmp_path, monkeypatch)
     monkeypatch.setenv("ATSD3_NOTEBOOK_SMALL", "1")
     monkeypatch.setenv("ATSD3_ROOT", str(ROOT))
     run = tmp_path / "smoke"
-    shutil.copytree(smoke_leg_run[0], run)  # 02 analyses it (and trains only the second run it compares)
+    shutil.copytree(smoke_leg_run[0], run)  # 02 evaluates it instead of training its own
     monkeypatch.setenv("ATSD3_NOTEBOOK_RUNS", str(run))
     result = NotebookRun(path, default_timeout=900).execute()
     assert result.error is None, result.error.summary + "\n" + result.error.trace[-3000:]

@@ -103,8 +103,8 @@ def test_two_devices_match_one():
     assert diff < 1e-5, out.stdout
 
 
-# Plain SD3 on the leg also trains (with these checks) in notebooks/02_gait_analysis.ipynb, which
-# tests/test_notebooks.py runs; AT_SD3 on the leg: tests/test_runs.py::test_cli_smoke_run_on_the_leg.
+# The default suite trains the leg with AT_SD3 (every learner part on, the same checks) in
+# tests/test_runs.py::test_cli_smoke_run_on_the_leg; plain SD3 is covered on the pendulum.
 @pytest.mark.extended  # 93 s on CI's cold cache; `pytest -m extended`
 def test_leg_env_trains_a_few_chunks_without_nan():
     overrides = {
