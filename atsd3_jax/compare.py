@@ -34,6 +34,12 @@ def _values(records: list[dict[str, Any]], key: str, seed: int) -> np.ndarray:
     return np.asarray(out, np.float64)
 
 
+def _axes(records: list[dict[str, Any]]) -> dict[str, np.ndarray]:
+    """The x values of records: env steps and wall time, and episodes per seed (the run's mean)."""
+    keys = {"env_steps": "env_steps", "wall_s": "wall_s", "episodes": "episodes_total"}
+    return {axis: np.array([r.get(k, np.nan) for r in records], np.float64) for axis, k in keys.items()}
+
+
 def run_curves(run_dir: str | Path, label: str | None = None) -> dict[str, Any]:
     """One run's training and evaluation curves per seed, and what they ran."""
     run = RunDir.open(run_dir)
@@ -47,13 +53,9 @@ def run_curves(run_dir: str | Path, label: str | None = None) -> dict[str, Any]:
     train_curves, eval_curves = [], []
     for s in range(seeds):
         if config.agent.algorithm != "ppo":
-            x = {k: np.array([r.get(k, np.nan) for r in records], np.float64) for k in ("env_steps", "wall_s")}
-            x["episodes"] = np.array([r.get("episodes_total", np.nan) for r in records], np.float64)
-            train_curves.append(Curve(label, x, _values(records, "episode_return_mean", s)))
+            train_curves.append(Curve(label, _axes(records), _values(records, "episode_return_mean", s)))
         if evals:
-            x = {k: np.array([r.get(k, np.nan) for r in evals], np.float64) for k in ("env_steps", "wall_s")}
-            x["episodes"] = np.array([r.get("episodes_total", np.nan) for r in evals], np.float64)
-            eval_curves.append(Curve(label, x, _values(evals, "eval/episode_return", s)))
+            eval_curves.append(Curve(label, _axes(evals), _values(evals, "eval/episode_return", s)))
     return {
         "label": label,
         "run_dir": str(run.path),

@@ -10,6 +10,7 @@ multi-seed run: ``eval/seed<k>/``).
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import time
@@ -34,11 +35,15 @@ class EvaluationError(Exception):
 
 
 def gait_env(policy: Policy):
-    """The run's env, which must record gait (``l2m2019``)."""
-    env = envs.load(policy.config.env_name, config=policy.config.env)
-    if not hasattr(env, "gait_record"):
+    """The run's env, which must record gait (``l2m2019``); built once per env config in a process."""
+    if not hasattr(envs.get_default_config(policy.config.env_name), "gait_speed"):
         raise EvaluationError(f"gait evaluation needs the l2m2019 env; this run trained on {policy.config.env_name!r}")
-    return env
+    return _env(policy.config.env_name, policy.config.env)
+
+
+@functools.cache
+def _env(name: str, config):
+    return envs.load(name, config=config)
 
 
 def record_rollout(policy: Policy, episodes: int = 8, seconds: float = 10.0, seed: int = 0) -> dict[str, np.ndarray]:

@@ -215,7 +215,6 @@ def gait_basics(record: dict[str, np.ndarray], seg: Segmentation, dt: float) -> 
     alive = np.asarray(record["alive"], bool)
     steps, episodes = alive.shape
     survived = alive.sum(axis=0)  # samples alive per episode
-    mask = alive[..., None]
     v = np.asarray(record["pelvis_velocity"], np.float64)
     v_tgt = np.asarray(record["target_velocity"], np.float64)
     speed = np.linalg.norm(v, axis=-1)
@@ -244,7 +243,7 @@ def gait_basics(record: dict[str, np.ndarray], seg: Segmentation, dt: float) -> 
         "speed_ratio": float((speed * alive).sum() / max((target_speed * alive).sum(), 1e-9)),
         "velocity_error_mps": float((error * alive).sum() / n),
         "forward_speed_mps": float(
-            ((v * v_tgt).sum(-1) / np.maximum(target_speed, 1e-9) * mask[..., 0]).sum() / n
+            ((v * v_tgt).sum(-1) / np.maximum(target_speed, 1e-9) * alive).sum() / n
         ),  # along the target direction
         "heel_strikes": all_strikes,
         "heel_strikes_per_min": float(all_strikes / max(survived.sum() * dt, 1e-9) * 60.0),

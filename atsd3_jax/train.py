@@ -323,6 +323,12 @@ def _summary(metrics: dict[str, np.ndarray]) -> dict[str, Any]:
         out[k] = float(v.mean())
         if k in ("episode_return_mean", "eval/episode_return"):
             out[k + "_per_seed"] = [float(x) for x in v.reshape(v.shape[0], -1).mean(axis=1)]
+    if "episodes" in metrics:  # a seed none of whose episodes ended in the chunk has no mean return
+        counts = np.asarray(metrics["episodes"]).reshape(len(out["episode_return_mean_per_seed"]), -1).sum(axis=1)
+        out["episodes_per_seed"] = [float(c) for c in counts]
+        out["episode_return_mean_per_seed"] = [
+            r if c > 0 else None for r, c in zip(out["episode_return_mean_per_seed"], counts, strict=True)
+        ]
     return out
 
 
@@ -398,11 +404,6 @@ def train(
             record = {"chunk": i + 1, "env_steps": position.env_steps, **_summary(metrics)}
             if record["episodes"] == 0:  # no episode ended in this chunk: no mean to report
                 record["episode_return_mean"] = record["episode_length_mean"] = None
-            counts = np.asarray(metrics["episodes"]).reshape(train_cfg.num_seeds, -1).sum(axis=1)
-            record["episodes_per_seed"] = [float(c) for c in counts]
-            record["episode_return_mean_per_seed"] = [  # None for a seed none of whose episodes ended
-                r if c > 0 else None for r, c in zip(record["episode_return_mean_per_seed"], counts, strict=True)
-            ]
             position.episodes_total += record["episodes"]
             record["episodes_total"] = position.episodes_total
             record["chunk_s"] = chunk_s
