@@ -9,6 +9,7 @@ with a message naming the key.
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -18,7 +19,7 @@ import yaml
 import envs
 from envs.config_utils import field_docs, replace_fields
 
-ALGORITHMS = ("sd3", "td3", "ddpg", "ppo")
+ALGORITHMS = ("sd3", "td3", "ddpg", "ppo", "cmaes")
 OFF_POLICY = ("sd3", "td3", "ddpg")
 
 
@@ -26,7 +27,9 @@ OFF_POLICY = ("sd3", "td3", "ddpg")
 class AgentConfig:
     """The SD3-family learner. Defaults: Table 2 of Li et al. 2023 (SD3 as Pan et al. 2020)."""
 
-    algorithm: str = "sd3"  # sd3: 2 actors, 2 critics; td3: 1 actor, clipped double Q; ddpg: 1 and 1; ppo: brax PPO
+    # sd3: 2 actors, 2 critics; td3: 1 actor, clipped double Q; ddpg: 1 and 1; ppo: brax PPO;
+    # cmaes: CMA-ES over the reflex controller's parameters (the es section)
+    algorithm: str = "sd3"
     actor_hidden: tuple = (256, 128, 64)  # actor MLP widths
     critic_hidden: tuple = (256, 128, 64)  # critic MLP widths (on concat(obs, action))
     actor_learning_rate: float = 1e-4  # Adam
@@ -70,6 +73,8 @@ class AgentConfig:
     @property
     def variant(self) -> str:
         """The paper's name for this configuration (AT_SD3, SD3_AE, SD3, TD3, DDPG, PPO)."""
+        if self.algorithm == "cmaes":
+            return "REFLEX_CMAES"
         if self.algorithm == "sd3" and self.autoencoder:
             return "AT_SD3" if self.attention else "SD3_AE"
         return self.algorithm.upper() + ("+attention" if self.attention else "")
@@ -118,6 +123,37 @@ class PPOConfig:
     num_evals: int = 20  # evaluations (and metrics lines, checkpoints) over the run
 
 
+ES_FITNESS = ("return", "distance")
+PARAMS_DIR = Path(__file__).resolve().parent / "data"  # reflex parameter sets in osim-rl's format
+
+
+def shipped_params_path(name_or_path: str | Path) -> Path:
+    """The file of a reflex parameter set: ``atsd3_jax/data/<name>.txt`` for a shipped name, else the path."""
+    shipped = PARAMS_DIR / f"{name_or_path}.txt"
+    return shipped if shipped.is_file() else Path(name_or_path)
+
+
+@dataclass(frozen=True)
+class ESConfig:
+    """CMA-ES (evosax) over osim-rl's reflex controller (``atsd3_jax.es``), used when
+    ``agent.algorithm`` is ``cmaes``. From ``train``: seed, num_devices, watchdog and checkpoints
+    (``train.checkpoint_every_chunks`` counts generations)."""
+
+    controller: str = "3d"  # reflex controller mode: 2d (37 parameters, hip ab/adduction fixed) or 3d (46)
+    fix_quirks: bool = False  # the fixed versions of osim-rl's two controller quirks (atsd3_jax.reflex)
+    # start mean: a shipped set (params_2D, params_3D_init, ...) or a file; 37 values pad to 46 with 1.0
+    init_params: str = "params_3D_init"
+    optimise: str = "all"  # which parameters move: all, or frontal (the 9 frontal-plane ones; the rest stay)
+    population: int = 16  # candidates per generation
+    sigma: float = 0.05  # initial CMA-ES step size, in parameter units
+    generations: int = 100  # run length (raise it on --resume to continue); 0 records init_params as the policy
+    episodes: int = 2  # episodes per candidate (reset keys shared by the candidates, new each generation)
+    episode_seconds: float = 10.0  # rollout length of each episode (s)
+    fitness: str = "return"  # return: the env's episode return; distance: forward travel + alive_weight per s alive
+    alive_weight: float = 1.0  # m of fitness per second alive (fitness distance)
+    effort_weight: float = 0.0  # minus this x time integral of the mean squared excitation (both fitnesses)
+
+
 @dataclass(frozen=True)
 class TrainConfig:
     """The training loop: batched envs, replay, chunks, evaluation, checkpoints, seeds and devices."""
@@ -152,6 +188,7 @@ class Config:
     env: Any = field(default_factory=lambda: envs.get_default_config("l2m2019"))  # the env's own config
     agent: AgentConfig = field(default_factory=AgentConfig)
     ppo: PPOConfig = field(default_factory=PPOConfig)
+    es: ESConfig = field(default_factory=ESConfig)
     train: TrainConfig = field(default_factory=TrainConfig)
 
 
@@ -174,7 +211,7 @@ DEFAULT_RUN: dict[str, Any] = {
 RESUME_KEYS = (
     "train.total_env_steps", "train.eval_every_chunks", "train.eval_envs", "train.eval_max_steps",
     "train.watchdog_s", "train.checkpoint_every_chunks", "train.keep_checkpoints", "train.checkpoint_buffer",
-    "train.tensorboard", "ppo.num_evals",
+    "train.tensorboard", "ppo.num_evals", "es.generations",
 )  # fmt: skip
 
 
@@ -223,7 +260,7 @@ def load_config(path: str | Path | None = None, overrides: dict[str, Any] | None
 
 def validate(config: Config) -> None:
     """Raise ValueError naming the first impossible value."""
-    a, t, p = config.agent, config.train, config.ppo
+    a, t, p, e = config.agent, config.train, config.ppo, config.es
     checks = [
         ("agent.algorithm", a.algorithm in ALGORITHMS, f"one of {', '.join(ALGORITHMS)}"),
         ("agent.actor_hidden", len(a.actor_hidden) >= 1 and min(a.actor_hidden) >= 1, "positive widths"),
@@ -282,6 +319,21 @@ def validate(config: Config) -> None:
         ("ppo.policy_hidden", len(p.policy_hidden) >= 1 and min(p.policy_hidden) >= 1, "positive widths"),
         ("ppo.value_hidden", len(p.value_hidden) >= 1 and min(p.value_hidden) >= 1, "positive widths"),
         ("ppo.num_evals", p.num_evals >= 1, ">= 1"),
+        ("es.controller", e.controller in ("2d", "3d"), "'2d' or '3d'"),
+        ("es.optimise", e.optimise in ("all", "frontal") and (e.optimise == "all" or e.controller == "3d"),
+         "'all' or 'frontal' (frontal needs es.controller '3d')"),
+        ("es.population", e.population >= 2, ">= 2"),
+        ("es.sigma", e.sigma > 0, "> 0"),
+        ("es.generations", e.generations >= 0, ">= 0"),
+        ("es.episodes", e.episodes >= 1, ">= 1"),
+        ("es.episode_seconds", e.episode_seconds > 0, "> 0"),
+        ("es.fitness", e.fitness in ES_FITNESS, f"one of {', '.join(ES_FITNESS)}"),
+        ("es.alive_weight", math.isfinite(e.alive_weight), "finite"),
+        ("es.effort_weight", e.effort_weight >= 0, ">= 0"),
+        ("es.init_params", a.algorithm != "cmaes" or shipped_params_path(e.init_params).is_file(),
+         f"a shipped parameter set ({', '.join(sorted(p.stem for p in PARAMS_DIR.glob('params_*.txt')))}) or a file"),
+        ("agent.algorithm", a.algorithm != "cmaes" or config.env_name == "l2m2019",
+         "cmaes only with env_name l2m2019 (the reflex controller reads the leg's observation)"),
     ]  # fmt: skip
     for key, ok, allowed in checks:
         if not ok:

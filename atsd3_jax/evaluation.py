@@ -67,20 +67,28 @@ def _rollout_program(config, episodes: int, steps: int, policy: Policy):
     if key not in _PROGRAMS:
         env = gait_env(policy)
         batched = VmapWrapper(env)
-        apply, sampler = policy.apply, policy.sampler
+        apply, sampler, init_carry, step_fn = policy.apply, policy.sampler, policy.init_carry, policy.step_fn
+
+        def act(params, pool, key, t, carry, obs):
+            if step_fn is not None:  # a stateful policy (the reflex controller)
+                return step_fn(params, carry, obs)
+            pairs = None if sampler is None else sampler(pool, jax.random.fold_in(key, t), episodes)
+            return carry, apply(params, obs, pairs)
 
         def run(params, pool, key):
             state = batched.reset(jax.random.split(key, episodes))
+            policy_carry = None if init_carry is None else init_carry(params, episodes)
 
             def step(carry, t):
-                state, alive = carry
-                pairs = None if sampler is None else sampler(pool, jax.random.fold_in(key, t), episodes)
-                state = batched.step(state, apply(params, state.obs, pairs))
+                state, policy_carry, alive = carry
+                policy_carry, action = act(params, pool, key, t, policy_carry, state.obs)
+                state = batched.step(state, action)
                 record = jax.vmap(env.gait_record)(state)
                 alive = alive & ~record["fallen"] & jnp.isfinite(state.reward)
-                return (state, alive), {**record, "alive": alive, "reward": state.reward}
+                return (state, policy_carry, alive), {**record, "alive": alive, "reward": state.reward}
 
-            _, records = jax.lax.scan(step, (state, jnp.ones(episodes, bool)), jnp.arange(steps))
+            init = (state, policy_carry, jnp.ones(episodes, bool))
+            _, records = jax.lax.scan(step, init, jnp.arange(steps))
             return records
 
         _PROGRAMS[key] = jax.jit(run)

@@ -12,13 +12,16 @@ duration of that leg's last stride; an open-loop clock is the alternative.
 Normative data: ``envs/data/schwartz2008_lower_limb_angles.csv``, from Schwartz MH, Rozumalski A,
 Trost JP (2008), "The effect of walking speed on the gait of typically developing children",
 J Biomech 41(8):1639-1650, doi:10.1016/j.jbiomech.2008.03.015 (supplementary "Joint Rotations":
-mean and SD over the cycle in 2 % steps for five walking-speed groups).
+mean and SD over the cycle in 2 % steps for five walking-speed groups). The groups are bins of
+dimensionless speed v / sqrt(g L_leg); ``walking_speed`` turns a group's mean (the article's ANOVA
+sheet) into m/s for a given leg length.
 """
 
 from __future__ import annotations
 
 import csv
 import functools
+import math
 from pathlib import Path
 from typing import NamedTuple
 
@@ -31,6 +34,8 @@ SPEED_GROUPS = ("very_slow", "slow", "free", "fast", "very_fast")
 JOINTS = ("hip_flexion", "hip_adduction", "knee_flexion", "ankle_dorsiflexion")
 # clinical angle (deg) = sign * degrees(OpenSim coordinate)
 CLINICAL_SIGN = {"hip_flexion": 1.0, "hip_adduction": 1.0, "knee_flexion": -1.0, "ankle_dorsiflexion": 1.0}
+# Schwartz 2008's mean dimensionless walking speed v / sqrt(g L_leg) of each group (ANOVA sheet).
+DIMENSIONLESS_SPEED = {"very_slow": 0.17, "slow": 0.29, "free": 0.43, "fast": 0.56, "very_fast": 0.69}
 COORDINATE_OF = {"hip_flexion": "hip_flexion", "hip_adduction": "hip_adduction",
                  "knee_flexion": "knee_angle", "ankle_dorsiflexion": "ankle_angle"}  # fmt: skip
 
@@ -88,14 +93,31 @@ def clock_phase_pct(time: jax.Array, period: float) -> jax.Array:
     return 100.0 * jnp.stack([base, jnp.mod(base + 0.5, 1.0)])
 
 
+def walking_speed(speed: str, leg_length: float, gravity: float = 9.80665) -> float:
+    """A speed group's mean walking speed in m/s for a leg ``leg_length`` m long."""
+    return DIMENSIONLESS_SPEED[speed] * math.sqrt(gravity * leg_length)
+
+
+def mean_slope(norm: NormativeGait) -> np.ndarray:
+    """[4, 51] d(mean)/d(phase) in degrees per % of the cycle: central differences on the curve as a
+    periodic one (the 100 % point is taken to be the 0 % one)."""
+    cycle = norm.mean[:, :-1]
+    slope = (np.roll(cycle, -1, axis=1) - np.roll(cycle, 1, axis=1)) / (2 * (norm.pct[1] - norm.pct[0]))
+    return np.concatenate([slope, slope[:, :1]], axis=1)
+
+
+def interpolate(curves: np.ndarray, pct: np.ndarray, phase_pct: jax.Array) -> jax.Array:
+    """[2 legs, n] values of [n, len(pct)] curves at each leg's phase (linear between grid points)."""
+    curves = jnp.asarray(curves, jnp.float32)
+    x = jnp.clip(phase_pct, 0.0, 100.0) / (pct[1] - pct[0])
+    i = jnp.clip(jnp.floor(x).astype(jnp.int32), 0, len(pct) - 2)
+    w = (x - i)[:, None]
+    return curves[:, i].T * (1 - w) + curves[:, i + 1].T * w
+
+
 def desired(norm: NormativeGait, phase_pct: jax.Array) -> tuple[jax.Array, jax.Array]:
     """Normative mean and SD [2 legs, 4 joints] at each leg's phase (linear in 2 % bins)."""
-    mean = jnp.asarray(norm.mean, jnp.float32)
-    sd = jnp.asarray(norm.sd, jnp.float32)
-    x = jnp.clip(phase_pct, 0.0, 100.0) / (norm.pct[1] - norm.pct[0])
-    i = jnp.clip(jnp.floor(x).astype(jnp.int32), 0, len(norm.pct) - 2)
-    w = (x - i)[:, None]
-    return mean[:, i].T * (1 - w) + mean[:, i + 1].T * w, sd[:, i].T * (1 - w) + sd[:, i + 1].T * w
+    return interpolate(norm.mean, norm.pct, phase_pct), interpolate(norm.sd, norm.pct, phase_pct)
 
 
 def clinical_angles_deg(qpos: jax.Array, qpos_index: dict[str, int]) -> jax.Array:

@@ -13,10 +13,24 @@ limit. As in L2M2019, footstep and target events reach the reward one step late.
 paper's gait reward against the Schwartz 2008 curves (``envs.gait_reward``). Every term is
 logged in ``metrics`` as ``reward/<term>``. Termination: pelvis below 0.6 m; truncation at the step
 limit (1000 steps at difficulty 0-2, 2500 at 3), reported in ``info["truncation"]``.
+
+Models (``model``): "3d", L2M2019's leg, or "planar", osim-rl's "2D" leg with pelvis_list,
+pelvis_rotation, pelvis_tz and hip_adduction_r/l locked at 0. Both give the same observation and
+actions: every coordinate is read through ``envs.leg_model.coordinate_index`` (a locked one reads
+0 angle and 0 rate).
+
+Reset: L2M2019's default pose at rest (pelvis at ``reset_pelvis_height``, every angle 0); or
+``init_pose``, osim-rl 3.0.11's ``L2M2019Env.reset(init_pose=...)`` (``init_pose_coordinates``);
+or ``reset_from_gait``: the Schwartz 2008 mean pose and joint rates at a random phase, moving
+forward at the speed group's walking speed. ``init_qpos_noise`` adds to the joint angles of each.
+Muscles start in static equilibrium at ``init_activation`` (fiber velocities 0).
 """
 
 from __future__ import annotations
 
+import math
+import numbers
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -28,7 +42,8 @@ from mujoco import mjx
 
 from envs import gait_reward, target_field
 from envs.config_utils import replace_fields
-from envs.leg_model import coordinates_to_qpos, load_mj_model
+from envs.contact import CONTACT_SPHERES
+from envs.leg_model import COORDINATES, MODELS, coordinate_index, coordinates_to_qpos, joint_coordinates, load_mj_model
 from envs.mjx_env import MjxEnv, State
 from envs.physics import LegPhysics, LegState, StepInfo
 
@@ -42,6 +57,7 @@ MAP_SIZE = 2 * 11 * 11
 BODY_OBS_SIZE = 97
 PELVIS_OBS_SIZE = 9  # then per leg: 3 GRF, 4 angles, 4 rates, 11 x 3 muscle values
 LEG_OBS_SIZE = (BODY_OBS_SIZE - PELVIS_OBS_SIZE) // 2
+INIT_POSE_SIZE = 12  # osim-rl 3.0.11's init_pose
 # L2M2019Env.observation_space bounds (applied by get_observation_clipped), body part.
 _DEG = np.pi / 180
 
@@ -62,7 +78,12 @@ class L2M2019Config:
 
     difficulty: int = 2  # 0: constant 1.4 m/s; 1: straight; 2: +/-90 deg (the paper's code); 3: +/-180, 2 targets
     ctrl_dt: float = 0.01  # s per control step (10 physics steps of 1 ms)
-    reset_pelvis_height: float = 0.94  # m; every joint angle 0
+    model: str = "3d"  # leg: "3d" (L2M2019's) or "planar" (osim-rl's 2D: pelvis list/rotation/tz, hip adduction locked)
+    reset_pelvis_height: float = 0.94  # m; every joint angle 0 (unused with init_pose)
+    # osim-rl's reset(init_pose=...): 12 values (fwd speed, right speed, pelvis height, trunk lean, then right
+    # and left leg: hip adduct, hip flex, knee extend, ankle flex); () = the default pose above. The planar
+    # model ignores the right speed and hip adductions (locked coordinates, as OpenSim holds them)
+    init_pose: tuple = ()
     time_limit: int = 0  # steps; 0 = L2M2019's (1000 at difficulty 0-2, 2500 at 3)
     termination_height: float = 0.6  # m, pelvis origin
     init_activation: float = 0.05  # every muscle's activation at reset
@@ -100,7 +121,9 @@ class L2M2019Config:
     w_ankle: float = 0.125  # ... of the ankle angle
     w_F: float = 1.0  # weight of the in-band part F of R_g
     w_G: float = 0.005  # weight of the out-of-band penalty G of R_g (per degree)
-    reset_from_gait: bool = False  # start each episode in the normative pose at a random phase
+    # start each episode in the normative pose and joint rates at a random phase (left leg half a cycle
+    # on, stride time gait_default_stride), pelvis moving forward at the gait_speed group's walking speed
+    reset_from_gait: bool = False
     impl: str = "jax"  # MJX implementation (only jax: the force laws are JAX)
 
     def replace(self, **overrides: Any) -> L2M2019Config:
@@ -146,6 +169,14 @@ def _validate(c) -> None:
             raise ValueError(f"gait_phase must be 'contact' or 'clock', got {c.gait_phase!r}")
         if c.impl != "jax":
             raise ValueError(f"impl {c.impl!r} is not supported by the leg's force laws (only 'jax')")
+        if c.model not in MODELS:
+            raise ValueError(f"model must be one of {', '.join(MODELS)}, got {c.model!r}")
+        if not all(isinstance(v, numbers.Real) and not isinstance(v, bool) for v in c.init_pose):
+            raise TypeError(f"init_pose must hold numbers, got {c.init_pose!r}")
+        if len(c.init_pose) not in (0, INIT_POSE_SIZE) or not all(math.isfinite(v) for v in c.init_pose):
+            raise ValueError(f"init_pose must be empty or {INIT_POSE_SIZE} finite numbers, got {c.init_pose!r}")
+        if c.init_pose and c.reset_from_gait:
+            raise ValueError("init_pose and reset_from_gait both set the reset state: use one")
 
 
 def default_config() -> L2M2019Config:
@@ -161,7 +192,7 @@ class L2M2019Env(MjxEnv):
     def __init__(self, config: L2M2019Config | None = None, config_overrides: dict[str, Any] | None = None):
         self.config = apply_overrides(config or default_config(), config_overrides)
         _validate(self.config)
-        self._mj_model = load_mj_model()
+        self._mj_model = load_mj_model(model=self.config.model)
         self.physics = LegPhysics(self._mj_model, impl=self.config.impl)
         m = self._mj_model
         self.n_substeps = round(self.config.ctrl_dt / self.physics.sim_dt)
@@ -173,9 +204,17 @@ class L2M2019Env(MjxEnv):
         order = [f"{mus}_{side}" for side in "rl" for mus in L2M_MUSCLE_ORDER]
         self._action_to_muscle = np.array([order.index(n) for n in names])  # excitation = action[this]
         self._muscle_to_obs = np.array([names.index(n) for n in order])  # obs muscle k = muscle[this]
-        self._qpos0 = coordinates_to_qpos(m, {"pelvis_ty": self.config.reset_pelvis_height})
         self._field = self.config.field_params
         self._qadr = {m.joint(i).name: int(m.jnt_qposadr[i]) for i in range(m.njnt)}
+        self._coord_index = coordinate_index(m)  # model vector (padded) -> 14 coordinates
+        self._joint_coord = joint_coordinates(m)  # 14 coordinates -> model vector
+        self._ci = {name: i for i, name in enumerate(COORDINATES)}
+        if self.config.init_pose:
+            pose, rates = init_pose_coordinates(self.config.init_pose)
+        else:
+            pose, rates = np.zeros(len(COORDINATES)), np.zeros(len(COORDINATES))
+            pose[self._ci["pelvis_ty"]] = self.config.reset_pelvis_height
+        self._qpos0, self._qvel0 = pose[self._joint_coord], rates[self._joint_coord]
         self.body_weight = float(m.body_mass.sum() * -m.opt.gravity[2])
         self._fmax = self.physics.params.muscle.max_isometric_force
         self._lopt = self.physics.params.muscle.optimal_fiber_length
@@ -184,6 +223,8 @@ class L2M2019Env(MjxEnv):
         translations = ("pelvis_tx", "pelvis_ty", "pelvis_tz")
         self._angle_dofs = np.array([adr for name, adr in self._qadr.items() if name not in translations])
         self._normative = gait_reward.load_normative(self.config.gait_speed)
+        self._normative_slope = gait_reward.mean_slope(self._normative)
+        self._gait_speed = gait_reward.walking_speed(self.config.gait_speed, leg_length(m), -m.opt.gravity[2])
         self._joint_weights = np.array([self.config.w_hip_flexion, self.config.w_hip_adduction,
                                         self.config.w_knee, self.config.w_ankle])  # fmt: skip
         self._contact_sites = np.asarray(self.physics.params.contact.site_id)
@@ -216,14 +257,18 @@ class L2M2019Env(MjxEnv):
         c = self.config
         k_noise, k_field, k_next = jax.random.split(rng, 3)
         qpos = jnp.asarray(self._qpos0, dtype=jnp.float32)
+        qvel = jnp.asarray(self._qvel0, dtype=jnp.float32)
         if c.init_qpos_noise > 0:
             noise = c.init_qpos_noise * jax.random.normal(k_noise, (len(self._angle_dofs),))
             qpos = qpos.at[self._angle_dofs].add(noise)
         phase = gait_reward.init_phase(c.gait_default_stride)
         if c.reset_from_gait:
             k_noise, k_phase = jax.random.split(k_noise)
-            qpos, phase = self._gait_pose(qpos, jax.random.uniform(k_phase, (), maxval=100.0))
-        leg = self.physics.init(qpos, activation=c.init_activation)
+            qpos, qvel, phase = self.gait_state(qpos, jax.random.uniform(k_phase, (), maxval=100.0))
+        # Static muscle equilibrium, as OpenSim's equilibrateMuscles: with init_pose only the pelvis
+        # translates, so every muscle-tendon lengthening speed is 0 and the static equilibrium is the
+        # one Thelen's model gives; with reset_from_gait the fibers start at velocity 0.
+        leg = self.physics.init(qpos, qvel, activation=c.init_activation)
         forces = self.physics.observe(leg)
         field = target_field.init_field(k_field, c.difficulty, params=self._field)
         info = {
@@ -243,7 +288,8 @@ class L2M2019Env(MjxEnv):
         obs = self._observation(leg, self._foot_force(forces), forces, field)
         zero = jnp.zeros(())
         metrics = {f"reward/{k}": zero for k in self.reward_terms}
-        metrics.update({"footsteps": zero, "targets_reached": zero, "pelvis_height": leg.data.qpos[1],
+        height = leg.data.qpos[self._qadr["pelvis_ty"]]
+        metrics.update({"footsteps": zero, "targets_reached": zero, "pelvis_height": height,
                         "gait_phase_r": zero, "gait_phase_l": zero})  # fmt: skip
         return State(leg.data, obs, zero, zero, metrics, info)
 
@@ -262,10 +308,11 @@ class L2M2019Env(MjxEnv):
         dt = c.ctrl_dt
         # reward, with the footstep / target flags of the previous step (as L2M2019)
         field = info["field"]
-        xy = jnp.stack([d.qpos[self._qadr["pelvis_tx"]], -d.qpos[self._qadr["pelvis_tz"]]])
-        v_body = jnp.stack([d.qvel[self._qadr["pelvis_tx"]], -d.qvel[self._qadr["pelvis_tz"]]])
+        q, v, ci = self.coordinates(d.qpos), self.coordinates(d.qvel), self._ci
+        xy = jnp.stack([q[ci["pelvis_tx"]], -q[ci["pelvis_tz"]]])
+        v_body = jnp.stack([v[ci["pelvis_tx"]], -v[ci["pelvis_tz"]]])
         v_tgt = target_field.global_velocity(field, xy, c.difficulty, self._field)
-        height = d.qpos[self._qadr["pelvis_ty"]]
+        height = q[ci["pelvis_ty"]]
         terminated = height < c.termination_height
         at_limit = step >= c.episode_steps
         terms, since, vel_err = basic_reward(
@@ -283,7 +330,7 @@ class L2M2019Env(MjxEnv):
             phase_pct = gait_reward.clock_phase_pct(step * dt, c.gait_clock_period)
         if c.gait_reward:
             mean, sd = gait_reward.desired(self._normative, phase_pct)
-            angles = gait_reward.clinical_angles_deg(d.qpos, self._qadr)
+            angles = gait_reward.clinical_angles_deg(q, ci)
             _, terms["gait_F"], terms["gait_G"] = gait_reward.gait_reward(
                 angles, mean, sd, self._joint_weights, c.w_F, c.w_G
             )
@@ -322,24 +369,38 @@ class L2M2019Env(MjxEnv):
         done = (terminated | at_limit).astype(jnp.float32)
         return State(d, obs, jnp.asarray(reward, jnp.float32), done, metrics, new_info)
 
-    def _gait_pose(self, qpos: jax.Array, phase_pct: jax.Array):
-        """Reset pose from the normative curves: right leg at phase_pct, left half a cycle later.
+    def gait_state(self, qpos: jax.Array, phase_pct: jax.Array):
+        """Reset qpos, qvel and phase from the normative curves: right leg at phase_pct (%), left
+        half a cycle later. Other coordinates keep their ``qpos`` values.
 
-        The pelvis is lowered until the lowest contact sphere is 1 cm into the floor.
+        Joint angles are the mean curves; their rates are the curves' phase derivatives
+        (``gait_reward.mean_slope``) times 100 / ``gait_default_stride``; pelvis_tx moves at the
+        speed group's walking speed; every other rate is 0. The pelvis is lowered until the lowest
+        contact sphere is 1 cm into the floor. The planar model ignores the hip adduction curve.
         """
+        c = self.config
         both = jnp.stack([phase_pct, jnp.mod(phase_pct + 50.0, 100.0)])
         mean, _ = gait_reward.desired(self._normative, both)  # [2 legs, 4 joints], clinical degrees
+        slope = gait_reward.interpolate(self._normative_slope, self._normative.pct, both)  # degrees per %
+        q = self.coordinates(qpos)
+        v = jnp.zeros_like(q).at[self._ci["pelvis_tx"]].set(self._gait_speed)
         for k, side in enumerate("rl"):
             for j, joint in enumerate(gait_reward.JOINTS):
-                adr = self._qadr[f"{gait_reward.COORDINATE_OF[joint]}_{side}"]
-                qpos = qpos.at[adr].set(jnp.radians(mean[k, j]) * gait_reward.CLINICAL_SIGN[joint])
+                i = self._ci[f"{gait_reward.COORDINATE_OF[joint]}_{side}"]
+                sign = gait_reward.CLINICAL_SIGN[joint]
+                q = q.at[i].set(jnp.radians(mean[k, j]) * sign)
+                v = v.at[i].set(jnp.radians(slope[k, j]) * (100.0 / c.gait_default_stride) * sign)
+        qpos = q[self._joint_coord]
         d = mjx.kinematics(self.mjx_model, mjx.make_data(self.mjx_model).replace(qpos=qpos))
         bottom = jnp.min(d.site_xpos[self._contact_sites, 2] - self._contact_radius)
         qpos = qpos.at[self._qadr["pelvis_ty"]].add(-bottom - 0.01)
-        c = self.config
         stride = jnp.full(2, c.gait_default_stride, jnp.float32)
         phase = gait_reward.PhaseState(both / 100.0 * stride, stride)
-        return qpos, phase
+        return qpos, v[self._joint_coord], phase
+
+    def coordinates(self, x: jax.Array) -> jax.Array:
+        """[14] ``COORDINATES`` values (from qpos) or rates (from qvel) of the model; locked ones 0."""
+        return jnp.concatenate([x, jnp.zeros(1, x.dtype)])[self._coord_index]
 
     # -- evaluation -------------------------------------------------------------------------
     def gait_record(self, state: State) -> dict[str, jax.Array]:
@@ -351,15 +412,16 @@ class L2M2019Env(MjxEnv):
         muscle activations in the action order (right then left, ``L2M_MUSCLE_LABELS``);
         pelvis_xy, pelvis_velocity, target_velocity [2]: the ground plane of L2M2019's target
         map; heel_xy [2 legs, 2]: calcaneus origins on the ground plane; pelvis_height; fallen
-        (pelvis below ``termination_height``); qpos (for rendering).
+        (pelvis below ``termination_height``); qpos (the model's own, for rendering).
         """
-        d, c, a = state.data, self.config, self._qadr
-        xy = jnp.stack([d.qpos[a["pelvis_tx"]], -d.qpos[a["pelvis_tz"]]])
-        velocity = jnp.stack([d.qvel[a["pelvis_tx"]], -d.qvel[a["pelvis_tz"]]])
+        d, c, a = state.data, self.config, self._ci
+        q, v = self.coordinates(d.qpos), self.coordinates(d.qvel)
+        xy = jnp.stack([q[a["pelvis_tx"]], -q[a["pelvis_tz"]]])
+        velocity = jnp.stack([v[a["pelvis_tx"]], -v[a["pelvis_tz"]]])
         grf_z = [state.obs[MAP_SIZE + PELVIS_OBS_SIZE + k * LEG_OBS_SIZE + 2] for k in (0, 1)]
         heels = d.xpos[self._heel_bodies]  # world (x, y_w, z_w); the map's ground plane is (x, y_w)
         return {
-            "angles": gait_reward.clinical_angles_deg(d.qpos, a),
+            "angles": gait_reward.clinical_angles_deg(q, a),
             "grf": jnp.stack(grf_z),
             "contact": state.info["contact"],
             "activation": state.info["muscle"].activation[self._muscle_to_obs],
@@ -367,8 +429,8 @@ class L2M2019Env(MjxEnv):
             "pelvis_velocity": velocity,
             "target_velocity": target_field.global_velocity(state.info["field"], xy, c.difficulty, self._field),
             "heel_xy": heels[:, :2],
-            "pelvis_height": d.qpos[a["pelvis_ty"]],
-            "fallen": d.qpos[a["pelvis_ty"]] < c.termination_height,
+            "pelvis_height": q[a["pelvis_ty"]],
+            "fallen": q[a["pelvis_ty"]] < c.termination_height,
             "qpos": d.qpos,
         }
 
@@ -380,8 +442,8 @@ class L2M2019Env(MjxEnv):
 
     def _observation(self, leg: LegState, foot_force, forces: StepInfo, field: target_field.FieldState) -> jax.Array:
         c = self.config
-        q, v = leg.data.qpos, leg.data.qvel
-        a = self._qadr
+        q, v = self.coordinates(leg.data.qpos), self.coordinates(leg.data.qvel)
+        a = self._ci
         yaw = q[a["pelvis_rotation"]]
         xy = jnp.stack([q[a["pelvis_tx"]], -q[a["pelvis_tz"]]])
         vmap = target_field.local_map(field, xy, yaw, c.difficulty, self._field).reshape(-1)
@@ -424,6 +486,40 @@ class L2M2019Env(MjxEnv):
         if c.clip_observation:
             obs = jnp.clip(obs, self._obs_lo, self._obs_hi)
         return obs
+
+
+def leg_length(mj_model: mujoco.MjModel) -> float:
+    """Hip joint centre height above the soles (lowest contact sphere) in the zero pose, m: the
+    leg length that scales Schwartz 2008's dimensionless speeds (``gait_reward.walking_speed``)."""
+    d = mujoco.MjData(mj_model)
+    d.qpos[:] = coordinates_to_qpos(mj_model, {})
+    mujoco.mj_kinematics(mj_model, d)
+    spheres = [mj_model.site(name).id for name in CONTACT_SPHERES]
+    sole = np.min(d.site_xpos[spheres, 2] - mj_model.site_size[spheres, 0])
+    return float(d.xpos[mj_model.body("femur_r").id, 2] - sole)
+
+
+def init_pose_coordinates(pose: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
+    """[14] ``COORDINATES`` values and rates of osim-rl 3.0.11's ``L2M2019Env.reset(init_pose=pose)``.
+
+    pose: forward speed, rightward speed, pelvis height, trunk lean, then for the right and the left
+    leg hip adduct, hip flex, knee extend, ankle flex. pelvis_tx rate = pose[0], pelvis_tz rate =
+    pose[1] (OpenSim's z is rightward), pelvis_ty = pose[2], pelvis_tilt = -pose[3], per leg
+    hip_adduction = -add, hip_flexion = -flex, knee_angle = +knee, ankle_angle = -ankle; every
+    other coordinate and rate 0 (the MJCF's joints are the coordinates, same names and signs).
+    """
+    p = [float(x) for x in pose]
+    if len(p) != INIT_POSE_SIZE:
+        raise ValueError(f"init_pose must have {INIT_POSE_SIZE} values, got {len(p)}")
+    values = dict.fromkeys(COORDINATES, 0.0)
+    values.update(pelvis_ty=p[2], pelvis_tilt=-p[3])
+    for k, side in enumerate("rl"):
+        add, flex, knee, ankle = p[4 + 4 * k : 8 + 4 * k]
+        values.update({f"hip_adduction_{side}": -add, f"hip_flexion_{side}": -flex,
+                       f"knee_angle_{side}": knee, f"ankle_angle_{side}": -ankle})  # fmt: skip
+    rates = dict.fromkeys(COORDINATES, 0.0)
+    rates.update(pelvis_tx=p[0], pelvis_tz=p[1])
+    return np.array([values[c] for c in COORDINATES]), np.array([rates[c] for c in COORDINATES])
 
 
 def new_footstep(previous_contact: jax.Array, contact: jax.Array) -> jax.Array:

@@ -180,7 +180,8 @@ class LegPhysics:
         self.sim_dt = float(self.mj_model.opt.timestep)
 
     def init(self, qpos, qvel=None, activation=0.05) -> LegState:
-        """State at rest in the given pose, muscles in static equilibrium at ``activation``."""
+        """State at qpos and qvel (default: at rest), muscles in static equilibrium at ``activation``
+        (fiber velocities 0; OpenSim's equilibrium too where no muscle-tendon length changes)."""
         m = self.mjx_model
         qvel = jnp.zeros(m.nv) if qvel is None else jnp.asarray(qvel)
         d = self.forward(mjx.make_data(m).replace(qpos=jnp.asarray(qpos), qvel=qvel))

@@ -6,11 +6,21 @@ import numpy as np
 import pytest
 
 import envs
-from envs.l2m2019 import BODY_OBS_SIZE, MAP_SIZE, L2M2019Config, basic_reward, new_footstep
+from envs import gait_reward
+from envs.l2m2019 import BODY_OBS_SIZE, MAP_SIZE, L2M2019Config, basic_reward, leg_length, new_footstep
+from envs.leg_model import COORDINATES, PLANAR_LOCKED_COORDINATES
 from envs.model.osim_reference import load_reference
 from envs.wrappers import wrap_for_training
 
 REF = load_reference()["l2m2019env_reference"]["obs_body_97_at_reset"]
+# osim-rl's examples/sim_L2M2019_controller1.py pose with rightward speed 0 (shared/reference notes)
+POSE = (1.7, 0.0, 0.9023245653983966, 0.20123038812855829,
+        0.0, -0.6952390849304798, -0.3231075259785814, 0.1709011708233401,
+        0.0, -0.05282323914341899, -0.8041966456860847, -0.17453292519943295)  # fmt: skip
+# body-observation entries of the planar model's locked coordinates: pelvis roll, leftward velocity,
+# list and rotation rates; per leg hip_abd angle and rate
+LOCKED_OBS = [2, 4, 7, 8, 9 + 3, 9 + 7, 53 + 3, 53 + 7]
+LEG_JOINTS = {"r": slice(9 + 3, 9 + 7), "l": slice(53 + 3, 53 + 7)}  # hip_abd, hip, knee, ankle angles
 
 
 @pytest.fixture(scope="module")
@@ -21,6 +31,11 @@ def env():
 @pytest.fixture(scope="module")
 def reset_state(env):
     return jax.jit(env.reset)(jax.random.PRNGKey(0))
+
+
+@pytest.fixture(scope="module")
+def planar_env():
+    return envs.load("l2m2019", {"time_limit": 40, "model": "planar"})
 
 
 @pytest.fixture(scope="module")
@@ -45,6 +60,15 @@ def test_config_overrides_are_checked():
         envs.load("l2m2019", {"difficulty": "3"})
     with pytest.raises(ValueError, match="difficulty must be one of"):
         envs.load("l2m2019", {"difficulty": 5})
+    with pytest.raises(ValueError, match="model must be one of 3d, planar, got '2D'"):
+        envs.load("l2m2019", {"model": "2D"})
+    bad_poses = [([1.0] * 11, ValueError), ([*POSE[:-1], float("nan")], ValueError), ("pose", TypeError),
+                 ([*POSE[:-1], "0"], TypeError), ([*POSE[:-1], True], TypeError)]  # fmt: skip
+    for bad, error in bad_poses:
+        with pytest.raises(error, match="init_pose"):
+            envs.load("l2m2019", {"init_pose": bad})
+    with pytest.raises(ValueError, match="init_pose and reset_from_gait"):
+        envs.load("l2m2019", {"init_pose": list(POSE), "reset_from_gait": True})
     assert envs.load("l2m2019", {"reach_radius": 0.5}).config.field_params.reach_radius == 0.5
     c = envs.get_default_config("l2m2019")
     assert c.episode_steps == 1000 and c.replace(difficulty=3).episode_steps == 2500
@@ -167,7 +191,14 @@ def test_batch_of_seeds_has_different_fields(batch):
     np.testing.assert_array_equal(np.asarray(again.obs), np.asarray(state.obs))  # same seed, same state
 
 
-@pytest.mark.parametrize("overrides", [{}, {"reset_from_gait": True, "init_qpos_noise": 0.01, "gait_phase": "clock"}])
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        {},
+        {"reset_from_gait": True, "init_qpos_noise": 0.01, "gait_phase": "clock"},
+        {"model": "planar", "init_pose": POSE, "init_qpos_noise": 0.01},
+    ],
+)
 def test_reset_and_step_states_have_one_structure(overrides):
     """Same pytree, shapes and dtypes and no weak types: a training scan compiles once."""
     env = wrap_for_training(envs.load("l2m2019", overrides))
@@ -212,3 +243,92 @@ def test_body_observation_follows_opensim(env, rollouts, pattern):
     assert np.abs(ours[:, 0] - ref[:, 0]).max() < 0.03  # pelvis height, m
     vertical_grf = [11, 55]
     assert np.abs(ours[:, vertical_grf] - ref[:, vertical_grf]).max() < 0.3  # body weights
+
+
+@pytest.mark.slow
+def test_planar_reset_observation_equals_3d(reset_state, planar_env):
+    planar = jax.jit(planar_env.reset)(jax.random.PRNGKey(0))
+    obs, ref = np.asarray(planar.obs), np.asarray(reset_state.obs)
+    assert obs.shape == (339,) and np.all(np.isfinite(obs))
+    assert np.all(obs[MAP_SIZE + np.array(LOCKED_OBS)] == 0.0)
+    np.testing.assert_allclose(obs, ref, atol=1e-5)
+    assert planar.data.qpos.shape == (9,)
+
+
+@pytest.mark.slow
+def test_planar_rollout_stays_planar(planar_env):
+    reset, step = jax.jit(planar_env.reset), jax.jit(planar_env.step)
+    state = reset(jax.random.PRNGKey(4))
+    locked = [COORDINATES.index(c) for c in PLANAR_LOCKED_COORDINATES]
+    for t in range(4):
+        state = step(state, jnp.full(22, 0.1 * t))
+        for x in (state.data.qpos, state.data.qvel):
+            assert np.all(np.asarray(planar_env.coordinates(x))[locked] == 0.0)
+        assert np.all(np.asarray(state.obs)[MAP_SIZE + np.array(LOCKED_OBS)] == 0.0)
+        assert np.all(np.isfinite(np.asarray(state.obs))) and np.isfinite(float(state.reward))
+    record = planar_env.gait_record(state)
+    assert record["qpos"].shape == (9,) and np.all(np.asarray(record["angles"])[:, 1] == 0.0)  # hip adduction
+    assert float(state.data.qvel[0]) != 0.0  # it moves
+
+
+@pytest.mark.slow
+def test_init_pose_is_osim_rl_reset():
+    env = envs.load("l2m2019", {"init_pose": list(POSE)})
+    state = jax.jit(env.reset)(jax.random.PRNGKey(0))
+    p = np.asarray(POSE, np.float32)
+    want = dict.fromkeys(COORDINATES, 0.0)
+    want.update(pelvis_ty=p[2], pelvis_tilt=-p[3])
+    for k, side in enumerate("rl"):
+        want.update({f"hip_adduction_{side}": -p[4 + 4 * k], f"hip_flexion_{side}": -p[5 + 4 * k],
+                     f"knee_angle_{side}": p[6 + 4 * k], f"ankle_angle_{side}": -p[7 + 4 * k]})  # fmt: skip
+    qvel = np.zeros(14, np.float32)
+    qvel[COORDINATES.index("pelvis_tx")], qvel[COORDINATES.index("pelvis_tz")] = p[0], p[1]
+    np.testing.assert_array_equal(np.asarray(state.data.qpos), np.float32([want[c] for c in COORDINATES]))
+    np.testing.assert_array_equal(np.asarray(state.data.qvel), qvel)
+    # pelvis translation lengthens no muscle: the static equilibrium is OpenSim's equilibrateMuscles
+    assert np.abs(np.asarray(state.data._impl.ten_velocity)).max() < 1e-6
+    body = np.asarray(state.obs[MAP_SIZE:])
+    assert body[[0, 1, 3, 4]] == pytest.approx([p[2], p[3], 1.7, 0.0], abs=1e-6)  # height, pitch, fwd, left
+    # L2M2019's obs: hip_abd = -hip_adduction = P4, hip = -hip_flexion = P5, knee = P6, ankle = -ankle = P7
+    np.testing.assert_array_equal(body[LEG_JOINTS["r"]], p[4:8])
+    np.testing.assert_array_equal(body[LEG_JOINTS["l"]], p[8:12])
+    fiber_velocity = np.concatenate([body[leg + 2 : leg + 33 : 3] for leg in (20, 64)])
+    assert np.abs(fiber_velocity).max() < 1e-3
+
+
+def test_planar_init_pose_ignores_locked_coordinates():
+    pose = list(POSE)
+    pose[1], pose[4], pose[8] = 0.3, 0.1, -0.2  # rightward speed, hip adductions: locked on the planar leg
+    env = envs.load("l2m2019", {"model": "planar", "init_pose": pose})
+    env3d = envs.load("l2m2019", {"init_pose": pose})
+    for x, x3d in ((env._qpos0, env3d._qpos0), (env._qvel0, env3d._qvel0)):
+        full = np.asarray(env.coordinates(jnp.asarray(x)))
+        locked = [COORDINATES.index(c) for c in PLANAR_LOCKED_COORDINATES]
+        assert np.all(full[locked] == 0.0)
+        keep = [i for i in range(14) if i not in locked]
+        np.testing.assert_array_equal(full[keep], np.float32(x3d)[keep])
+
+
+@pytest.mark.slow
+def test_reset_from_gait_sets_normative_rates_and_speed():
+    env = envs.load("l2m2019", {"reset_from_gait": True, "gait_speed": "free"})
+    norm = gait_reward.load_normative("free")
+    speed = 0.43 * np.sqrt(9.80665 * leg_length(env.mj_model))
+    assert leg_length(env.mj_model) == pytest.approx(0.8998, abs=1e-4)
+    qpos, qvel, _ = jax.jit(env.gait_state)(jnp.asarray(env._qpos0, jnp.float32), jnp.float32(0.0))
+    q, v = np.asarray(env.coordinates(qpos)), np.asarray(env.coordinates(qvel))
+    assert v[COORDINATES.index("pelvis_tx")] == pytest.approx(speed, rel=1e-6)
+    cycle = norm.mean[:, :-1]  # 0 % = 100 %: the right leg at 0 % differentiates across the wrap
+    for side, k in (("r", 0), ("l", 25)):  # phase 0 %: left leg at 50 % (grid point 25)
+        for j, joint in enumerate(gait_reward.JOINTS):
+            i = COORDINATES.index(f"{gait_reward.COORDINATE_OF[joint]}_{side}")
+            sign = gait_reward.CLINICAL_SIGN[joint]
+            slope = (cycle[j, (k + 1) % 50] - cycle[j, k - 1]) / 4.0  # degrees per % of the cycle
+            assert v[i] == pytest.approx(sign * np.radians(slope) * 100 / 1.1, rel=1e-5, abs=1e-6), (side, joint)
+            assert q[i] == pytest.approx(sign * np.radians(norm.mean[j, k]), abs=1e-6)
+    others = [COORDINATES.index(c) for c in ("pelvis_ty", "pelvis_tz", "pelvis_tilt", "pelvis_list", "pelvis_rotation")]
+    assert np.all(v[others] == 0.0)
+    state = jax.jit(env.reset)(jax.random.PRNGKey(5))
+    assert np.all(np.isfinite(np.asarray(state.obs)))
+    assert float(state.obs[MAP_SIZE + 3]) == pytest.approx(speed, rel=1e-6)  # forward velocity obs
+    assert np.abs(np.asarray(state.data.qvel)[6:]).max() > 0.1  # the legs move

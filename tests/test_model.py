@@ -8,7 +8,7 @@ import pytest
 from mujoco import mjx
 
 from envs import COORDINATES, MUSCLES, coordinates_to_qpos, load_mj_model
-from envs.leg_model import MODEL_XML, TOTAL_MASS
+from envs.leg_model import MODELS, PLANAR_LOCKED_COORDINATES, TOTAL_MASS, coordinate_index, joint_coordinates
 from envs.model import build_mjcf, fit_paths
 from envs.model.osim_reference import OsimModel
 
@@ -42,8 +42,68 @@ def test_mass_and_inertia_from_osim(mj_model):
         assert body.ipos == pytest.approx(ref[name]["mass_center"])
 
 
-def test_generated_model_is_up_to_date():
-    assert MODEL_XML.read_text() == build_mjcf.build(), "run: python -m envs.model.build_mjcf"
+@pytest.fixture(scope="module")
+def planar_model():
+    return load_mj_model(model="planar")
+
+
+def test_planar_model_is_the_3d_one_without_five_joints(mj_model, planar_model):
+    m, p = mj_model, planar_model
+    planar_joints = tuple(c for c in COORDINATES if c not in PLANAR_LOCKED_COORDINATES)
+    assert len(planar_joints) == 9 and (p.nq, p.nv, p.nu, p.ntendon) == (9, 9, 22, 22)
+    assert tuple(p.joint(i).name for i in range(p.njnt)) == planar_joints
+    for kind, n in (("actuator", "nu"), ("tendon", "ntendon"), ("body", "nbody"), ("site", "nsite")):
+        names = [tuple(getattr(x, kind)(i).name for i in range(getattr(x, n))) for x in (m, p)]
+        assert names[0] == names[1], kind
+    assert tuple(p.actuator(i).name for i in range(p.nu)) == MUSCLES
+    assert float(p.body_mass.sum()) == pytest.approx(TOTAL_MASS, abs=1e-9)
+    for field in ("body_mass", "body_inertia", "body_ipos", "body_pos", "site_pos", "actuator_user", "site_user"):
+        np.testing.assert_array_equal(getattr(p, field), getattr(m, field), err_msg=field)
+    np.testing.assert_array_equal(p.key("l2m2019_reset").qpos, coordinates_to_qpos(p, {}))
+    assert load_mj_model(MODELS["planar"]).nq == 9
+
+
+def test_planar_kinematics_equal_3d_at_zero_locked_coordinates(mj_model, planar_model):
+    pose = _random_walking_pose(np.random.default_rng(1))
+    pose.update(dict.fromkeys(PLANAR_LOCKED_COORDINATES, 0.0))
+    datas = []
+    for m in (mj_model, planar_model):
+        d = mujoco.MjData(m)
+        d.qpos[:] = coordinates_to_qpos(m, pose)
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_tendon(m, d)
+        datas.append(d)
+    for field in ("xpos", "xmat", "site_xpos", "ten_length"):
+        np.testing.assert_allclose(getattr(datas[1], field), getattr(datas[0], field), atol=1e-12, err_msg=field)
+
+
+def test_coordinate_maps(mj_model, planar_model):
+    np.testing.assert_array_equal(coordinate_index(mj_model), np.arange(14))
+    np.testing.assert_array_equal(joint_coordinates(mj_model), np.arange(14))
+    index = coordinate_index(planar_model)
+    locked = [COORDINATES.index(c) for c in PLANAR_LOCKED_COORDINATES]
+    assert set(index[locked]) == {planar_model.nq}  # the padding 0
+    assert index[joint_coordinates(planar_model)].tolist() == list(range(9))  # one inverts the other
+    q = coordinates_to_qpos(planar_model, {"knee_angle_l": -0.5, "pelvis_list": 0.0, "hip_adduction_r": 0.0})
+    assert np.append(q, 0.0)[index][COORDINATES.index("knee_angle_l")] == -0.5
+    with pytest.raises(ValueError, match=r"coordinate 'hip_adduction_l' is locked at 0\.0"):
+        coordinates_to_qpos(planar_model, {"hip_adduction_l": 0.1})
+    with pytest.raises(ValueError, match="unknown leg model 'sagittal'"):
+        load_mj_model(model="sagittal")
+
+
+@pytest.mark.parametrize("model", list(MODELS))
+def test_generated_model_is_up_to_date(model):
+    assert MODELS[model].read_text() == build_mjcf.build(model=model), "run: python -m envs.model.build_mjcf"
+
+
+def test_build_check_covers_both_models(tmp_path, capsys):
+    assert build_mjcf.main(["--check"]) == 0
+    assert build_mjcf.main(["--out-dir", str(tmp_path)]) == 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(p.name for p in MODELS.values())
+    (tmp_path / MODELS["planar"].name).write_text("stale")
+    assert build_mjcf.main(["--check", "--out-dir", str(tmp_path)]) == 1
+    assert "gait14dof22musc_planar.xml differs" in capsys.readouterr().out
 
 
 def test_path_fit_reproduces():

@@ -1,0 +1,356 @@
+"""Batched CMA-ES (evosax) over the reflex controller's parameters: ``agent.algorithm = cmaes``.
+
+One generation is one jitted program: evosax's ``ask``, the rollout of every candidate in
+``es.episodes`` envs (population x episodes env batch, vmapped, sharded over the local devices,
+``lax.scan`` over the episode's control steps with ``atsd3_jax.reflex`` in the loop), the fitness,
+and ``tell``. The episodes of a generation share their reset keys across candidates (common random
+numbers), and new keys are drawn every generation.
+
+Fitness (maximised; evosax minimises its negative), per episode, averaged over the episodes:
+- ``return``: the env's episode return up to the fall or the end (with the reflex presets, L2M2019's
+  R_b at difficulty 0: alive bonus, footstep reward, velocity and effort penalties; osim-rl's own
+  CMA-ES scripts optimise -(this reward)), or
+- ``distance``: the pelvis' forward travel plus ``es.alive_weight`` per second alive;
+then minus ``es.effort_weight`` x the time integral of the mean squared excitation.
+
+The run directory is the trainer's (``atsd3_jax.run``): ``metrics.jsonl`` has one line per
+generation (best, mean and best-so-far fitness, survival, distance, speed, sigma, timings),
+orbax checkpoints hold the whole ES state (exact resume), and ``params_best.txt`` /
+``params_mean.txt`` are written in osim-rl's format with every checkpoint. ``load_policy`` gives
+the best candidate seen as a stateful reflex policy.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from flax import struct
+
+import envs
+from atsd3_jax import reflex, sharding
+from atsd3_jax.checkpoint import Checkpoints, abstract_like
+from atsd3_jax.config import Config
+from atsd3_jax.watchdog import Watchdog
+
+# The 9 frontal-plane parameters (LocoCtrl's 3-D tail: theta_tgt_f ... HAD_6_PG).
+FRONTAL = tuple(range(reflex.NUM_PARAMS["2d"], reflex.NUM_PARAMS["3d"]))
+
+
+@struct.dataclass
+class ESState:
+    strategy: Any  # evosax CMA_ES state (mean, std, paths, covariance, best solution and fitness)
+    key: jax.Array
+    generation: jax.Array  # generations done
+
+
+def initial_params(config: Config) -> np.ndarray:
+    """The start mean as full controller parameters: ``es.init_params`` (37 values pad to 46 with 1.0,
+    osim-rl's params_3D_init)."""
+    es = config.es
+    n = reflex.NUM_PARAMS[es.controller]
+    values = reflex.load_params(es.init_params)
+    if len(values) == reflex.NUM_PARAMS["2d"] and n == reflex.NUM_PARAMS["3d"]:
+        values = np.concatenate([values, np.ones(n - len(values))])
+    if len(values) != n:
+        raise ValueError(f"config key 'es.init_params': {es.init_params!r} holds {len(values)} values, "
+                         f"the {es.controller} controller takes {n}")  # fmt: skip
+    return values
+
+
+def optimised_indices(config: Config) -> np.ndarray:
+    """Which controller parameters CMA-ES moves (``es.optimise``); the others stay at the start."""
+    n = reflex.NUM_PARAMS[config.es.controller]
+    return np.array(FRONTAL if config.es.optimise == "frontal" else range(n))
+
+
+def make_controller(config: Config) -> reflex.ReflexController:
+    return reflex.ReflexController(config.es.controller, fix_quirks=config.es.fix_quirks)
+
+
+def episode_steps(config: Config, env) -> int:
+    return max(1, round(config.es.episode_seconds / env.dt))
+
+
+def rollout_stats(env, controller: reflex.ReflexController, steps: int) -> Callable:
+    """``(params [n], key) -> per-episode statistics`` of one closed-loop reflex episode, with
+    nothing counted after the fall (``done`` without truncation)."""
+    pelvis_x = _pelvis_x_index(env)
+
+    def run(params, key):
+        state = env.reset(key)
+        x0 = state.data.qpos[pelvis_x]
+
+        def body(carry, _):
+            state, ctrl, alive, acc = carry
+            ctrl, excitation = controller.step(ctrl, state.obs)
+            nxt = env.step(state, excitation)
+            fell = (nxt.done > 0) & (nxt.info["truncation"] == 0)
+            finite = jnp.isfinite(nxt.reward) & jnp.all(jnp.isfinite(nxt.obs))
+            live = alive.astype(jnp.float32)
+            acc = {
+                "return": acc["return"] + live * jnp.where(finite, nxt.reward, 0.0),
+                "alive_steps": acc["alive_steps"] + live,
+                "effort": acc["effort"] + live * jnp.mean(excitation**2) * env.dt,
+                "distance": jnp.where(alive & finite, nxt.data.qpos[pelvis_x] - x0, acc["distance"]),
+            }
+            return (nxt, ctrl, alive & ~fell & finite, acc), None
+
+        zero = jnp.zeros((), jnp.float32)
+        acc = {"return": zero, "alive_steps": zero, "effort": zero, "distance": zero}
+        carry = (state, controller.init(params), jnp.ones((), bool), acc)
+        (_, _, alive, acc), _ = jax.lax.scan(body, carry, None, length=steps)
+        alive_s = acc["alive_steps"] * env.dt
+        return {
+            **acc,
+            "alive_s": alive_s,
+            "walked_full": alive,
+            "speed": acc["distance"] / jnp.maximum(alive_s, env.dt),
+        }
+
+    return run
+
+
+def _pelvis_x_index(env) -> int:
+    m = env.mj_model
+    return int(m.jnt_qposadr[m.joint("pelvis_tx").id])
+
+
+def fitness_of(config: Config, stats: dict[str, jax.Array]) -> jax.Array:
+    es = config.es
+    base = stats["return"] if es.fitness == "return" else stats["distance"] + es.alive_weight * stats["alive_s"]
+    return base - es.effort_weight * stats["effort"]
+
+
+class ReflexES:
+    """CMA-ES over the reflex parameters for one config; ``generation`` is one jitted program."""
+
+    def __init__(self, config: Config):
+        from evosax.algorithms import CMA_ES
+
+        self.config = config
+        self.env = envs.load(config.env_name, config=config.env)
+        self.controller = make_controller(config)
+        self.start = jnp.asarray(initial_params(config), jnp.float32)
+        self.indices = optimised_indices(config)
+        es = config.es
+        self.strategy = CMA_ES(population_size=es.population, solution=jnp.zeros(len(self.indices)))
+        self.strategy_params = self.strategy.default_params.replace(std_init=jnp.asarray(es.sigma, jnp.float32))
+        self.steps = episode_steps(config, self.env)
+        self.mesh = sharding.make_mesh(config.train.num_devices)
+        sharding.check_divisible(self.mesh, **{"es.population * es.episodes": es.population * es.episodes})
+        self._episode = rollout_stats(self.env, self.controller, self.steps)
+        self._generation = jax.jit(self._generation_fn, donate_argnums=0)
+        self.compile_s = 0.0
+
+    @property
+    def batch_size(self) -> int:
+        return self.config.es.population * self.config.es.episodes
+
+    @property
+    def env_steps_per_generation(self) -> int:
+        return self.batch_size * self.steps
+
+    def full_params(self, x: jax.Array) -> jax.Array:
+        """Controller parameters [..., n] from the optimised coordinates [..., k]."""
+        return jnp.broadcast_to(self.start, (*x.shape[:-1], len(self.start))).at[..., self.indices].set(x)
+
+    def init(self, seed: int) -> ESState:
+        key, k_init = jax.random.split(jax.random.PRNGKey(seed))
+        mean = self.start[self.indices]
+        state = self.strategy.init(k_init, mean, self.strategy_params)
+        return ESState(state, key, jnp.zeros((), jnp.int32))
+
+    def abstract_state(self) -> ESState:
+        abstract = jax.eval_shape(self.init, 0)
+        rep = sharding.replicated(self.mesh)
+        return abstract_like(abstract, jax.tree.map(lambda _: rep, abstract))
+
+    def evaluate(self, params: jax.Array, keys: jax.Array) -> dict[str, jax.Array]:
+        """Statistics of candidates [P, n] x episode keys [E] -> [P, E] arrays (one sharded batch)."""
+        p, e = params.shape[0], keys.shape[0]
+        flat_params = jnp.repeat(params, e, axis=0)
+        flat_keys = jnp.tile(keys, (p, 1))
+        split = sharding.split_axis(self.mesh, 0, 2)
+        flat_params = jax.lax.with_sharding_constraint(flat_params, split)
+        stats = jax.vmap(self._episode)(flat_params, flat_keys)
+        return jax.tree.map(lambda v: v.reshape(p, e), stats)
+
+    def _generation_fn(self, state: ESState):
+        key, k_ask, k_episodes, k_tell = jax.random.split(state.key, 4)
+        population, strategy = self.strategy.ask(k_ask, state.strategy, self.strategy_params)
+        stats = self.evaluate(self.full_params(population), jax.random.split(k_episodes, self.config.es.episodes))
+        fitness = fitness_of(self.config, stats).mean(axis=1)
+        fitness = jnp.where(jnp.isfinite(fitness), fitness, -1e6)
+        strategy, _ = self.strategy.tell(k_tell, population, -fitness, strategy, self.strategy_params)
+        best = jnp.argmax(fitness)
+        metrics = {
+            "fitness_best": fitness[best],
+            "fitness_mean": fitness.mean(),
+            "fitness_best_so_far": -strategy.best_fitness,
+            "survival": stats["alive_s"].mean() / (self.steps * self.env.dt),
+            "walked_full": stats["walked_full"].mean(),
+            "walked_full_best": stats["walked_full"][best].mean(),
+            "distance_mean": stats["distance"].mean(),
+            "distance_best": stats["distance"][best].mean(),
+            "speed_best": stats["speed"][best].mean(),
+            "return_best": stats["return"][best].mean(),
+            "sigma": strategy.std,
+        }
+        return ESState(strategy, key, state.generation + 1), metrics
+
+    def generation(self, state: ESState) -> tuple[ESState, dict[str, jax.Array]]:
+        if not self.compile_s:
+            start = time.perf_counter()
+            compiled = self._generation.lower(state).compile()
+            self.compile_s = time.perf_counter() - start
+            self._generation = compiled
+        return self._generation(state)
+
+    def best_params(self, state: ESState) -> np.ndarray:
+        """The best candidate seen so far (full controller parameters)."""
+        return np.asarray(self.full_params(state.strategy.best_solution))
+
+    def mean_params(self, state: ESState) -> np.ndarray:
+        return np.asarray(self.full_params(state.strategy.mean))
+
+
+# ----- runs --------------------------------------------------------------------------------------
+def _save(run, checkpoints: Checkpoints, es: ReflexES, state: ESState, position, wall_s: float) -> Path:
+    from atsd3_jax import config as config_lib
+    from atsd3_jax.run import CHECKPOINT_FORMAT
+
+    meta = {
+        "format": CHECKPOINT_FORMAT,
+        "algorithm": "cmaes",
+        "position": {**dataclasses.asdict(position), "wall_s": wall_s},
+        "config": config_lib.to_dict(es.config),
+        "best_params": es.best_params(state).tolist(),
+    }  # fmt: skip
+    path = checkpoints.save(position.chunk, {"es_state": state}, meta)
+    for name, values in (("params_best.txt", es.best_params(state)), ("params_mean.txt", es.mean_params(state))):
+        tmp = run.path / (name + ".tmp")
+        reflex.save_params(tmp, values)
+        tmp.replace(run.path / name)
+    return path
+
+
+def train_run(config: Config, run, resume_step: int | None, stop):
+    """CMA-ES for ``config`` in run directory ``run`` (see ``atsd3_jax.run``); returns a ``TrainResult``
+    whose ``state`` is the final ``ESState``."""
+    from atsd3_jax.run import _check_same_config
+    from atsd3_jax.train import Position, TrainResult
+
+    es_cfg, t = config.es, config.train
+    es = ReflexES(config)
+    checkpoints = Checkpoints(run.checkpoint_dir, t.keep_checkpoints)
+    position = Position()
+    if resume_step is None:
+        state = es.init(t.seed)
+    else:
+        meta = checkpoints.meta(resume_step)
+        _check_same_config(checkpoints, resume_step, meta, config)
+        state = checkpoints.restore(resume_step, {"es_state": es.abstract_state()})["es_state"]
+        position = Position(**meta["position"])
+        run.log(f"resumed CMA-ES from checkpoint {resume_step} (generation {position.chunk})")
+    result = TrainResult(state, [], None, position)
+    run.log(
+        f"CMA-ES over the {es_cfg.controller} reflex controller ({len(es.indices)} of {len(es.start)} parameters, "
+        f"population {es_cfg.population}, sigma {es_cfg.sigma}) on {config.env_name}"
+        f"{' (' + config.env.model + ' model)' if hasattr(config.env, 'model') else ''}: "
+        f"{es_cfg.generations} generations of {es_cfg.population} x {es_cfg.episodes} episodes x {es.steps} steps "
+        f"({es.env_steps_per_generation:,} env steps each) on {es.mesh.size} device(s)"
+    )
+    if position.chunk >= es_cfg.generations:
+        if resume_step is None:  # es.generations = 0: record the start parameters as the run's policy
+            _save(run, checkpoints, es, state, position, 0.0)
+        run.log(f"the run is complete at generation {position.chunk}; raise es.generations to continue")
+        checkpoints.close()
+        return result
+    start_time = time.perf_counter()
+    wall_before = position.wall_s
+    watchdog = Watchdog(t.watchdog_s).start()
+    every = t.checkpoint_every_chunks
+    try:
+        first = position.chunk
+        for g in range(first, es_cfg.generations):
+            watchdog.beat(f"generation {g + 1}" + (" (compiling)" if g == first else ""))
+            if g == first:
+                run.log(f"compiling the generation ({es.batch_size} envs x {es.steps} steps) ...")
+            t0 = time.perf_counter()
+            state, metrics = es.generation(state)
+            metrics = {k: float(v) for k, v in jax.device_get(metrics).items()}
+            compile_s = es.compile_s if g == first else 0.0
+            if g == first:
+                run.log(f"compiled in {compile_s:.1f} s")
+            gen_s = time.perf_counter() - t0 - compile_s
+            position.chunk = g + 1
+            position.env_steps += es.env_steps_per_generation
+            position.episodes_total += es.batch_size
+            wall_s = wall_before + time.perf_counter() - start_time
+            record = {"chunk": g + 1, "generation": g + 1, "env_steps": position.env_steps,
+                      "episode_return_mean": metrics["fitness_mean"], **metrics, "generation_s": gen_s,
+                      "sps": es.env_steps_per_generation / max(gen_s, 1e-9), "wall_s": wall_s,
+                      "eta_s": (es_cfg.generations - g - 1) * gen_s}  # fmt: skip
+            result.history.append(record)
+            run.append_metrics(record, t.tensorboard)
+            run.log(format_progress(record))
+            last = g + 1 == es_cfg.generations
+            if last or stop.signal_name is not None or (every and (g + 1) % every == 0):
+                watchdog.beat(f"saving generation {g + 1}")
+                path = _save(run, checkpoints, es, state, position, wall_s)
+                run.log(f"checkpoint {path.name} saved")
+            if stop.signal_name is not None:
+                result.stopped = True
+                break
+        result.state = state
+    finally:
+        watchdog.stop()
+        checkpoints.close()
+    return result
+
+
+def format_progress(record: dict[str, Any]) -> str:
+    return (
+        f"gen {record['generation']:>4} | fitness best {record['fitness_best']:8.2f} mean {record['fitness_mean']:8.2f}"
+        f" (so far {record['fitness_best_so_far']:8.2f}) | survival {record['survival']:.2f}"
+        f" | full {record['walked_full']:.2f} | dist best {record['distance_best']:6.2f} m"
+        f" | sigma {record['sigma']:.4f} | {record['generation_s']:.1f} s/gen"
+    )
+
+
+# ----- the policy --------------------------------------------------------------------------------
+@functools.cache
+def _policy_functions(mode: str, fix_quirks: bool):
+    controller = reflex.ReflexController(mode, fix_quirks)
+
+    def init_carry(params, batch: int):
+        return jax.vmap(controller.init)(jnp.broadcast_to(params, (batch, *params.shape)))
+
+    def step(params, carry, obs):
+        return jax.vmap(controller.step)(carry, obs)
+
+    return init_carry, step
+
+
+def reflex_policy(config: Config, params) -> Any:
+    """A stateful ``run.Policy`` for reflex parameters (``policy.initial_carry(B)``, ``policy.step``)."""
+    from atsd3_jax.run import Policy
+
+    controller = make_controller(config)
+    controller.check_params(params)
+    init_carry, step = _policy_functions(controller.mode, controller.fix_quirks)
+    return Policy(config, jnp.asarray(params, jnp.float32), None, init_carry=init_carry, step_fn=step)
+
+
+def load_policy(config: Config, checkpoints: Checkpoints, step: int):
+    """The best reflex policy of checkpoint ``step`` (see ``atsd3_jax.run.load_policy``)."""
+    meta = checkpoints.meta(step)
+    return reflex_policy(config, np.asarray(meta["best_params"], np.float64))

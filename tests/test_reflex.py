@@ -1,0 +1,136 @@
+"""The JAX reflex controller against osim-rl 3.0.11's own NumPy controller, and its interface.
+
+``tests/data/reflex_reference.npz`` is made by ``tests/data/make_reflex_reference.py``: osim-rl's
+files drive this env in closed loop; here the recorded observations go through the port.
+"""
+
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from atsd3_jax import reflex
+
+REFERENCE = Path(__file__).parent / "data" / "reflex_reference.npz"
+
+
+@pytest.fixture(scope="module")
+def reference():
+    with np.load(REFERENCE) as f:
+        data = {k: f[k] for k in f.files}
+    return {str(name): {k.split("/", 1)[1]: v for k, v in data.items() if k.startswith(f"{name}/")}
+            for name in data["names"]}  # fmt: skip
+
+
+def run_sequence(controller, params, obs):
+    state = controller.init(params)
+    _, excitations = jax.jit(lambda s, o: jax.lax.scan(controller.step, s, o))(state, jnp.asarray(obs))
+    return np.asarray(excitations)
+
+
+@pytest.mark.parametrize("name", ["planar_params_2D", "3d_params_3D_init", "3d_perturbed", "3d_perturbed_fixed"])
+def test_port_equals_osim_rl_on_recorded_sequences(reference, name):
+    seq = reference[name]
+    controller = reflex.ReflexController(str(seq["mode"]), fix_quirks=bool(seq["fix_quirks"]))
+    out = run_sequence(controller, seq["params"], seq["obs"])
+    ref = seq["excitations"]
+    assert out.shape == ref.shape
+    np.testing.assert_allclose(out, ref, atol=2e-5, rtol=0)
+    assert len(ref) >= 50 and np.ptp(ref, axis=0).max() > 0.5  # the sequence exercises the controller
+
+
+def test_reference_sequences_cover_the_gait(reference):
+    """The planar sequence is osim-rl's controller walking this leg for 10 s (closed loop), so the
+    comparison above runs through every phase of many steps."""
+    planar = reference["planar_params_2D"]
+    assert len(planar["obs"]) == 1000 and float(planar["distance"]) > 10.0
+    load = planar["obs"][:, [253, 297]]  # vertical GRF of each foot (body weights)
+    touchdowns = ((load[1:] > 0.1) & (load[:-1] <= 0.1)).sum(axis=0)
+    assert touchdowns.min() >= 6
+
+
+def test_the_two_quirks_change_the_output(reference):
+    seq = reference["3d_perturbed_fixed"]
+    quirky = run_sequence(reflex.ReflexController("3d"), seq["params"], seq["obs"])
+    fixed = run_sequence(reflex.ReflexController("3d", fix_quirks=True), seq["params"], seq["obs"])
+    hab_had = [0, 1, 11, 12]
+    assert np.abs(quirky[:, hab_had] - fixed[:, hab_had]).max() > 1e-3  # alpha_f from the angle, not the rate
+
+
+def test_bfsh_8_pg_reads_the_bfsh_8_dg_slot_unless_fixed():
+    params = np.ones(46)
+    params[reflex.PARAMS_INDEX["BFSH_8_PG"]] = 3.0
+    k = reflex.PARAMS_INDEX["BFSH_8_PG"]
+    assert float(reflex.ReflexController("3d").init(params).control[0, k]) == pytest.approx(1.0)
+    assert float(reflex.ReflexController("3d", fix_quirks=True).init(params).control[0, k]) == pytest.approx(3.0)
+
+
+def test_parameter_map_matches_set_control_params():
+    state = reflex.ReflexController("3d").init(np.full(46, 2.0))
+    c = dict(zip(reflex.PARAM_NAMES, np.asarray(state.control[0]), strict=True))
+    assert c["c0"] == pytest.approx(np.radians(2 * 20 + 55))
+    assert c["knee_sw_tgt"] == pytest.approx(np.radians(2 * 20 + 120))
+    assert c["theta_tgt_f"] == pytest.approx(np.radians(10.0))
+    assert c["HAB_3_PG"] == pytest.approx(20.0)
+    planar = reflex.ReflexController("2d").init(np.full(37, 2.0))
+    assert np.all(np.asarray(planar.control[:, 37:]) == 0)
+
+
+def test_per_leg_parameters_and_reset_phases():
+    params = np.concatenate([np.ones(37), np.full(37, 2.0)])
+    state = reflex.ReflexController("2d").init(params)
+    assert float(state.control[0, 0]) != float(state.control[1, 0])
+    phase = np.asarray(state.phase)
+    assert phase[0, reflex.PHASES.index("ph_st")] and not phase[0, reflex.PHASES.index("ph_sw")]
+    assert phase[1, reflex.PHASES.index("ph_sw")] and phase[1, reflex.PHASES.index("ph_sw_flex_k")]
+    assert np.asarray(state.in_contact).tolist() == [True, False]
+
+
+@pytest.mark.parametrize(
+    ("mode", "params", "match"),
+    [
+        ("3d", np.ones(37), "takes 46 parameters"),
+        ("2d", np.ones(46), "takes 37 parameters"),
+        ("3d", np.r_[np.ones(45), np.nan], "finite"),
+    ],
+)
+def test_bad_parameters_fail_before_compiling(mode, params, match):
+    with pytest.raises(ValueError, match=match):
+        reflex.ReflexController(mode).init(params)
+
+
+def test_bad_mode():
+    with pytest.raises(ValueError, match="'2d' or '3d'"):
+        reflex.ReflexController("4d")
+
+
+def test_jit_and_vmap_over_parameters_and_envs(reference):
+    """A population x envs batch is one program and gives each member's own sequence."""
+    seq = reference["3d_perturbed"]
+    controller = reflex.ReflexController("3d")
+    obs = np.asarray(seq["obs"][:40])
+    population = np.stack([seq["params"], reflex.load_params("params_3D_init")])
+    envs_obs = np.stack([obs, obs[::-1]])  # [E, T, O]
+
+    def one(params, obs):
+        return jax.lax.scan(controller.step, controller.init(params), obs)[1]
+
+    batched = jax.jit(jax.vmap(jax.vmap(one, in_axes=(None, 0)), in_axes=(0, None)))(population, envs_obs)
+    assert batched.shape == (2, 2, 40, 22)
+    for p in range(2):
+        for e in range(2):
+            np.testing.assert_allclose(batched[p, e], run_sequence(controller, population[p], envs_obs[e]), atol=1e-6)
+
+
+def test_parameter_files_round_trip(tmp_path):
+    assert reflex.load_params("params_2D").shape == (37,)
+    p3 = reflex.load_params("params_3D_init")
+    np.testing.assert_array_equal(p3[:37], reflex.load_params("params_2D"))
+    np.testing.assert_array_equal(p3[37:], np.ones(9))
+    path = tmp_path / "params_3D_test.txt"
+    reflex.save_params(path, p3 * 1.5)
+    np.testing.assert_array_equal(np.loadtxt(path), p3 * 1.5)  # what osim-rl's np.loadtxt reads
+    with pytest.raises(FileNotFoundError, match="not found"):
+        reflex.load_params(tmp_path / "missing.txt")
