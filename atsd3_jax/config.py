@@ -339,6 +339,10 @@ def validate(config: Config) -> None:
         if not ok:
             value = lookup(config, key)
             raise ValueError(f"config key {key!r} must be {allowed}, got {value!r}")
+    try:
+        envs.validate_config(config.env_name, config.env)
+    except (TypeError, ValueError) as error:
+        raise type(error)(f"config key 'env': {error}") from None
 
 
 def lookup(config: Config, key: str) -> Any:

@@ -79,41 +79,48 @@ def episode_steps(config: Config, env) -> int:
     return max(1, round(config.es.episode_seconds / env.dt))
 
 
-def rollout_stats(env, controller: reflex.ReflexController, steps: int) -> Callable:
-    """``(params [n], key) -> per-episode statistics`` of one closed-loop reflex episode, with
-    nothing counted after the fall (``done`` without truncation)."""
+def rollout_stats(env, controller: reflex.ReflexController, steps: int, sharding_of=None) -> Callable:
+    """``(params [B, n], keys [B]) -> per-episode statistics [B]`` of closed-loop reflex episodes in
+    one env batch, with nothing counted after a fall (``done`` without truncation). The batch steps
+    in a ``lax.while_loop`` that ends at ``steps`` or as soon as every episode has fallen (early
+    generations fall within 1-2 s: that saves most of a 10 s rollout). ``sharding_of(x)`` constrains
+    the batch's arrays (the env batch split over the devices)."""
     pelvis_x = _pelvis_x_index(env)
+    constrain = sharding_of or (lambda x: x)
+    reset, step = jax.vmap(env.reset), jax.vmap(env.step)
+    init_ctrl, step_ctrl = jax.vmap(controller.init), jax.vmap(controller.step)
 
-    def run(params, key):
-        state = env.reset(key)
-        x0 = state.data.qpos[pelvis_x]
+    def run(params, keys):
+        state = reset(constrain(keys))
+        x0 = state.data.qpos[:, pelvis_x]
 
-        def body(carry, _):
-            state, ctrl, alive, acc = carry
-            ctrl, excitation = controller.step(ctrl, state.obs)
-            nxt = env.step(state, excitation)
+        def body(carry):
+            t, state, ctrl, alive, acc = carry
+            ctrl, excitation = step_ctrl(ctrl, state.obs)
+            nxt = step(state, constrain(excitation))
             fell = (nxt.done > 0) & (nxt.info["truncation"] == 0)
-            finite = jnp.isfinite(nxt.reward) & jnp.all(jnp.isfinite(nxt.obs))
+            finite = jnp.isfinite(nxt.reward) & jnp.all(jnp.isfinite(nxt.obs), axis=-1)
             live = alive.astype(jnp.float32)
             acc = {
                 "return": acc["return"] + live * jnp.where(finite, nxt.reward, 0.0),
                 "alive_steps": acc["alive_steps"] + live,
-                "effort": acc["effort"] + live * jnp.mean(excitation**2) * env.dt,
-                "distance": jnp.where(alive & finite, nxt.data.qpos[pelvis_x] - x0, acc["distance"]),
+                "effort": acc["effort"] + live * jnp.mean(excitation**2, axis=-1) * env.dt,
+                "distance": jnp.where(alive & finite, nxt.data.qpos[:, pelvis_x] - x0, acc["distance"]),
             }
-            return (nxt, ctrl, alive & ~fell & finite, acc), None
+            return t + 1, nxt, ctrl, alive & ~fell & finite, acc
 
-        zero = jnp.zeros((), jnp.float32)
+        def cond(carry):
+            t, _, _, alive, _ = carry
+            return (t < steps) & jnp.any(alive)
+
+        zero = jnp.zeros(keys.shape[0], jnp.float32)
         acc = {"return": zero, "alive_steps": zero, "effort": zero, "distance": zero}
-        carry = (state, controller.init(params), jnp.ones((), bool), acc)
-        (_, _, alive, acc), _ = jax.lax.scan(body, carry, None, length=steps)
+        alive = jnp.ones(keys.shape[0], bool)
+        carry = (jnp.zeros((), jnp.int32), state, init_ctrl(params), alive, acc)
+        t, _, _, alive, acc = jax.lax.while_loop(cond, body, carry)
         alive_s = acc["alive_steps"] * env.dt
-        return {
-            **acc,
-            "alive_s": alive_s,
-            "walked_full": alive,
-            "speed": acc["distance"] / jnp.maximum(alive_s, env.dt),
-        }
+        speed = acc["distance"] / jnp.maximum(alive_s, env.dt)
+        return {**acc, "alive_s": alive_s, "walked_full": alive & (t >= steps), "speed": speed}
 
     return run
 
@@ -146,7 +153,10 @@ class ReflexES:
         self.steps = episode_steps(config, self.env)
         self.mesh = sharding.make_mesh(config.train.num_devices)
         sharding.check_divisible(self.mesh, **{"es.population * es.episodes": es.population * es.episodes})
-        self._episode = rollout_stats(self.env, self.controller, self.steps)
+        split = sharding.split_axis(self.mesh, 0, 1)
+        self._rollout = rollout_stats(
+            self.env, self.controller, self.steps, lambda x: jax.lax.with_sharding_constraint(x, split)
+        )
         self._generation = jax.jit(self._generation_fn, donate_argnums=0)
         self.compile_s = 0.0
 
@@ -178,9 +188,7 @@ class ReflexES:
         p, e = params.shape[0], keys.shape[0]
         flat_params = jnp.repeat(params, e, axis=0)
         flat_keys = jnp.tile(keys, (p, 1))
-        split = sharding.split_axis(self.mesh, 0, 2)
-        flat_params = jax.lax.with_sharding_constraint(flat_params, split)
-        stats = jax.vmap(self._episode)(flat_params, flat_keys)
+        stats = self._rollout(flat_params, flat_keys)
         return jax.tree.map(lambda v: v.reshape(p, e), stats)
 
     def _generation_fn(self, state: ESState):
@@ -215,8 +223,10 @@ class ReflexES:
         return self._generation(state)
 
     def best_params(self, state: ESState) -> np.ndarray:
-        """The best candidate seen so far (full controller parameters)."""
-        return np.asarray(self.full_params(state.strategy.best_solution))
+        """The best candidate seen so far (full controller parameters); the start before any generation."""
+        strategy = state.strategy
+        best = jnp.where(jnp.isfinite(strategy.best_fitness), strategy.best_solution, strategy.mean)
+        return np.asarray(self.full_params(best))
 
     def mean_params(self, state: ESState) -> np.ndarray:
         return np.asarray(self.full_params(state.strategy.mean))
@@ -296,7 +306,8 @@ def train_run(config: Config, run, resume_step: int | None, stop):
             position.episodes_total += es.batch_size
             wall_s = wall_before + time.perf_counter() - start_time
             record = {"chunk": g + 1, "generation": g + 1, "env_steps": position.env_steps,
-                      "episode_return_mean": metrics["fitness_mean"], **metrics, "generation_s": gen_s,
+                      "episodes_total": position.episodes_total, "episode_return_mean": metrics["fitness_mean"],
+                      **metrics, "generation_s": gen_s,
                       "sps": es.env_steps_per_generation / max(gen_s, 1e-9), "wall_s": wall_s,
                       "eta_s": (es_cfg.generations - g - 1) * gen_s}  # fmt: skip
             result.history.append(record)

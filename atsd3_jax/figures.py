@@ -5,6 +5,7 @@
   mean and its +/-1 SD band.
 - ``muscle_patterns``: mean activation of the 11 muscles over the gait cycle, per leg.
 - ``reward_terms``: each reward term (mean per step) over training.
+- ``es_curves``: a CMA-ES run's fitness, survival and step size per generation.
 """
 
 from __future__ import annotations
@@ -171,4 +172,27 @@ def reward_terms(records: list[dict[str, Any]], out_stem: str | Path) -> list[Pa
     ax.set_title("reward terms over training")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
+    return save(fig, out_stem)
+
+
+def es_curves(records: list[dict[str, Any]], out_stem: str | Path) -> list[Path]:
+    """A CMA-ES run (``atsd3_jax.es``) per generation: best, mean and best-so-far fitness; survival
+    and the share of episodes that walked the whole episode; CMA-ES's step size."""
+    gen = np.array([r["generation"] for r in records])
+    fig, (top, mid, low) = plt.subplots(3, 1, figsize=(7, 8), sharex=True)
+    for key, label in (("fitness_best_so_far", "best so far"), ("fitness_best", "best of generation"),
+                       ("fitness_mean", "population mean")):  # fmt: skip
+        top.plot(gen, [r[key] for r in records], label=label)
+    top.set_ylabel("fitness")
+    top.legend(fontsize=8)
+    mid.plot(gen, [r["survival"] for r in records], label="survival (fraction of the episode)")
+    mid.plot(gen, [r["walked_full"] for r in records], label="episodes walked to the end")
+    mid.set_ylim(0, 1.05)
+    mid.legend(fontsize=8)
+    low.semilogy(gen, [r["sigma"] for r in records])
+    low.set_ylabel("CMA-ES sigma")
+    low.set_xlabel("generation")
+    for ax in (top, mid, low):
+        ax.grid(alpha=0.3)
+    fig.suptitle("CMA-ES over the reflex controller")
     return save(fig, out_stem)

@@ -54,12 +54,30 @@ def _table(rows: list[tuple[str, Any]]) -> str:
     return f"<table>{body}</table>"
 
 
+def _es_section(config, records: list[dict[str, Any]], tmp: Path) -> str:
+    """The CMA-ES part: generations, population, wall time, the fitness curve and the parameters."""
+    e = config.es
+    head = (f"<h2>CMA-ES over the reflex controller</h2><p>{e.controller} controller, "
+            f"{'fixed quirks' if e.fix_quirks else 'osim-rl quirks'}, start <code>{html.escape(e.init_params)}</code>, "
+            f"optimising {e.optimise} parameters; population {e.population} x {e.episodes} episodes of "
+            f"{e.episode_seconds} s, fitness {e.fitness}.</p>")  # fmt: skip
+    if not records:
+        return head + "<p>No generations: the run's policy is its start parameters.</p>"
+    last = records[-1]
+    rows = [("generations", last["generation"]), ("env steps", f"{last['env_steps']:,}"),
+            ("wall time (min)", f"{last['wall_s'] / 60:.1f}"),
+            ("best fitness so far", f"{last['fitness_best_so_far']:.2f}"),
+            ("survival (last generation)", f"{last['survival']:.2f}"), ("sigma", f"{last['sigma']:.4f}")]  # fmt: skip
+    return head + _table(rows) + _img(figures.es_curves(records, tmp / "es")[0])
+
+
 def write_report(run_dir: str | Path, out: str | Path | None = None, log=print, **evaluate_kwargs) -> Path:
     """Write ``<run>/report.html`` (or ``out``); evaluates the run first if it has no gait metrics."""
     run = RunDir.open(run_dir)
     config = run.read_config()
     records = run.read_metrics()
-    if not records:
+    es_run = config.agent.algorithm == "cmaes"
+    if not records and not es_run:  # a CMA-ES run of 0 generations records its start parameters only
         raise FileNotFoundError(f"run {str(run.path)!r} has no metrics (metrics.jsonl is empty or missing)")
     gait_json = run.path / "eval" / "gait_metrics.json"
     if config.env_name == "l2m2019" and not gait_json.is_file():
@@ -72,9 +90,12 @@ def write_report(run_dir: str | Path, out: str | Path | None = None, log=print, 
     speed = speed_figures(run, records)
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        info = compare.run_curves(run.path)
+        info = {"train": [], "eval": []} if es_run else compare.run_curves(run.path)
         groups = {info["label"]: info["train"]} if info["train"] else {}
-        sections.append("<h2>Learning curves</h2>")
+        if es_run:
+            sections.append(_es_section(config, records, tmp))
+        else:
+            sections.append("<h2>Learning curves</h2>")
         if groups:
             sections.append(_img(figures.learning_curves(groups, "env_steps", tmp / "train", "training episodes")[0]))
         if info["eval"]:
@@ -84,8 +105,9 @@ def write_report(run_dir: str | Path, out: str | Path | None = None, log=print, 
             sections.append(_img(paths[0]))
         if any(k.startswith("reward/") for r in records for k in r):
             sections.append(_img(figures.reward_terms(records, tmp / "terms")[0]))
-        summary = compare.summarize({info["label"]: [info]})[info["label"]]
-        sections.append(f"<pre>{html.escape(compare.format_summary({info['label']: summary}))}</pre>")
+        if not es_run:
+            summary = compare.summarize({info["label"]: [info]})[info["label"]]
+            sections.append(f"<pre>{html.escape(compare.format_summary({info['label']: summary}))}</pre>")
         if gait_json.is_file():
             analysis = json.loads(gait_json.read_text())
             sections.append("<h2>Gait against the normative data (Tables 3-4, Figs. 9-10)</h2>")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib
 import os
 import sys
 from typing import Any
@@ -21,8 +22,6 @@ ALL_ENVS = tuple(_REGISTRY)
 
 
 def _lookup(name: str):
-    import importlib
-
     if name not in _REGISTRY:
         raise KeyError(f"unknown env {name!r}; available: {', '.join(ALL_ENVS)}")
     module, cls, cfg = _REGISTRY[name]
@@ -35,6 +34,14 @@ def get_default_config(name: str):
     return _lookup(name)[1]()
 
 
+def validate_config(name: str, config) -> None:
+    """Check a registered env's config without building the env (its module's ``validate_config``)."""
+    module = importlib.import_module(_REGISTRY[name][0]) if name in _REGISTRY else None
+    check = getattr(module, "validate_config", None)
+    if check is not None:
+        check(config)
+
+
 def load(name: str, config_overrides: dict[str, Any] | None = None, config=None):
     """Build a registered env, e.g. ``envs.load("l2m2019", {"difficulty": 3})``, from its config dataclass
     (default: the env's default) with optional overrides."""
@@ -42,4 +49,13 @@ def load(name: str, config_overrides: dict[str, Any] | None = None, config=None)
     return cls(config=config, config_overrides=config_overrides)
 
 
-__all__ = ["ALL_ENVS", "COORDINATES", "MUSCLES", "coordinates_to_qpos", "get_default_config", "load", "load_mj_model"]
+__all__ = [
+    "ALL_ENVS",
+    "COORDINATES",
+    "MUSCLES",
+    "coordinates_to_qpos",
+    "get_default_config",
+    "load",
+    "load_mj_model",
+    "validate_config",
+]

@@ -153,11 +153,12 @@ def apply_overrides(config, overrides: dict[str, Any] | None):
     if not overrides:
         return config
     out = replace_fields(config, overrides)
-    _validate(out)
+    validate_config(out)
     return out
 
 
-def _validate(c) -> None:
+def validate_config(c) -> None:
+    """Raise ValueError / TypeError naming the first impossible value of an ``L2M2019Config``."""
     if isinstance(c, L2M2019Config):
         if c.difficulty not in target_field.DIFFICULTY:
             raise ValueError(f"difficulty must be one of 0, 1, 2, 3, got {c.difficulty}")
@@ -191,7 +192,7 @@ class L2M2019Env(MjxEnv):
 
     def __init__(self, config: L2M2019Config | None = None, config_overrides: dict[str, Any] | None = None):
         self.config = apply_overrides(config or default_config(), config_overrides)
-        _validate(self.config)
+        validate_config(self.config)
         self._mj_model = load_mj_model(model=self.config.model)
         self.physics = LegPhysics(self._mj_model, impl=self.config.impl)
         m = self._mj_model

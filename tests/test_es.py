@@ -1,0 +1,190 @@
+"""Reflex walking on the MJX leg: osim-rl's planar walk, CMA-ES runs (improvement, exact resume,
+checkpoints, the policy), evaluation, report and video of a reflex run, and config errors."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from atsd3_jax import reflex
+from atsd3_jax.config import load_config
+from atsd3_jax.run import RunDir, load_policy, resume_run, start_run
+
+ROOT = Path(__file__).resolve().parents[1]
+PLANAR = ROOT / "configs" / "reflex_planar.yaml"
+OPENSIM_PLANAR_DISTANCE = 14.06  # m in 10 s: osim-rl's controller, params_2D, OpenSim 4.6 (reference notes)
+# A tiny CMA-ES on the planar leg from osim-rl's CMA-ES start (all parameters 1), 2 s episodes.
+TINY = {"es.population": 6, "es.episodes": 1, "es.episode_seconds": 2.0, "es.sigma": 0.2,
+        "train.checkpoint_every_chunks": 4}  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def ones_start(tmp_path_factory):
+    path = tmp_path_factory.mktemp("params") / "params_2D_ones.txt"
+    reflex.save_params(path, np.ones(37))
+    return path
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory, ones_start):
+    """8 generations of the tiny CMA-ES, checkpoints at 4 and 8."""
+    config = load_config(PLANAR, {**TINY, "es.generations": 8, "es.init_params": str(ones_start)})
+    path = tmp_path_factory.mktemp("cmaes") / "tiny"
+    result, code = start_run(config, path)
+    assert code == 0
+    return path, result
+
+
+@pytest.fixture(scope="module")
+def planar_walk(tmp_path_factory):
+    """``configs/reflex_planar.yaml`` as shipped (params_2D, no optimisation), evaluated for 10 s."""
+    from atsd3_jax.evaluation import evaluate_run
+
+    path = tmp_path_factory.mktemp("reflex") / "planar"
+    _, code = start_run(load_config(PLANAR), path)
+    assert code == 0
+    result = evaluate_run(path, episodes=1, seconds=10.0, log=lambda *_: None)
+    with np.load(path / "eval" / "rollout.npz") as f:
+        record = {k: f[k] for k in f.files}
+    return path, result, record
+
+
+@pytest.mark.slow
+def test_params_2d_walks_the_planar_leg_10_s(planar_walk):
+    """osim-rl's example set-up walks 10 s in OpenSim (14.06 m); target: 10 s and within 10 %."""
+    _, _, record = planar_walk
+    assert record["alive"].all(), "the planar reflex walker fell"
+    distance = float(record["pelvis_xy"][-1, 0, 0] - record["pelvis_xy"][0, 0, 0])
+    assert abs(distance - OPENSIM_PLANAR_DISTANCE) <= 0.1 * OPENSIM_PLANAR_DISTANCE, distance
+    assert np.all(record["qpos"].shape[-1] == 9)  # the planar model's own joints
+
+
+@pytest.mark.slow
+def test_the_planar_walk_fills_the_gait_tables(planar_walk):
+    _, result, _ = planar_walk
+    for leg in ("right", "left"):
+        assert result["cycles"][leg] >= 5
+        metrics = result["metrics"][leg]
+        for joint in ("hip_flexion", "knee_flexion", "ankle_dorsiflexion"):
+            assert np.isfinite(metrics[joint]["rmse_sd"]) and np.isfinite(metrics[joint]["rmse_deg"])
+    assert result["basics"]["falls"] == 0
+
+
+@pytest.mark.slow
+def test_reflex_policy_is_stateful(planar_walk):
+    path, _, _ = planar_walk
+    policy = load_policy(path)
+    assert policy.stateful and policy.config.agent.algorithm == "cmaes"
+    np.testing.assert_allclose(policy.params, reflex.load_params("params_2D"), rtol=1e-6)
+    carry = policy.initial_carry(2)
+    carry, action = policy.step(carry, np.zeros((2, 339), np.float32))
+    assert action.shape == (2, 22) and np.all((np.asarray(action) >= 0.01) & (np.asarray(action) <= 1.0))
+    with pytest.raises(TypeError, match="keeps a state"):
+        policy(np.zeros(339, np.float32))
+
+
+@pytest.mark.slow
+def test_report_of_a_reflex_run(planar_walk):
+    from atsd3_jax.report import write_report
+
+    path, _, _ = planar_walk
+    html = write_report(path).read_text()
+    assert "REFLEX_CMAES" in html and "<img" in html
+
+
+@pytest.mark.slow
+def test_render_a_reflex_walk(planar_walk, tmp_path):
+    """The planar walker's video (the 10 s rollout program is the evaluation's, compiled once)."""
+    import os
+
+    import imageio_ffmpeg
+
+    from atsd3_jax import cli, render
+
+    backend = os.environ.get("MUJOCO_GL", "egl")
+    if not render.probe_backend(backend):
+        pytest.skip(f"no offscreen OpenGL here (MUJOCO_GL={backend}): {render.INSTALL_HINT}")
+    path, _, _ = planar_walk
+    out = tmp_path / "walk.mp4"
+    assert cli.main(["render", str(path), "--seconds", "10", "--out", str(out), "--fps", "5",
+                     "--width", "160", "--height", "120"]) == 0  # fmt: skip
+    reader = imageio_ffmpeg.read_frames(str(out))
+    assert next(reader)["size"] == (160, 120)
+    frames = [np.frombuffer(f, np.uint8) for f in reader]
+    assert len(frames) == 50 and frames[-1].std() > 5  # 10 s at 5 fps: it did not fall
+
+
+@pytest.mark.slow
+def test_cmaes_improves_on_the_planar_leg(tiny_run):
+    path, _ = tiny_run
+    metrics = RunDir(path).read_metrics()
+    assert [m["generation"] for m in metrics] == list(range(1, 9))
+    first, last = metrics[0], metrics[-3:]
+    assert np.mean([m["fitness_mean"] for m in last]) > first["fitness_mean"] + 5.0
+    assert metrics[-1]["fitness_best_so_far"] > first["fitness_best"] + 2.0
+    assert all(np.isfinite(m[k]) for m in metrics for k in ("fitness_best", "sigma", "survival", "distance_best"))
+    assert metrics[-1]["env_steps"] == 8 * 6 * 200
+    best = np.loadtxt(path / "params_best.txt")
+    assert best.shape == (37,) and np.loadtxt(path / "params_mean.txt").shape == (37,)
+    np.testing.assert_allclose(load_policy(path).params, best, rtol=1e-6)
+    assert sorted(int(p.name) for p in (path / "checkpoints").iterdir() if p.name.isdigit()) == [4, 8]
+
+
+@pytest.mark.slow
+def test_resume_continues_exactly(tiny_run, tmp_path, ones_start):
+    """4 generations, then --resume to 8, give the 8 generations of one run, bit for bit."""
+    full_path, _ = tiny_run
+    config = load_config(PLANAR, {**TINY, "es.generations": 4, "es.init_params": str(ones_start)})
+    path = tmp_path / "resumed"
+    start_run(config, path)
+    _, code = resume_run(path, {"es.generations": 8})
+    assert code == 0
+    keys = ("fitness_best", "fitness_mean", "sigma", "distance_best")
+    resumed = [[m[k] for k in keys] for m in RunDir(path).read_metrics()]
+    full = [[m[k] for k in keys] for m in RunDir(full_path).read_metrics()]
+    assert resumed == full
+    np.testing.assert_array_equal(np.loadtxt(path / "params_best.txt"), np.loadtxt(full_path / "params_best.txt"))
+    meta = json.loads((path / "checkpoints" / "8" / "meta" / "metadata").read_text())
+    assert meta["algorithm"] == "cmaes" and meta["position"]["chunk"] == 8
+
+
+@pytest.mark.parametrize(
+    ("overrides", "match"),
+    [
+        ({"es.controller": "4d"}, "es.controller"),
+        ({"es.init_params": "no_such_params"}, "es.init_params"),
+        ({"es.optimise": "frontal"}, "es.optimise"),  # the planar preset's controller is 2d
+        ({"es.population": 1}, "es.population"),
+        ({"es.fitness": "speed"}, "es.fitness"),
+        ({"env.init_pose": [1.0, 2.0]}, "init_pose"),
+    ],
+)
+def test_bad_es_configs_are_named(overrides, match):
+    with pytest.raises((ValueError, TypeError, KeyError), match=match):
+        load_config(PLANAR, overrides)
+
+
+def test_cmaes_needs_the_leg():
+    with pytest.raises(ValueError, match="cmaes only with env_name l2m2019"):
+        load_config(None, {"env_name": "pendulum", "agent.algorithm": "cmaes"})
+
+
+def test_init_params_of_the_wrong_size_are_refused(tmp_path):
+    from atsd3_jax.es import initial_params
+
+    path = tmp_path / "short.txt"
+    reflex.save_params(path, np.ones(20))
+    with pytest.raises(ValueError, match="holds 20 values"):
+        initial_params(load_config(PLANAR, {"es.init_params": str(path)}))
+    three_d = load_config(ROOT / "configs" / "reflex_3d.yaml", {"es.init_params": "params_2D"})
+    np.testing.assert_array_equal(initial_params(three_d), reflex.load_params("params_3D_init"))
+
+
+def test_reflex_presets_load():
+    planar = load_config(PLANAR)
+    assert (planar.env.model, planar.es.controller, planar.es.init_params) == ("planar", "2d", "params_2D")
+    assert planar.env.init_pose == reflex.OSIM_RL_INIT_POSE and planar.env.difficulty == 0
+    three_d = load_config(ROOT / "configs" / "reflex_3d.yaml")
+    assert (three_d.env.model, three_d.es.controller, three_d.env.init_qpos_noise) == ("3d", "3d", 0.02)
+    assert three_d.agent.variant == "REFLEX_CMAES"
