@@ -2,9 +2,11 @@
 # Start: params_3D_init (params_2D plus nine 1.0), from osim-rl's example pose at difficulty 0,
 # with init_qpos_noise 0.02 so the gait must be robust to the start. Fitness: L2M2019's episode
 # return (R_b: alive, footsteps, velocity error against 1.4 m/s, effort) over 10 s, the mean of
-# 2 episodes per candidate. benchmarks/RESULTS.md gives the measured run.
+# 2 episodes per candidate. The controller's two quirks are fixed (fix_quirks): with them, the
+# same search reached a third lower survival in 40 generations. benchmarks/RESULTS.md section 8
+# gives the measured run (this preset, stopped before es.generations).
 #   atsd3 train --config configs/reflex_3d.yaml --run-dir runs/reflex_3d
-#   atsd3 train --resume runs/reflex_3d es.generations=400      # continue
+#   atsd3 train --resume runs/reflex_3d                         # continue after a stop
 env_name: l2m2019
 env:
   model: 3d
@@ -18,11 +20,12 @@ agent:
   algorithm: cmaes
 es:
   controller: 3d
+  fix_quirks: true
   init_params: params_3D_init
   optimise: all
-  generations: 300
-  population: 16
-  sigma: 0.05
+  generations: 2000
+  population: 32
+  sigma: 0.1
   episodes: 2
   episode_seconds: 10.0
   fitness: return

@@ -132,6 +132,23 @@ def test_cmaes_improves_on_the_planar_leg(tiny_run):
 
 
 @pytest.mark.slow
+def test_compare_and_report_of_a_cmaes_run(tiny_run, planar_walk, tmp_path):
+    import shutil
+
+    from atsd3_jax import cli
+    from atsd3_jax.report import write_report
+
+    path = tmp_path / "tiny"
+    shutil.copytree(tiny_run[0], path)
+    shutil.copytree(planar_walk[0] / "eval", path / "eval")  # an evaluation of the same env: no new compile
+    assert cli.main(["compare", str(path), "--out", str(tmp_path / "cmp")]) == 0
+    summary = json.loads((tmp_path / "cmp" / "comparison.json").read_text())
+    assert "REFLEX_CMAES" in json.dumps(summary)
+    html = write_report(path, log=lambda *_: None).read_text()
+    assert "CMA-ES over the reflex controller" in html and "best fitness so far" in html
+
+
+@pytest.mark.slow
 def test_resume_continues_exactly(tiny_run, tmp_path, ones_start):
     """4 generations, then --resume to 8, give the 8 generations of one run, bit for bit."""
     full_path, _ = tiny_run
@@ -188,3 +205,31 @@ def test_reflex_presets_load():
     three_d = load_config(ROOT / "configs" / "reflex_3d.yaml")
     assert (three_d.env.model, three_d.es.controller, three_d.env.init_qpos_noise) == ("3d", "3d", 0.02)
     assert three_d.agent.variant == "REFLEX_CMAES"
+
+
+THREE_D = ROOT / "configs" / "reflex_3d.yaml"
+THREE_D_PARAMS = "params_3D_cmaes"  # the best 3-D set CMA-ES has found (benchmarks/RESULTS.md, section 8)
+THREE_D_XFAIL = (
+    "measured: the best set of 512 CMA-ES generations (100 min, benchmarks/RESULTS.md section 8) walks 10 s "
+    "in 0 of 16 episodes (4.2 s mean survival, 1.01 m/s); target: >= 90 % of 16 episodes at 1.2-1.5 m/s"
+)
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason=THREE_D_XFAIL)
+def test_a_3d_parameter_set_walks_10_s_at_1_2_to_1_5_m_s():
+    """Issue 13's 3-D target: 10 s without falling in >= 90 % of 16 episodes (init_qpos_noise 0.02),
+    at 1.2-1.5 m/s."""
+    import jax
+
+    from atsd3_jax.es import ReflexES
+
+    config = load_config(THREE_D, {"es.init_params": THREE_D_PARAMS, "es.generations": 0})
+    assert config.env.init_qpos_noise == 0.02
+    es = ReflexES(config)
+    params = es.start[None]
+    stats = jax.jit(es.evaluate)(params, jax.random.split(jax.random.PRNGKey(123), 16))
+    walked = np.asarray(stats["walked_full"])[0]
+    speed = np.asarray(stats["speed"])[0]
+    assert walked.mean() >= 0.9, f"walked 10 s in {walked.sum()} of 16 episodes"
+    assert np.all((speed[walked] >= 1.2) & (speed[walked] <= 1.5)), speed[walked]

@@ -37,7 +37,7 @@ def test_port_equals_osim_rl_on_recorded_sequences(reference, name):
     out = run_sequence(controller, seq["params"], seq["obs"])
     ref = seq["excitations"]
     assert out.shape == ref.shape
-    np.testing.assert_allclose(out, ref, atol=2e-5, rtol=0)
+    np.testing.assert_allclose(out, ref, atol=5e-6, rtol=0)  # measured: at most 9e-7
     assert len(ref) >= 50 and np.ptp(ref, axis=0).max() > 0.5  # the sequence exercises the controller
 
 
