@@ -1,10 +1,10 @@
 """Batched CMA-ES (evosax) over the reflex controller's parameters: ``agent.algorithm = cmaes``.
 
 One generation is one jitted program: evosax's ``ask``, the rollout of every candidate in
-``es.episodes`` envs (population x episodes env batch, vmapped, sharded over the local devices,
-``lax.scan`` over the episode's control steps with ``atsd3_jax.reflex`` in the loop), the fitness,
-and ``tell``. The episodes of a generation share their reset keys across candidates (common random
-numbers), and new keys are drawn every generation.
+``es.episodes`` envs (population x episodes env batch, sharded over the local devices, a
+``lax.while_loop`` over the control steps with ``atsd3_jax.reflex`` in the loop that ends when every
+episode has fallen), the fitness, and ``tell``. The episodes of a generation share their reset
+keys across candidates (common random numbers), and new keys are drawn every generation.
 
 Fitness (maximised; evosax minimises its negative), per episode, averaged over the episodes:
 - ``return``: the env's episode return up to the fall or the end (with the reflex presets, L2M2019's

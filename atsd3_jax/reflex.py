@@ -230,7 +230,7 @@ class ReflexController:
         ph["ph_sw_flex_k"] = ph["ph_sw_flex_k"] & ~knee_flexed
         hold_k = ph["ph_sw_hold_k"] | knee_flexed
         later = swing & ~flexing  # the else branch runs on the flag's value before this step's test
-        hold_k = hold_k & ~(later & hold_k & (s["alpha"] < alpha_tgt))
+        hold_k = hold_k & ~(later & (s["alpha"] < alpha_tgt))
         ph["ph_sw_hold_k"] = hold_k
         ph["ph_sw_stop_l"] = ph["ph_sw_stop_l"] | (later & (s["alpha"] < alpha_tgt + cp["alpha_delta"]))
         ph["ph_sw_hold_l"] = ph["ph_sw_hold_l"] | (later & ph["ph_sw_stop_l"] & (s["dalpha"] > 0))
