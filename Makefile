@@ -9,7 +9,7 @@ $(BIN)/.installed: pyproject.toml
 	$(BIN)/pip install -e ".[dev]"
 	touch $@
 
-.PHONY: install train test lint fidelity
+.PHONY: install train test lint fidelity records
 install: $(BIN)/.installed
 
 # The main job: the default training run (AT_SD3 on the leg, about 30 min on 2 CPU cores),
@@ -19,6 +19,10 @@ train: install
 
 fidelity: install
 	$(BIN)/atsd3 fidelity
+
+# The recorded benchmark figures against their targets (a report, not a test; benchmarks/RESULTS.md).
+records: install
+	$(BIN)/python benchmarks/check_records.py
 
 test: install
 	$(BIN)/ruff check .

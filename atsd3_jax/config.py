@@ -37,21 +37,30 @@ class AgentConfig:
     batch_size: int = 256  # minibatch per update (per SD3 half)
     gamma: float = 0.99  # discount
     tau: float = 0.005  # soft target-update rate
-    exploration_noise: float = 0.1  # std of the Gaussian action noise while training (action units)
-    policy_noise: float = 0.2  # target smoothing noise std (action units); DDPG uses none
+    # the three noise sizes below are in units of noise_scale: "range", fractions of the half action
+    # range (high - low) / 2, as SD3's and TD3's code scale them by max_action (0.1 of [0, 1] is 0.05);
+    # "absolute": action units
+    noise_scale: str = "range"
+    exploration_noise: float = 0.1  # std of the Gaussian action noise while training
+    policy_noise: float = 0.2  # target smoothing noise std; DDPG uses none
     noise_clip: float = 0.5  # target smoothing noise is clipped to +/- this
     num_noise_samples: int = 50  # K: noisy next actions per next state (SD3; TD3 and DDPG use 1)
     softmax_beta: float = 0.05  # beta of SD3's softmax operator over the K target values
-    importance_sampling: bool = False  # weight the K samples by 1 / density of their noise (Pan et al.)
+    importance_sampling: bool = False  # weight the K samples by 1 / density of their noise before the clip (SD3's code)
     policy_delay: int = 0  # actor and target updates every this many updates; 0: TD3 2, others 1
     actor_layer_norm: bool = False  # LayerNorm after each actor hidden layer (with param noise, Plappert et al.)
+    critic_layer_norm: bool = False  # LayerNorm after each critic hidden layer
+    action_repeat: int = 1  # frame skip: each action is held for this many env control steps (envs.wrappers)
     # AT_SD3's key-value attention reconstruction (Sec. 6.2): s'' = s + sum_j softmax(Q(s, u_j) / T)_j s_j
     attention: bool = False
     attention_pairs: int = 10  # n (s_j, u_j) pairs from the replay buffer (the paper's code: 10)
     attention_temperature: float = 1.0  # T of the attention softmax
     attention_shared_pairs: bool = True  # one set of pairs for a whole minibatch / env batch, else per state
     attention_critic: int = 0  # which critic scores (0: Q_1, as SPEC.md)
-    attention_stop_gradient: bool = True  # no gradient from the attention into the scoring critic
+    # running mean / std of the observations (in the learner state, checkpointed): acting, learning,
+    # the attention pairs and the autoencoder all see normalised observations
+    normalize_observations: bool = True
+    observation_clip: float = 10.0  # normalised observations are clipped to +/- this; 0: no clip
     # the autoencoder (Table 2): features phi(s'') for actor and critic
     autoencoder: bool = False
     ae_encoder_hidden: tuple = (256, 128, 64, 32, 16)  # encoder widths (Table 2)
@@ -63,6 +72,18 @@ class AgentConfig:
     ae_paper_features: bool = False  # the paper code's reading: features = a 100-wide decoder output, no recon loss
     ae_paper_feature_size: int = 100  # width of that decoder output (with ae_paper_features)
 
+    # gait adjustment (atsd3_jax.residual): "reflex" makes the policy's actions corrections in
+    # [-residual_scale, residual_scale] added to osim-rl's reflex controller's excitations (clipped
+    # to [0, 1]); "none": the policy's actions are the excitations (the paper)
+    base_controller: str = "none"
+    base_params: str = "params_2D"  # the reflex parameters: a shipped set (atsd3_jax/data) or a file
+    base_mode: str = "2d"  # reflex controller mode: 2d (37 parameters) or 3d (46)
+    base_fix_quirks: bool = False  # the fixed versions of osim-rl's two controller quirks
+    residual_scale: float = 0.2  # largest correction per excitation
+    residual_zero_init: bool = True  # the actor's last layer starts at 0: the policy starts as the reflex gait
+    # pull of the residual towards 0 (the reflex gait) in the actor loss, TD3+BC's form:
+    # -Q / mean|Q| + residual_penalty * mean((a / residual_scale)^2); 0: the plain -Q
+    residual_penalty: float = 0.0
     # parameter-space noise (Sec. 4.4, Plappert et al. 2017) instead of Gaussian action noise
     param_noise: bool = False
     param_noise_sigma: float = 1.55  # initial sigma (Table 2)
@@ -72,12 +93,15 @@ class AgentConfig:
 
     @property
     def variant(self) -> str:
-        """The paper's name for this configuration (AT_SD3, SD3_AE, SD3, TD3, DDPG, PPO)."""
+        """The paper's name for this configuration (AT_SD3, SD3_AE, SD3, TD3, DDPG, PPO), with
+        "+reflex" for a residual over the reflex controller."""
         if self.algorithm == "cmaes":
             return "REFLEX_CMAES"
         if self.algorithm == "sd3" and self.autoencoder:
-            return "AT_SD3" if self.attention else "SD3_AE"
-        return self.algorithm.upper() + ("+attention" if self.attention else "")
+            name = "AT_SD3" if self.attention else "SD3_AE"
+        else:
+            name = self.algorithm.upper() + ("+attention" if self.attention else "")
+        return name + ("+reflex" if self.base_controller == "reflex" else "")
 
     @property
     def num_actors(self) -> int:
@@ -94,6 +118,10 @@ class AgentConfig:
     @property
     def target_noise(self) -> float:
         return 0.0 if self.algorithm == "ddpg" else self.policy_noise
+
+    def noise_unit(self, low: float, high: float) -> float:
+        """Action units per unit of the noise sizes (``noise_scale``)."""
+        return 0.5 * (high - low) if self.noise_scale == "range" else 1.0
 
     @property
     def actor_delay(self) -> int:
@@ -133,6 +161,26 @@ def shipped_params_path(name_or_path: str | Path) -> Path:
     return shipped if shipped.is_file() else Path(name_or_path)
 
 
+REFLEX_PARAM_COUNT = {"2d": 37, "3d": 46}  # atsd3_jax.reflex.NUM_PARAMS
+BASE_CONTROLLERS = ("none", "reflex")  # atsd3_jax.residual
+
+
+def _shipped_sets() -> str:
+    return ", ".join(sorted(p.stem for p in PARAMS_DIR.glob("params_*.txt")))
+
+
+def _reflex_params_fit(name_or_path: str, mode: str) -> bool:
+    """The parameter file exists and holds the mode's count of values (or twice that: per leg)."""
+    path = shipped_params_path(name_or_path)
+    if not path.is_file():
+        return False
+    try:
+        count = len([line for line in path.read_text().split() if line])
+    except (OSError, UnicodeDecodeError):
+        return False
+    return count in (REFLEX_PARAM_COUNT[mode], 2 * REFLEX_PARAM_COUNT[mode])
+
+
 @dataclass(frozen=True)
 class ESConfig:
     """CMA-ES (evosax) over osim-rl's reflex controller (``atsd3_jax.es``), used when
@@ -161,8 +209,14 @@ class TrainConfig:
     num_envs: int = 16  # batched envs stepping together
     total_env_steps: int = 1_000_000  # transitions per seed (the run length; raise it on --resume to extend)
     steps_per_chunk: int = 100  # batched env steps per compiled chunk
-    updates_per_step: int = 1  # gradient updates per batched env step (UTD = this / num_envs)
-    warmup_transitions: int = 10_000  # uniform random actions, no updates, until this many
+    # gradient updates per transition (the replay ratio; Algorithm 1: 1.0). Per batched step of
+    # num_envs transitions that is replay_ratio * num_envs updates, which must be a whole number or
+    # the reciprocal of one (one update every 1 / (replay_ratio * num_envs) batched steps)
+    replay_ratio: float = 1.0
+    warmup_transitions: int = 10_000  # no updates until this many transitions (warmup_actions act meanwhile)
+    # what acts in the warm-up: "uniform" random actions, or "policy": the initial policy with its
+    # exploration noise (for a residual policy: the reflex gait, explored)
+    warmup_actions: str = "uniform"
     buffer_capacity: int = 5_000_000  # replay transitions per seed
     buffer_obs_dtype: str = "float16"  # "float16" or "float32"
     num_seeds: int = 1  # independent runs vmapped in one process
@@ -172,6 +226,9 @@ class TrainConfig:
     eval_max_steps: int = 0  # 0: the env's episode limit
     num_devices: int = 0  # shard the env batch and the replay buffer over this many local devices; 0: all
     watchdog_s: float = 1800.0  # abort (exit 124, stacks dumped) if a chunk takes longer
+    # end the run (evaluated, checkpointed) after the chunk that passes this much training wall
+    # time, resumes included (raise it on --resume to go on); 0: no limit
+    time_budget_s: float = 0.0
     checkpoint_every_chunks: int = 50  # orbax checkpoint every this many chunks (and at the end); 0: end only
     keep_checkpoints: int = 2  # the last this many checkpoints are kept
     checkpoint_buffer: bool = True  # include the replay buffer (exact resume; its size is printed at start)
@@ -180,6 +237,22 @@ class TrainConfig:
     @property
     def transitions_per_chunk(self) -> int:
         return self.num_envs * self.steps_per_chunk
+
+    @property
+    def update_schedule(self) -> tuple[int, int]:
+        """(updates, every): ``updates`` learner updates every ``every`` batched env steps."""
+        per_step = self.replay_ratio * self.num_envs
+        if per_step >= 1:
+            return round(per_step), 1
+        return (1, round(1 / per_step)) if per_step > 0 else (0, 1)
+
+    def replay_ratio_is_schedulable(self) -> bool:
+        """replay_ratio * num_envs is a whole number or the reciprocal of one (or 0)."""
+        per_step = self.replay_ratio * self.num_envs
+        if per_step == 0:
+            return True
+        value = per_step if per_step >= 1 else 1 / per_step
+        return abs(value - round(value)) < 1e-6
 
 
 @dataclass(frozen=True)
@@ -193,7 +266,9 @@ class Config:
 
 
 # What ``atsd3 train`` runs with no arguments: AT_SD3 on the leg, sized to show a learning curve in
-# about 30 minutes on 2 CPU cores (benchmarks/RESULTS.md, "the default run").
+# about 30 minutes on 2 CPU cores (benchmarks/RESULTS.md, "the default run"). configs/at_sd3.yaml
+# states the same run (tests/test_presets.py checks they agree), and the other algorithm presets
+# use its train sizes; keep them together when changing these.
 DEFAULT_RUN: dict[str, Any] = {
     "agent.attention": True,
     "agent.autoencoder": True,
@@ -201,6 +276,7 @@ DEFAULT_RUN: dict[str, Any] = {
     "agent.param_noise": True,
     "train.num_envs": 32,
     "train.steps_per_chunk": 50,
+    "train.replay_ratio": 1 / 32,  # one update per batched step (Algorithm 1's 1.0 is 32x the updates)
     "train.total_env_steps": 500_000,
     "train.buffer_capacity": 500_000,
     "train.eval_every_chunks": 25,
@@ -210,8 +286,8 @@ DEFAULT_RUN: dict[str, Any] = {
 # would change the trajectory the checkpoint belongs to.
 RESUME_KEYS = (
     "train.total_env_steps", "train.eval_every_chunks", "train.eval_envs", "train.eval_max_steps",
-    "train.watchdog_s", "train.checkpoint_every_chunks", "train.keep_checkpoints", "train.checkpoint_buffer",
-    "train.tensorboard", "ppo.num_evals", "es.generations",
+    "train.watchdog_s", "train.time_budget_s", "train.checkpoint_every_chunks", "train.keep_checkpoints",
+    "train.checkpoint_buffer", "train.tensorboard", "ppo.num_evals", "es.generations",
 )  # fmt: skip
 
 
@@ -270,6 +346,8 @@ def validate(config: Config) -> None:
         ("agent.batch_size", a.batch_size >= 1, ">= 1"),
         ("agent.gamma", 0 <= a.gamma <= 1, "in [0, 1]"),
         ("agent.tau", 0 < a.tau <= 1, "in (0, 1]"),
+        ("agent.noise_scale", a.noise_scale in ("range", "absolute"), "'range' or 'absolute'"),
+        ("agent.action_repeat", a.action_repeat >= 1, ">= 1"),
         ("agent.exploration_noise", a.exploration_noise >= 0, ">= 0"),
         ("agent.policy_noise", a.policy_noise >= 0, ">= 0"),
         ("agent.noise_clip", a.noise_clip >= 0, ">= 0"),
@@ -284,6 +362,17 @@ def validate(config: Config) -> None:
         ("agent.ae_latent_size", a.ae_latent_size >= 1, ">= 1"),
         ("agent.ae_learning_rate", a.ae_learning_rate > 0, "> 0"),
         ("agent.ae_paper_feature_size", a.ae_paper_feature_size >= 1, ">= 1"),
+        ("agent.observation_clip", a.observation_clip >= 0, ">= 0 (0: no clip)"),
+        ("agent.base_controller", a.base_controller in BASE_CONTROLLERS, f"one of {', '.join(BASE_CONTROLLERS)}"),
+        ("agent.base_mode", a.base_mode in ("2d", "3d"), "'2d' or '3d'"),
+        ("agent.residual_scale", 0 < a.residual_scale <= 1, "in (0, 1]"),
+        ("agent.residual_penalty", a.residual_penalty >= 0, ">= 0"),
+        ("agent.base_params", a.base_controller == "none" or _reflex_params_fit(a.base_params, a.base_mode),
+         f"a shipped parameter set ({_shipped_sets()}) or a file, with {a.base_mode}'s parameter count"),
+        ("agent.base_controller", a.base_controller == "none" or a.algorithm != "cmaes",
+         "'none' with agent.algorithm cmaes (the reflex controller is the policy there)"),
+        ("agent.base_controller", a.base_controller == "none" or config.env_name == "l2m2019",
+         "'none' unless env_name is l2m2019 (the reflex controller reads the leg's observation)"),
         ("agent.param_noise_sigma", a.param_noise_sigma > 0, "> 0"),
         ("agent.param_noise_delta", a.param_noise_delta > 0, "> 0"),
         ("agent.param_noise_alpha", a.param_noise_alpha > 1, "> 1"),
@@ -291,8 +380,10 @@ def validate(config: Config) -> None:
         ("train.num_envs", t.num_envs >= 1, ">= 1"),
         ("train.total_env_steps", t.total_env_steps >= 0, ">= 0"),
         ("train.steps_per_chunk", t.steps_per_chunk >= 1, ">= 1"),
-        ("train.updates_per_step", t.updates_per_step >= 0, ">= 0"),
+        ("train.replay_ratio", t.replay_ratio >= 0 and t.replay_ratio_is_schedulable(),
+         f">= 0, with replay_ratio * train.num_envs ({t.num_envs}) a whole number or 1 / a whole number"),
         ("train.warmup_transitions", t.warmup_transitions >= 0, ">= 0"),
+        ("train.warmup_actions", t.warmup_actions in ("uniform", "policy"), "'uniform' or 'policy'"),
         ("train.buffer_capacity", t.buffer_capacity >= max(a.batch_size, t.num_envs),
          f">= agent.batch_size ({a.batch_size}) and >= train.num_envs ({t.num_envs})"),
         ("train.buffer_obs_dtype", t.buffer_obs_dtype in ("float16", "float32"), "'float16' or 'float32'"),
@@ -302,6 +393,7 @@ def validate(config: Config) -> None:
         ("train.eval_max_steps", t.eval_max_steps >= 0, ">= 0"),
         ("train.num_devices", t.num_devices >= 0, ">= 0 (0: all local devices)"),
         ("train.watchdog_s", t.watchdog_s > 0, "> 0"),
+        ("train.time_budget_s", t.time_budget_s >= 0, ">= 0 (0: no limit)"),
         ("train.checkpoint_every_chunks", t.checkpoint_every_chunks >= 0, ">= 0 (0: at the end only)"),
         ("train.keep_checkpoints", t.keep_checkpoints >= 1, ">= 1"),
         ("ppo.learning_rate", p.learning_rate > 0, "> 0"),
@@ -331,7 +423,7 @@ def validate(config: Config) -> None:
         ("es.alive_weight", math.isfinite(e.alive_weight), "finite"),
         ("es.effort_weight", e.effort_weight >= 0, ">= 0"),
         ("es.init_params", a.algorithm != "cmaes" or shipped_params_path(e.init_params).is_file(),
-         f"a shipped parameter set ({', '.join(sorted(p.stem for p in PARAMS_DIR.glob('params_*.txt')))}) or a file"),
+         f"a shipped parameter set ({_shipped_sets()}) or a file"),
         ("agent.algorithm", a.algorithm != "cmaes" or config.env_name == "l2m2019",
          "cmaes only with env_name l2m2019 (the reflex controller reads the leg's observation)"),
     ]  # fmt: skip
@@ -365,8 +457,24 @@ def to_dict(config: Config) -> dict[str, Any]:
 
 
 def from_dict(values: dict[str, Any]) -> Config:
-    """Inverse of ``to_dict`` (validated, unknown keys refused)."""
-    return make_config(flatten(values))
+    """Inverse of ``to_dict`` (validated, unknown keys refused; configs saved before the replay
+    ratio existed are read as the runs they were, ``upgrade_saved``)."""
+    return make_config(upgrade_saved(flatten(values)))
+
+
+def upgrade_saved(flat: dict[str, Any]) -> dict[str, Any]:
+    """A saved flat config in today's keys: ``train.updates_per_step`` u becomes
+    ``train.replay_ratio`` u / num_envs, such a run had no observation normalisation, and its
+    ``agent.attention_stop_gradient`` (removed: the scores' gradient is always stopped) must be true."""
+    if "train.updates_per_step" not in flat:
+        return flat
+    flat = dict(flat)
+    per_step = flat.pop("train.updates_per_step")
+    flat["train.replay_ratio"] = per_step / flat.get("train.num_envs", TrainConfig.num_envs)
+    flat.setdefault("agent.normalize_observations", False)
+    if flat.pop("agent.attention_stop_gradient", True) is not True:
+        raise ValueError("config key 'agent.attention_stop_gradient': false is no longer supported")
+    return flat
 
 
 def differences(a: Config, b: Config) -> dict[str, tuple[Any, Any]]:

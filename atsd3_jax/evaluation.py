@@ -10,7 +10,6 @@ multi-seed run: ``eval/seed<k>/``).
 
 from __future__ import annotations
 
-import functools
 import json
 import math
 import time
@@ -23,6 +22,7 @@ import numpy as np
 
 import envs
 from atsd3_jax import gait
+from atsd3_jax.residual import policy_env
 from atsd3_jax.run import Policy, RunDir, load_policy
 from envs.gait_reward import load_normative
 from envs.wrappers import VmapWrapper
@@ -38,12 +38,7 @@ def gait_env(policy: Policy):
     """The run's env, which must record gait (``l2m2019``); built once per env config in a process."""
     if not hasattr(envs.get_default_config(policy.config.env_name), "gait_speed"):
         raise EvaluationError(f"gait evaluation needs the l2m2019 env; this run trained on {policy.config.env_name!r}")
-    return _env(policy.config.env_name, policy.config.env)
-
-
-@functools.cache
-def _env(name: str, config):
-    return envs.load(name, config=config)
+    return policy_env(policy.config)
 
 
 def record_rollout(policy: Policy, episodes: int = 8, seconds: float = 10.0, seed: int = 0) -> dict[str, np.ndarray]:

@@ -5,17 +5,21 @@ after the other, as in Pan et al.'s code); TD3 one (the actor with both critics,
 delayed actor and target updates); DDPG one (one actor, one critic). Parameters of the actors and
 critics are stacked on a member axis, each member with its own Adam state, so a group updates
 exactly its own members. Acting picks, per state, the actor whose own critic scores its action
-higher (SD3); with one actor, that actor.
+higher (SD3); with one actor, that actor. Actor and critic see the representation's features of
+the observations (``atsd3_jax.representation``), normalised by running statistics that the
+training loop updates (``update_stats``) and the learner state carries.
 """
 
 from __future__ import annotations
+
+from typing import Any
 
 import jax
 import jax.numpy as jnp
 import optax
 from flax import struct
 
-from atsd3_jax import losses, replay_buffer
+from atsd3_jax import losses, param_noise, replay_buffer
 from atsd3_jax.networks import Params, SD3Networks, make_networks, member, put, stack1, take
 from atsd3_jax.representation import Representation
 
@@ -31,6 +35,7 @@ class LearnerState:
     num_updates: jax.Array  # int32
     ae_params: Params = struct.field(default_factory=dict)  # the autoencoder's ({} without one)
     ae_opt_state: optax.OptState = struct.field(default_factory=tuple)
+    obs_stats: Any = None  # running observation mean / std (brax's running_statistics); None: not normalised
 
 
 def soft_update(target: Params, online: Params, tau: float) -> Params:
@@ -74,7 +79,12 @@ class Learner:
             jnp.zeros((), jnp.int32),
             ae_params,
             self.ae_optimizer.init(ae_params) if ae_params else (),
+            self.representation.init_stats(),
         )
+
+    def update_stats(self, state: LearnerState, obs: jax.Array) -> LearnerState:
+        """The observation statistics with a batch of new observations [B, O] added."""
+        return state.replace(obs_stats=self.representation.update_stats(state.obs_stats, obs))
 
     def update(self, state: LearnerState, buffer: replay_buffer.ReplayBufferState, key: jax.Array):
         """One update: every group, each on its own minibatch sampled from ``buffer``."""
@@ -99,19 +109,22 @@ class Learner:
         agent, nets, rep = self.agent, self.networks, self.representation
         batch_key, noise_key, pair_key = jax.random.split(key, 3)
         batch = self._shard_batch(replay_buffer.sample(buffer, batch_key, agent.batch_size))
-        ae_params = state.ae_params
-        features_vjp = None
-        if rep.identity:
-            obs_features, next_features = batch.obs, batch.next_obs
-        else:  # the same pairs reconstruct s and s'; features of s computed once, pulled back once
-            pairs = rep.sample_pairs(buffer, pair_key, agent.batch_size)
-            next_features = jax.lax.stop_gradient(
-                rep.features(ae_params, state.critic_params, batch.next_obs, pairs, nets)
-            )
-            obs_features, features_vjp = jax.vjp(
-                lambda ae: rep.features(ae, state.critic_params, batch.obs, pairs, nets), ae_params
-            )
+        ae_params, stats = state.ae_params, state.obs_stats
+        # the same pairs reconstruct s and s'; features of s computed once (and pulled back once)
+        pairs = rep.sample_pairs(buffer, pair_key, agent.batch_size)
+        next_features = jax.lax.stop_gradient(
+            rep.features(ae_params, state.critic_params, batch.next_obs, pairs, nets, stats)
+        )
+
+        def obs_features_of(ae):  # -> (phi(x), x): x the encoder's input, what it reconstructs
+            inputs = rep.inputs(ae, state.critic_params, batch.obs, pairs, nets, stats)
+            return rep.encode(ae, inputs), inputs
+
         trains_ae = bool(ae_params)  # then the losses' gradients w.r.t. the features are needed
+        if trains_ae:
+            obs_features, features_vjp, ae_inputs = jax.vjp(obs_features_of, ae_params, has_aux=True)
+        else:
+            obs_features, _ = obs_features_of(ae_params)
         argnums = (0, 1) if trains_ae else 0
 
         target_actor = member(take(state.target_actor_params, actor_index, 1), 0)
@@ -131,8 +144,9 @@ class Learner:
         critic_params = put(state.critic_params, critic_start, critics)
 
         def actor_objective(actor, obs):
-            return losses.actor_loss(actor, scoring_critic, obs, nets)
+            return losses.actor_loss(actor, scoring_critic, obs, nets, penalty, agent.residual_scale)
 
+        penalty = agent.residual_penalty if agent.base_controller != "none" else 0.0
         actor = member(take(state.actor_params, actor_index, 1), 0)
         actor_opt = member(take(state.actor_opt_state, actor_index, 1), 0)
         scoring_critic = member(take(critic_params, actor_index, 1), 0)
@@ -140,7 +154,7 @@ class Learner:
         a_grads, d_obs_actor = a_grads if trains_ae else (a_grads, None)
         log = {}
         if trains_ae:  # the autoencoder: reconstruction + the critic's (+ the actor's) gradients, own Adam
-            r_loss, r_grads = jax.value_and_grad(rep.reconstruction_loss)(ae_params, batch.obs)
+            r_loss, r_grads = jax.value_and_grad(rep.reconstruction_loss)(ae_params, jax.lax.stop_gradient(ae_inputs))
             d_obs = jnp.zeros_like(obs_features)
             if agent.ae_critic_gradient:
                 d_obs = d_obs + d_obs_critic
@@ -184,34 +198,57 @@ class Learner:
     def policy(self, state: LearnerState, obs: jax.Array, pairs=None) -> jax.Array:
         """Deterministic action for obs [B, O]: the best actor by its own critic (SD3), on the
         representation's features (``pairs``: from ``representation.sample_pairs``, with attention)."""
-        features = self.representation.features(state.ae_params, state.critic_params, obs, pairs, self.networks)
-        return self._best_action(state.actor_params, state.critic_params, features)
+        return self._best_action(state.actor_params, state.critic_params, self.features(state, obs, pairs))
 
     def perturbed_policy(self, state: LearnerState, env_actor_params: Params, obs: jax.Array, pairs=None):
         """Per-env actors (parameter-space noise): env b acts with ``env_actor_params[b]`` (stacked
         members), scored by the clean critics. obs [B, O] -> [B, A]."""
-        features = self.representation.features(state.ae_params, state.critic_params, obs, pairs, self.networks)
+        features = self.features(state, obs, pairs)
 
         def one(actor_params, feature):
             return self._best_action(actor_params, state.critic_params, feature[None])[0]
 
         return jax.vmap(one)(env_actor_params, features)
 
+    def features(self, state: LearnerState, obs: jax.Array, pairs=None) -> jax.Array:
+        """What actor and critic see for obs [B, O] (normalised, reconstructed, encoded)."""
+        rep = self.representation
+        return rep.features(state.ae_params, state.critic_params, obs, pairs, self.networks, state.obs_stats)
+
     def _best_action(self, actor_params: Params, critic_params: Params, features: jax.Array) -> jax.Array:
         actions = self.networks.actors(actor_params, features)  # [members, B, A]
+        return _select(actions, self._choice(actions, critic_params, features))
+
+    def _choice(self, actions: jax.Array, critic_params: Params, features: jax.Array) -> jax.Array:
+        """[B] the acting actor per state: the one whose own critic scores its action highest."""
         if self.networks.num_actors == 1:
-            return actions[0]
+            return jnp.zeros(actions.shape[1], jnp.int32)
         scores = self.networks.critics_paired(
             member(critic_params, slice(0, self.networks.num_actors)), features, actions
         )
-        best = jnp.argmax(scores, axis=0)  # [B]
-        return jnp.take_along_axis(actions, best[None, ..., None], axis=0)[0]
+        return jnp.argmax(scores, axis=0)
+
+    def perturbation_distance(self, state: LearnerState, perturbed_actor_params: Params, obs: jax.Array, pairs=None):
+        """Plappert et al.'s action distance of a perturbation of the *current* actors on states
+        obs [B, O]: sqrt(mean (pi(s) - pi~(s))^2), both taken from the actor the clean policy
+        selects at each state, so a flip of SD3's choice between its two actors does not count."""
+        features = self.features(state, obs, pairs)
+        clean = self.networks.actors(state.actor_params, features)
+        choice = self._choice(clean, state.critic_params, features)
+        perturbed = self.networks.actors(perturbed_actor_params, features)
+        return param_noise.action_distance(_select(clean, choice), _select(perturbed, choice))
 
     def explore(self, state: LearnerState, obs: jax.Array, key: jax.Array, pairs=None) -> jax.Array:
         """The policy's action plus Gaussian exploration noise, clipped to the bounds."""
+        low, high = self.networks.actor.low, self.networks.actor.high
         action = self.policy(state, obs, pairs)
-        noisy = action + self.agent.exploration_noise * jax.random.normal(key, action.shape)
-        return jnp.clip(noisy, self.networks.actor.low, self.networks.actor.high)
+        std = self.agent.exploration_noise * self.agent.noise_unit(low, high)
+        return jnp.clip(action + std * jax.random.normal(key, action.shape), low, high)
+
+
+def _select(actions: jax.Array, choice: jax.Array) -> jax.Array:
+    """actions [members, B, A] at member choice[b] for each b: [B, A]."""
+    return jnp.take_along_axis(actions, choice[None, :, None], axis=0)[0]
 
 
 def make_learner(obs_size: int, action_size: int, agent, low: float, high: float, mesh=None) -> Learner:

@@ -17,7 +17,7 @@ from atsd3_jax.softmax_operator import softmax_operator
 
 
 def noise_log_density(noise: jax.Array, std: float) -> jax.Array:
-    """log N(noise; 0, std^2 I) summed over the action axis (of the clipped noise, as in SD3's code)."""
+    """log N(noise; 0, std^2 I) summed over the action axis."""
     return jnp.sum(-0.5 * (noise / std) ** 2 - jnp.log(std) - 0.5 * jnp.log(2 * jnp.pi), axis=-1)
 
 
@@ -37,11 +37,14 @@ def target_values(
     """
     next_action = networks.actor.apply(target_actor_params, batch.next_obs)  # [B, A]
     b, a = next_action.shape
-    k, std = agent.target_samples, agent.target_noise
-    noise = jnp.clip(std * jax.random.normal(key, (b, k, a)), -agent.noise_clip, agent.noise_clip)
+    unit = agent.noise_unit(networks.actor.low, networks.actor.high)
+    k, std, clip = agent.target_samples, agent.target_noise * unit, agent.noise_clip * unit
+    raw_noise = std * jax.random.normal(key, (b, k, a))
+    noise = jnp.clip(raw_noise, -clip, clip)
     actions = jnp.clip(next_action[:, None, :] + noise, networks.actor.low, networks.actor.high)  # [B, K, A]
     q = jnp.min(networks.critics_many_actions(target_critic_params, batch.next_obs, actions), axis=0)  # [B, K]
-    log_p = noise_log_density(noise, std) if agent.importance_sampling and std > 0 else None
+    # the density of the noise as drawn, before the clip: SD3's code (calc_pdf, then clamp)
+    log_p = noise_log_density(raw_noise, std) if agent.importance_sampling and std > 0 else None
     value = softmax_operator(q, agent.softmax_beta, log_p)
     return jax.lax.stop_gradient(batch.reward + agent.gamma * batch.discount * value)
 
@@ -52,7 +55,21 @@ def critic_loss(critic_params: Params, batch: Transition, targets: jax.Array, ne
     return jnp.sum(jnp.mean((q - targets) ** 2, axis=-1)), jnp.mean(q)
 
 
-def actor_loss(actor_params: Params, critic_params: Params, obs: jax.Array, networks: SD3Networks) -> jax.Array:
-    """-mean Q(s, pi(s)) for one actor and one critic (gradients reach the actor only)."""
+def actor_loss(
+    actor_params: Params,
+    critic_params: Params,
+    obs: jax.Array,
+    networks: SD3Networks,
+    action_penalty: float = 0.0,
+    action_scale: float = 1.0,
+) -> jax.Array:
+    """-mean Q(s, pi(s)) for one actor and one critic (gradients reach the actor only).
+
+    With ``action_penalty`` w > 0 (a residual policy's pull towards its base controller, TD3+BC's
+    form): -mean Q / mean |Q| + w mean (pi(s) / action_scale)^2, the Q scale held fixed."""
     action = networks.actor.apply(actor_params, obs)
-    return -jnp.mean(networks.critic.apply(jax.lax.stop_gradient(critic_params), obs, action))
+    q = networks.critic.apply(jax.lax.stop_gradient(critic_params), obs, action)
+    if action_penalty == 0:
+        return -jnp.mean(q)
+    q_scale = jax.lax.stop_gradient(jnp.maximum(jnp.mean(jnp.abs(q)), 1e-6))
+    return -jnp.mean(q) / q_scale + action_penalty * jnp.mean((action / action_scale) ** 2)

@@ -25,6 +25,7 @@ class MLP(nn.Module):
     hidden: Sequence[int]
     out: int
     layer_norm: bool = False
+    zero_output: bool = False  # the output layer starts at 0 (a residual policy starts as its base)
 
     @nn.compact
     def __call__(self, x):
@@ -33,6 +34,8 @@ class MLP(nn.Module):
             if self.layer_norm:
                 x = nn.LayerNorm()(x)
             x = nn.relu(x)
+        if self.zero_output:
+            return nn.Dense(self.out, kernel_init=nn.initializers.zeros_init())(x)
         return nn.Dense(self.out)(x)
 
 
@@ -44,10 +47,11 @@ class Actor(nn.Module):
     low: float = 0.0
     high: float = 1.0
     layer_norm: bool = False
+    zero_output: bool = False  # starts at the middle of the bounds (0 for a residual's symmetric ones)
 
     @nn.compact
     def __call__(self, obs):
-        u = jnp.tanh(MLP(self.hidden, self.action_size, self.layer_norm)(obs))
+        u = jnp.tanh(MLP(self.hidden, self.action_size, self.layer_norm, self.zero_output)(obs))
         return self.low + 0.5 * (u + 1.0) * (self.high - self.low)
 
 
@@ -61,19 +65,24 @@ class Critic(nn.Module):
     obs_size: int
     action_size: int
     hidden: Sequence[int] = (256, 128, 64)
+    layer_norm: bool = False  # LayerNorm after every hidden layer (the first one included)
 
     def setup(self):
         fan_in = self.obs_size + self.action_size
         self.input_kernel = self.param("input_kernel", nn.initializers.lecun_normal(), (fan_in, self.hidden[0]))
         self.input_bias = self.param("input_bias", nn.initializers.zeros_init(), (self.hidden[0],))
-        self.trunk = MLP(tuple(self.hidden[1:]), 1)
+        self.input_norm = nn.LayerNorm() if self.layer_norm else None
+        self.trunk = MLP(tuple(self.hidden[1:]), 1, self.layer_norm)
 
     def embed(self, obs):
         """The observation's share of the first layer (pre-activation, bias included)."""
         return obs @ self.input_kernel[: self.obs_size] + self.input_bias
 
     def head(self, embedding, action):
-        return self.trunk(nn.relu(embedding + action @ self.input_kernel[self.obs_size :]))[..., 0]
+        x = embedding + action @ self.input_kernel[self.obs_size :]
+        if self.input_norm is not None:
+            x = self.input_norm(x)
+        return self.trunk(nn.relu(x))[..., 0]
 
     def __call__(self, obs, action):
         return self.head(self.embed(obs), action)
@@ -152,8 +161,9 @@ class SD3Networks:
 
 def make_networks(obs_size: int, action_size: int, agent, action_low: float, action_high: float) -> SD3Networks:
     """The networks an ``AgentConfig`` asks for."""
-    actor = Actor(action_size, tuple(agent.actor_hidden), action_low, action_high, agent.actor_layer_norm)
-    critic = Critic(obs_size, action_size, tuple(agent.critic_hidden))
+    zero = agent.base_controller != "none" and agent.residual_zero_init
+    actor = Actor(action_size, tuple(agent.actor_hidden), action_low, action_high, agent.actor_layer_norm, zero)
+    critic = Critic(obs_size, action_size, tuple(agent.critic_hidden), agent.critic_layer_norm)
     return SD3Networks(actor, critic, agent.num_actors, agent.num_critics)
 
 

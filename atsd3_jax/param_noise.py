@@ -2,11 +2,16 @@
 
 The acting actor is a perturbed copy: every weight and bias plus N(0, sigma^2), layer-norm
 parameters left as they are (Plappert et al.'s recipe, with layer norm in the actor). Every
-adaptation period the distance d = sqrt(mean (pi(s) - pi~(s))^2) over recent states sets
-sigma /= alpha if d > delta else sigma *= alpha. Table 2: sigma_0 1.55, delta 0.001, alpha 1.05.
+adaptation period (``adapt``), as Plappert et al. do: a fresh perturbation of the *current*
+actor parameters at the current sigma is compared with the current actor on a batch of states,
+d = sqrt(mean (pi(s) - pi~(s))^2); sigma /= alpha if d > delta else sigma *= alpha, so sigma
+settles where d is about delta; then every env gets a fresh perturbation of the current actors
+at the new sigma. Table 2: sigma_0 1.55, delta 0.001, alpha 1.05.
 """
 
 from __future__ import annotations
+
+from collections.abc import Callable
 
 import jax
 import jax.numpy as jnp
@@ -54,3 +59,21 @@ def redraw(actor_params: Params, key: jax.Array, num_envs: int, sigma: jax.Array
 def init(actor_params: Params, key: jax.Array, num_envs: int, sigma: float) -> ParamNoiseState:
     sigma = jnp.asarray(sigma, jnp.float32)
     return ParamNoiseState(sigma, redraw(actor_params, key, num_envs, sigma), jnp.zeros((), jnp.float32))
+
+
+def adapt(
+    noise: ParamNoiseState,
+    actor_params: Params,
+    distance_of: Callable[[Params], jax.Array],
+    key: jax.Array,
+    num_envs: int,
+    desired: float,
+    coefficient: float,
+) -> ParamNoiseState:
+    """One adaptation: ``distance_of(perturbed actor params)`` for a fresh perturbation of the
+    current ``actor_params`` at the current sigma sets the new sigma; the envs' perturbations are
+    then redrawn from ``actor_params`` at it."""
+    k_measure, k_redraw = jax.random.split(key)
+    distance = distance_of(perturb(actor_params, k_measure, noise.sigma))
+    sigma = adapt_sigma(noise.sigma, distance, desired, coefficient)
+    return ParamNoiseState(sigma, redraw(actor_params, k_redraw, num_envs, sigma), distance)

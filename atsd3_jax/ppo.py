@@ -26,9 +26,9 @@ from brax.training.acme import running_statistics, specs
 from brax.training.agents.ppo import networks as ppo_networks
 from brax.training.agents.ppo import train as brax_ppo
 
-import envs
 from atsd3_jax.checkpoint import Checkpoints, abstract_like
 from atsd3_jax.config import Config
+from atsd3_jax.residual import policy_env
 from atsd3_jax.watchdog import Watchdog
 from envs.mjx_env import MjxEnv, State
 from envs.wrappers import wrap_for_training
@@ -115,7 +115,7 @@ def train_run(config: Config, run, resume_step: int | None, stop):
     from atsd3_jax.train import Position, TrainResult
 
     t, p = config.train, config.ppo
-    base_env = envs.load(config.env_name, config=config.env)
+    base_env = policy_env(config)
     obs_size, action_size = base_env.observation_size, base_env.action_size
     checkpoints = Checkpoints(run.checkpoint_dir, t.keep_checkpoints)
     offset, evals_done, restore_params, wall_before = 0, 0, None, 0.0
@@ -234,7 +234,7 @@ def load_policy(config: Config, checkpoints: Checkpoints, step: int):
     """The deterministic PPO policy of checkpoint ``step`` (see ``atsd3_jax.run.load_policy``)."""
     from atsd3_jax.run import Policy
 
-    base_env = envs.load(config.env_name, config=config.env)
+    base_env = policy_env(config)
     obs_size, action_size = base_env.observation_size, base_env.action_size
     params = checkpoints.restore(step, {"ppo_params": _abstract_params(config, obs_size, action_size)})["ppo_params"]
     networks = _make_networks(config, obs_size, action_size)

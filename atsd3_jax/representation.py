@@ -1,22 +1,27 @@
 """What actor and critic see: the observation, AT_SD3's reconstructed state s'', and/or the
 autoencoder's features phi(.) (Li et al. 2023 Sec. 6.2; SPEC.md "Agent").
 
-``Representation.features(ae_params, critic_params, obs, pairs)`` is used the same way for acting
-and for the learner's s and s'. With attention, pairs (s_j, u_j) from the replay buffer are
-scored by a critic on the raw states' features, Q_c(phi(s), u_j) (gradient stopped by default),
-and s'' = s + sum_j w_j s_j; with the autoencoder, the features are the latent phi(s'') (or, in
-the paper code's reading, a 100-wide decoder output of it). With neither, features = obs and
-nothing is added to the computation.
+``Representation.features(ae_params, critic_params, obs, pairs, networks, obs_stats)`` is used the
+same way for acting and for the learner's s and s'. Observations are first normalised by the
+running statistics ``obs_stats`` (``agent.normalize_observations``; the pairs' states too). With
+attention, pairs (s_j, u_j) from the replay buffer are scored by a critic on the states' features,
+Q_c(phi(s), u_j), with the scores' gradient stopped, and s'' = s + sum_j w_j s_j; with the
+autoencoder, the features are the latent phi(s'') (or, in the paper code's reading, a 100-wide
+decoder output of it), and the autoencoder reconstructs the same s'' it encodes. With none of
+these, features = obs and nothing is added to the computation.
 """
 
 from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
+from brax.training.acme import running_statistics
 
 from atsd3_jax import attention
 from atsd3_jax import replay_buffer as rb
 from atsd3_jax.networks import Autoencoder, Params, SD3Networks, member
+
+STD_MIN = 1e-2  # floor of the running std: features that hardly vary are not blown up
 
 
 class Representation:
@@ -35,9 +40,24 @@ class Representation:
             )
             self.feature_size = out if agent.ae_paper_features else agent.ae_latent_size
 
-    @property
-    def identity(self) -> bool:
-        return not self.attention and self.autoencoder is None
+    def init_stats(self):
+        """Running observation statistics before any data (None without normalisation)."""
+        if not self.agent.normalize_observations:
+            return None
+        return running_statistics.init_state(jnp.zeros((self.obs_size,), jnp.float32))
+
+    def update_stats(self, obs_stats, obs: jax.Array):
+        """``obs_stats`` with a batch of observations [B, O] added (unchanged without normalisation)."""
+        if obs_stats is None:
+            return None
+        return running_statistics.update(obs_stats, obs, std_min_value=STD_MIN)
+
+    def normalize(self, obs_stats, obs: jax.Array) -> jax.Array:
+        """(obs - mean) / std, clipped to +/- ``agent.observation_clip`` (obs as is without statistics)."""
+        if obs_stats is None:
+            return obs
+        clip = self.agent.observation_clip or None
+        return running_statistics.normalize(obs.astype(jnp.float32), obs_stats, max_abs_value=clip)
 
     def init(self, key: jax.Array) -> Params:
         if self.autoencoder is None:
@@ -53,7 +73,8 @@ class Representation:
         return self.autoencoder.apply(ae_params, obs, method=Autoencoder.encode)
 
     def reconstruction_loss(self, ae_params: Params, obs: jax.Array) -> jax.Array:
-        """Mean squared error of decode(encode(s)) against s (0 where there is nothing to reconstruct)."""
+        """Mean squared error of decode(encode(x)) against x, x the encoder's input (``inputs``; 0
+        where there is nothing to reconstruct)."""
         if self.autoencoder is None or self.agent.ae_paper_features:
             return jnp.zeros(())
         return jnp.mean((self.autoencoder.apply(ae_params, obs) - obs) ** 2)
@@ -65,8 +86,12 @@ class Representation:
         per_state = None if self.agent.attention_shared_pairs else batch_size
         return attention.sample_pairs(buffer, key, self.agent.attention_pairs, per_state)
 
-    def features(self, ae_params: Params, critic_params: Params, obs: jax.Array, pairs, networks: SD3Networks):
-        """phi(s'') for obs [B, O]; ``critic_params`` are all critics (stacked), ``pairs`` from ``sample_pairs``."""
+    def inputs(
+        self, ae_params: Params, critic_params: Params, obs: jax.Array, pairs, networks: SD3Networks, obs_stats=None
+    ) -> jax.Array:
+        """What the encoder sees for obs [B, O]: the normalised s, or s'' with attention
+        (``critic_params``: all critics, stacked; ``pairs`` from ``sample_pairs``)."""
+        obs = self.normalize(obs_stats, obs)
         if self.attention:
             scorer = member(critic_params, self.agent.attention_critic)
 
@@ -74,12 +99,13 @@ class Representation:
                 return networks.critic.apply(scorer, self.encode(ae_params, states)[:, None, :], actions)
 
             pair_obs, pair_actions = pairs
-            obs = attention.reconstruct(
-                obs,
-                pair_obs,
-                pair_actions,
-                score,
-                self.agent.attention_temperature,
-                self.agent.attention_stop_gradient,
-            ).obs
-        return self.encode(ae_params, obs)
+            pair_obs = self.normalize(obs_stats, pair_obs)
+            temperature = self.agent.attention_temperature
+            obs = attention.reconstruct(obs, pair_obs, pair_actions, score, temperature).obs
+        return obs
+
+    def features(
+        self, ae_params: Params, critic_params: Params, obs: jax.Array, pairs, networks: SD3Networks, obs_stats=None
+    ) -> jax.Array:
+        """phi(inputs(...)): what actor and critic see."""
+        return self.encode(ae_params, self.inputs(ae_params, critic_params, obs, pairs, networks, obs_stats))

@@ -248,6 +248,8 @@ def _train_off_policy(config: Config, run: RunDir, resume_step: int | None, stop
         restored = checkpoints.restore(resume_step, _abstract_items(trainer, with_buffer))
         buffer = restored["buffer"] if with_buffer else trainer.empty_buffer()
         position = Position(**meta["position"])
+        if not with_buffer:  # refill before updating again
+            position.updates_from = position.env_steps + min(trainer.update_start, train_cfg.buffer_capacity)
         run.log(
             f"resumed from checkpoint {resume_step} ({position.env_steps:,} env steps"
             + (", replay buffer restored)" if with_buffer else "; no replay buffer saved: refilled before updating)")

@@ -2,10 +2,12 @@
 
 One chunk is one ``jax.jit`` call: a ``lax.scan`` over ``train.steps_per_chunk`` steps of the
 ``train.num_envs`` batched envs; each step acts (uniform random actions during the first
-``train.warmup_transitions`` transitions, then the policy with Gaussian exploration noise),
-inserts the transitions into the replay buffer and runs ``train.updates_per_step`` learner
-updates (none during warm-up). Seeds are vmapped (``train.num_seeds`` independent runs in one
-program, purejaxrl style); the env batch and the replay buffer are sharded over the local devices.
+``train.warmup_transitions`` transitions unless ``train.warmup_actions`` is ``policy``, then the
+policy with Gaussian exploration noise or parameter noise), adds the new observations to the
+running observation statistics, inserts the transitions into the replay buffer and runs learner
+updates at ``train.replay_ratio`` updates per transition (none during warm-up). Seeds are vmapped
+(``train.num_seeds`` independent runs in one program, purejaxrl style); the env batch and the
+replay buffer are sharded over the local devices.
 Python runs only between chunks: logging, deterministic evaluation, the watchdog.
 """
 
@@ -24,11 +26,11 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-import envs
 from atsd3_jax import param_noise, sharding
 from atsd3_jax import replay_buffer as rb
 from atsd3_jax.config import OFF_POLICY, Config
 from atsd3_jax.learner import LearnerState, make_learner
+from atsd3_jax.residual import policy_env
 from atsd3_jax.watchdog import Watchdog
 from envs.mjx_env import State
 from envs.wrappers import VmapWrapper, wrap_for_training
@@ -54,7 +56,7 @@ class Trainer:
         agent, train = config.agent, config.train
         if agent.algorithm not in OFF_POLICY:
             raise ValueError(f"Trainer runs {', '.join(OFF_POLICY)}, not agent.algorithm={agent.algorithm!r}")
-        base_env = envs.load(config.env_name, config=config.env)
+        base_env = policy_env(config)  # the env, or the env under the reflex controller
         self.base_env = base_env
         self.env = wrap_for_training(base_env)
         self.eval_env = VmapWrapper(base_env)
@@ -79,8 +81,8 @@ class Trainer:
         rep = sharding.replicated(self.mesh)
         self._init = jax.jit(jax.vmap(self._init_one), out_shardings=shardings)
         self._chunk = jax.jit(
-            jax.vmap(self._chunk_one, in_axes=(0, None)),
-            in_shardings=(shardings, rep),
+            jax.vmap(self._chunk_one, in_axes=(0, None, None)),
+            in_shardings=(shardings, rep, rep),
             out_shardings=(shardings, rep),
             donate_argnums=0,
         )
@@ -149,18 +151,20 @@ class Trainer:
             noise,
         )
 
-    def _chunk_one(self, state: TrainState, env_steps: jax.Array):
+    def _chunk_one(self, state: TrainState, env_steps: jax.Array, updates_from: jax.Array):
         train = self.config.train
         n, low, high = train.num_envs, self.action_low, self.action_high
         empty_learner_metrics = jax.eval_shape(
             lambda ls, b, k: self.learner.update(ls, b, k)[1], state.learner, state.buffer, state.key
         )
 
+        per_update, every = train.update_schedule
+
         def updates(learner_state, buffer, key):
             def one(ls, k):
                 return self.learner.update(ls, buffer, k)
 
-            learner_state, metrics = jax.lax.scan(one, learner_state, jax.random.split(key, train.updates_per_step))
+            learner_state, metrics = jax.lax.scan(one, learner_state, jax.random.split(key, per_update))
             return learner_state, jax.tree.map(jnp.mean, metrics)
 
         def no_updates(learner_state, buffer, key):
@@ -177,19 +181,21 @@ class Trainer:
             if noise is None:
                 explore = self.learner.explore(carry.learner, obs, k_act, pairs)
             else:
-                noise = self._adapt_noise(carry.learner, noise, obs, pairs, seen // n, jax.random.fold_in(k_act, 1))
                 explore = self.learner.perturbed_policy(carry.learner, noise.env_actor_params, obs, pairs)
             uniform = jax.random.uniform(k_random, explore.shape, minval=low, maxval=high)
-            action = jnp.where(seen < train.warmup_transitions, uniform, explore)
+            warming_up = (seen < train.warmup_transitions) & (train.warmup_actions == "uniform")
+            action = jnp.where(warming_up, uniform, explore)
             nxt = self.env.step(carry.env_state, action)
             terminal = nxt.done * (1.0 - nxt.info["truncation"])
             transition = rb.Transition(obs, action, nxt.reward, 1.0 - terminal, nxt.info["last_obs"])
             buffer = rb.add(carry.buffer, transition)
-            # a run resumed without its buffer refills it before updating again
-            refilled = buffer.size >= min(self.update_start, train.buffer_capacity)
-            do_update = (seen + n >= self.update_start) & refilled & (train.updates_per_step > 0)
+            learner_state = self.learner.update_stats(carry.learner, obs)
+            # after the warm-up (and after a refill of a run resumed without its buffer: updates_from);
+            # the same for every seed, so the cond stays a branch under the seeds' vmap
+            due = (per_update > 0) & ((seen // n) % every == every - 1)
+            do_update = (seen + n >= jnp.maximum(self.update_start, updates_from)) & due
             learner_state, learner_metrics = jax.lax.cond(
-                do_update, updates, no_updates, carry.learner, buffer, k_update
+                do_update, updates, no_updates, learner_state, buffer, k_update
             )
             done = nxt.info["episode_done"]
             log = {
@@ -201,7 +207,8 @@ class Trainer:
                 **{k: jnp.mean(v) for k, v in nxt.metrics.items()},
                 **learner_metrics,
             }
-            if noise is not None:
+            if noise is not None:  # adapted after the insert, for the next step (as the pairs below)
+                noise = self._adapt_noise(learner_state, buffer, noise, seen // n + 1, jax.random.fold_in(k_act, 1))
                 log["param_noise/sigma"] = noise.sigma
                 log["param_noise/distance"] = noise.distance
             next_pairs = self.learner.representation.sample_pairs(buffer, k_pairs, n)
@@ -218,29 +225,35 @@ class Trainer:
             "episodes": jnp.sum(logs["episodes"]),
             "episode_return_mean": jnp.sum(logs["return_sum"]) / jnp.maximum(jnp.sum(logs["episodes"]), 1),
             "episode_length_mean": jnp.sum(logs["length_sum"]) / jnp.maximum(jnp.sum(logs["episodes"]), 1),
-            "updates": updated * train.updates_per_step,
+            "updates": updated * per_update,
             "unstable_resets": jnp.sum(logs["unstable_resets"]) * n,
         }
         for k, v in logs.items():
             if k.startswith("learner/"):
                 metrics[k] = jnp.sum(v * logs["updated"]) / jnp.maximum(updated, 1)
-            elif k.startswith(("reward", "param_noise")):
+            elif k.startswith(("reward", "param_noise", "residual")):
                 metrics[k] = jnp.mean(v)
         metrics["buffer_size"] = state.buffer.size
         return state, metrics
 
-    def _adapt_noise(self, learner_state, noise, obs, pairs, step_index, key):
-        """Every ``param_noise_interval`` env steps: measure the action distance between the clean
-        and the perturbed actors on the current states, adapt sigma, draw fresh perturbations."""
+    def _adapt_noise(self, learner_state, buffer, noise, step_index, key):
+        """Every ``param_noise_interval`` env steps: ``param_noise.adapt`` on a minibatch of states
+        from the replay buffer (with their own attention pairs). Called after the step's insert:
+        a gather from the buffer before it would make XLA copy the buffer."""
         agent = self.config.agent
 
         def adapt(noise):
-            clean = self.learner.policy(learner_state, obs, pairs)
-            perturbed = self.learner.perturbed_policy(learner_state, noise.env_actor_params, obs, pairs)
-            distance = param_noise.action_distance(clean, perturbed)
-            sigma = param_noise.adapt_sigma(noise.sigma, distance, agent.param_noise_delta, agent.param_noise_alpha)
-            fresh = param_noise.redraw(learner_state.actor_params, key, self.config.train.num_envs, sigma)
-            return param_noise.ParamNoiseState(sigma, fresh, distance)
+            k_states, k_pairs, k_adapt = jax.random.split(key, 3)
+            states = rb.sample(buffer, k_states, agent.batch_size).obs
+            pairs = self.learner.representation.sample_pairs(buffer, k_pairs, agent.batch_size)
+
+            def distance_of(perturbed):
+                return self.learner.perturbation_distance(learner_state, perturbed, states, pairs)
+
+            return param_noise.adapt(
+                noise, learner_state.actor_params, distance_of, k_adapt, self.config.train.num_envs,
+                agent.param_noise_delta, agent.param_noise_alpha,
+            )  # fmt: skip
 
         due = (step_index > 0) & (step_index % agent.param_noise_interval == 0)
         return jax.lax.cond(due, adapt, lambda noise: noise, noise)
@@ -274,13 +287,15 @@ class Trainer:
         """The initial state of every seed (placed on the mesh)."""
         return self._init(self.seed_keys())
 
-    def chunk(self, state: TrainState, env_steps: int) -> tuple[TrainState, dict[str, jax.Array]]:
-        """One compiled chunk from ``env_steps`` transitions per seed; consumes ``state`` (donated)."""
+    def chunk(self, state: TrainState, env_steps: int, updates_from: int = 0) -> tuple[TrainState, dict]:
+        """One compiled chunk from ``env_steps`` transitions per seed; consumes ``state`` (donated).
+        No updates before ``updates_from`` transitions (nor during the warm-up)."""
+        args = (np.int32(env_steps), np.int32(updates_from))
         if self._compiled_chunk is None:
             start = time.perf_counter()
-            self._compiled_chunk = self._chunk.lower(state, np.int32(env_steps)).compile()
+            self._compiled_chunk = self._chunk.lower(state, *args).compile()
             self.compile_s = time.perf_counter() - start
-        return self._compiled_chunk(state, np.int32(env_steps))
+        return self._compiled_chunk(state, *args)
 
     def evaluate(self, state: TrainState) -> dict[str, np.ndarray]:
         """Deterministic evaluation of every seed's policy on fixed episodes (the same each call)."""
@@ -301,6 +316,7 @@ class Position:
     chunk: int = 0
     env_steps: int = 0  # transitions per seed so far
     episodes_total: float = 0.0  # finished episodes, mean over seeds
+    updates_from: int = 0  # no updates before this many transitions (a resume without the buffer refills it)
     wall_s: float = 0.0  # training wall time before this process (resumed runs)
 
 
@@ -311,6 +327,7 @@ class TrainResult:
     trainer: Trainer | None = None
     position: Position = field(default_factory=Position)
     stopped: bool = False  # ended early by ``after_chunk`` (a signal)
+    budget_reached: bool = False  # ended early by ``train.time_budget_s``
 
 
 def _summary(metrics: dict[str, np.ndarray]) -> dict[str, Any]:
@@ -345,6 +362,20 @@ def format_progress(record: dict[str, Any]) -> str:
     return " | ".join(parts)
 
 
+def describe_updates(config: Config) -> str:
+    """The replay ratio as the run applies it, and the updates it gives over the run."""
+    t = config.train
+    per_update, every = t.update_schedule
+    start = max(t.warmup_transitions, config.agent.batch_size)
+    steps = max(0, num_chunks(config) * t.steps_per_chunk - math.ceil(start / t.num_envs))
+    total = per_update * (steps // every)
+    schedule = f"{per_update} per batched step" if every == 1 else f"1 every {every} batched steps"
+    return (
+        f"replay ratio: {t.replay_ratio:g} updates per transition ({schedule} of {t.num_envs} envs); "
+        f"about {total:,} updates per seed over the run, none in the first {start:,} transitions"
+    )
+
+
 def num_chunks(config: Config) -> int:
     """Chunks a run of ``train.total_env_steps`` takes (the last one may go past it)."""
     return math.ceil(config.train.total_env_steps / config.train.transitions_per_chunk)
@@ -375,6 +406,7 @@ def train(
         f"obs in {train_cfg.buffer_obs_dtype}: {gib:.2f} GiB"
     )
     _check_host_memory(trainer.buffer_bytes())
+    log(describe_updates(config))
     start_time = time.perf_counter()
     watchdog = Watchdog(train_cfg.watchdog_s).start()
     result = TrainResult(None, [], trainer)
@@ -395,7 +427,7 @@ def train(
                     f" x {train_cfg.num_seeds} seeds) ..."
                 )
             chunk_start = time.perf_counter()
-            state, metrics = trainer.chunk(state, position.env_steps)
+            state, metrics = trainer.chunk(state, position.env_steps, position.updates_from)
             if i == first:
                 log(f"compiled in {trainer.compile_s:.1f} s")
             metrics = jax.device_get(metrics)
@@ -408,7 +440,9 @@ def train(
             record["episodes_total"] = position.episodes_total
             record["chunk_s"] = chunk_s
             record["sps"] = per_chunk * train_cfg.num_seeds / max(chunk_s, 1e-9)
-            last = i + 1 == total_chunks
+            elapsed = position.wall_s + time.perf_counter() - start_time
+            over_budget = train_cfg.time_budget_s > 0 and elapsed >= train_cfg.time_budget_s
+            last = i + 1 == total_chunks or over_budget
             every = train_cfg.eval_every_chunks
             if train_cfg.eval_envs and (last or (every and (i + 1) % every == 0)):
                 watchdog.beat(f"evaluating after chunk {i + 1}")
@@ -425,6 +459,13 @@ def train(
                 if after_chunk(trainer, state, record, position, last):
                     result.stopped = True
                     break
+            if over_budget:
+                log(
+                    f"time budget of {train_cfg.time_budget_s:,.0f} s reached after {position.env_steps:,} env steps; "
+                    "raise train.time_budget_s (and train.total_env_steps) on --resume to continue"
+                )
+                result.budget_reached = True
+                break
         result.state, result.position = state, position
     finally:
         watchdog.stop()

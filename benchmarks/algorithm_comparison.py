@@ -34,6 +34,7 @@ def common_overrides(budget: int) -> list[str]:
     return [
         "train.num_envs=32",
         "train.steps_per_chunk=50",
+        "train.replay_ratio=0.03125",
         f"train.total_env_steps={budget}",
         f"train.buffer_capacity={max(budget, 1600)}",
         "train.eval_every_chunks=10",

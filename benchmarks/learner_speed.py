@@ -168,7 +168,8 @@ def _chunk(overrides: list[str]) -> dict:
     from atsd3_jax.config import make_config
     from atsd3_jax.train import Trainer
 
-    values = {"train.num_envs": 32, "train.steps_per_chunk": 50, "train.warmup_transitions": 0}
+    values = {"train.num_envs": 32, "train.steps_per_chunk": 50, "train.replay_ratio": 1 / 32,
+              "train.warmup_transitions": 0}  # fmt: skip
     values.update({k: yaml.safe_load(v) for k, v in (o.split("=", 1) for o in overrides)})
     config = make_config(values)
     trainer = Trainer(config)

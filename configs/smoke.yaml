@@ -13,6 +13,7 @@ agent:
 train:
   num_envs: 4
   steps_per_chunk: 10
+  replay_ratio: 0.25  # 1 update per batched step of the 4 envs
   total_env_steps: 160
   warmup_transitions: 40
   buffer_capacity: 2000

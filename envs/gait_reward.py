@@ -5,6 +5,10 @@ joint weights, where at the current gait phase q_d is the normative mean angle a
 - F = exp(-d^2 / (2 sigma^2)) / (sigma sqrt(2 pi)), d = |q - q_d| (degrees): maximal at q_d;
 - G = -max(0, q - (q_d + sigma)) - max(0, (q_d - sigma) - q): 0 inside the +/-1 SD band, minus
   the excess in degrees outside it.
+The penalty part P = sum w_joint w_G G is unbounded below, while F >= 0 is at most ~0.09 per step
+(both legs, joint weights 0.125): far from the band P outweighs any per-step alive bonus, so that
+living longer costs reward. ``gait_reward(..., g_max=...)`` bounds it (``bounded_penalty``):
+P_b = -g_max tanh(-P / g_max), the paper's linear P for small deviations, never below -g_max.
 Angles use the clinical signs of the data (flexion, adduction, knee flexion, dorsiflexion +).
 The phase of each leg runs from its heel strike (rising edge of vertical GRF, 0 %) over the
 duration of that leg's last stride; an open-loop clock is the alternative.
@@ -137,8 +141,25 @@ def gait_terms(angle, mean, sd):
     return f, g
 
 
-def gait_reward(angle, mean, sd, joint_weights, w_f: float, w_g: float):
-    """R_g of one step: sum over legs and joints of w_joint (w_F F + w_G G); also F and G parts."""
+def bounded_penalty(penalty, bound: float):
+    """A penalty (<= 0) bounded to (-bound, 0]: -bound tanh(-penalty / bound).
+
+    Strictly increasing in ``penalty``, so it ranks states as the unbounded one does; equal to it
+    to first order (1.3 % smaller at |penalty| = 0.2 bound, 3 % at 0.3 bound, 24 % at the bound)
+    and smooth, where a clip would drop every difference beyond the bound.
+    """
+    return -bound * jnp.tanh(-penalty / bound)
+
+
+def gait_reward(angle, mean, sd, joint_weights, w_f: float, w_g: float, g_max: float | None = None):
+    """R_g of one step: sum over legs and joints of w_joint (w_F F + w_G G); also F and G parts.
+
+    With ``g_max`` the G part (summed over legs and joints) is ``bounded_penalty(G part, g_max)``;
+    None gives the paper's linear form.
+    """
     f, g = gait_terms(angle, mean, sd)
     w = jnp.asarray(joint_weights)[None, :]
-    return jnp.sum(w * (w_f * f + w_g * g)), jnp.sum(w * w_f * f), jnp.sum(w * w_g * g)
+    f_part, g_part = jnp.sum(w * w_f * f), jnp.sum(w * w_g * g)
+    if g_max is not None:
+        g_part = bounded_penalty(g_part, g_max)
+    return f_part + g_part, f_part, g_part

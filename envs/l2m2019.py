@@ -10,7 +10,8 @@ HAB, HAD, HFL, GLU, HAM, RF, VAS, BFSH, GAS, SOL, TA, held for the 0.01 s contro
 Reward J = R_b + R_g. R_b (L2M2019's): 0.1 alive per step; at each new footstep 10 dT - w_vel |sum (v_pelvis -
 v_tgt) dt| - sum a^2 dt; +500 per reached target at difficulty 3; L2M2019's bonus at the time
 limit. As in L2M2019, footstep and target events reach the reward one step late. R_g: the
-paper's gait reward against the Schwartz 2008 curves (``envs.gait_reward``). Every term is
+paper's gait reward against the Schwartz 2008 curves (``envs.gait_reward``), its out-of-band
+penalty G bounded by ``gait_G_max`` < the alive bonus, so alive + R_g > 0 on every step. Every term is
 logged in ``metrics`` as ``reward/<term>``. Termination: pelvis below 0.6 m; truncation at the step
 limit (1000 steps at difficulty 0-2, 2500 at 3), reported in ``info["truncation"]``.
 
@@ -106,10 +107,16 @@ class L2M2019Config:
     velocity_weight: float = -1.0  # < 0: L2M2019's (1 at difficulty 0-2, 3 at 3); 0 turns it off
     target_bonus: float = 500.0  # per reached target, difficulty 3 only
     time_limit_bonus: bool = True  # L2M2019's reward at the step limit (see module docstring)
-    # R_g, the paper's gait reward (envs.gait_reward). Joint weights sum to 1 over a leg, so the
-    # best possible F part is ~0.1-0.2 per step (the normative SDs are 3-7 deg), the size of
-    # L2M2019's alive reward; w_G = 0.005 makes 20 deg outside the band on every joint cost ~0.2
-    # per step, the size of the footstep reward rate (10 per second of stepping).
+    # R_g, the paper's gait reward (envs.gait_reward). Joint weights 0.125 on 4 joints x 2 legs (1 in
+    # all). The F part is at most 0.079-0.091 per step (every angle on its curve; normative SDs 2.8-9.5
+    # deg). The paper's linear G part costs w_G x 0.125 = 0.000625 per degree outside the band per
+    # joint: 0.05 at 10 deg on all 8 joints, 0.1 (the alive reward) at 20. Measured (default config,
+    # until the fall at step 85-112), per step: standing at 0.05 excitation F 0.026, linear G -0.083
+    # (-0.034..-0.153); random excitations F 0.018, G -0.126 (to -0.20). alive + R_g went below 0
+    # (standing from step 71; random play returned -1.0..+0.3), so surviving longer cost reward.
+    # gait_G_max bounds the G part: -gait_G_max tanh(-w_G G / gait_G_max) (gait_reward.bounded_penalty;
+    # the paper's linear G to within 3 % up to 0.3 gait_G_max, strictly monotone), so every alive step
+    # earns alive_reward + R_g > 0.1 - 0.05. Then: G -0.043 standing, -0.049 random (return 6.0-7.4).
     gait_reward: bool = True
     gait_speed: str = "free"  # Schwartz 2008 speed group: very_slow, slow, free, fast, very_fast
     gait_phase: str = "contact"  # "contact": from each leg's heel strikes; "clock": open loop
@@ -121,6 +128,7 @@ class L2M2019Config:
     w_ankle: float = 0.125  # ... of the ankle angle
     w_F: float = 1.0  # weight of the in-band part F of R_g
     w_G: float = 0.005  # weight of the out-of-band penalty G of R_g (per degree)
+    gait_G_max: float = 0.05  # bound of the G part per step (both legs, all joints), 0 < it < alive_reward
     # start each episode in the normative pose and joint rates at a random phase (left leg half a cycle
     # on, stride time gait_default_stride), pelvis moving forward at the gait_speed group's walking speed
     reset_from_gait: bool = False
@@ -168,6 +176,11 @@ def validate_config(c) -> None:
             raise ValueError(f"gait_speed must be one of {', '.join(gait_reward.SPEED_GROUPS)}, got {c.gait_speed!r}")
         if c.gait_phase not in ("contact", "clock"):
             raise ValueError(f"gait_phase must be 'contact' or 'clock', got {c.gait_phase!r}")
+        if c.gait_reward and not 0.0 < c.gait_G_max < c.alive_reward:
+            raise ValueError(
+                f"gait_G_max must be > 0 and < alive_reward ({c.alive_reward}) so that an alive step"
+                f" earns > 0, got {c.gait_G_max}"
+            )
         if c.impl != "jax":
             raise ValueError(f"impl {c.impl!r} is not supported by the leg's force laws (only 'jax')")
         if c.model not in MODELS:
@@ -333,7 +346,7 @@ class L2M2019Env(MjxEnv):
             mean, sd = gait_reward.desired(self._normative, phase_pct)
             angles = gait_reward.clinical_angles_deg(q, ci)
             _, terms["gait_F"], terms["gait_G"] = gait_reward.gait_reward(
-                angles, mean, sd, self._joint_weights, c.w_F, c.w_G
+                angles, mean, sd, self._joint_weights, c.w_F, c.w_G, c.gait_G_max
             )
         else:
             terms["gait_F"] = terms["gait_G"] = jnp.zeros(())

@@ -116,6 +116,42 @@ def _zero_non_finite(x):
 _EPISODE_KEYS = ("episode_return", "episode_length", "last_obs", "episode_done", "finished_return", "finished_length")
 
 
+class ActionRepeatWrapper(Wrapper):
+    """Frame skip: each action is held for ``repeat`` control steps of the env (the L2M2019
+    winners used 4). Rewards add up (each ``reward/<term>`` metric too); the step ends early,
+    holding its state, once the env is done; ``dt`` and ``episode_steps`` are those of the
+    repeated step."""
+
+    def __init__(self, env: MjxEnv, repeat: int):
+        super().__init__(env)
+        if repeat < 1:
+            raise ValueError(f"action repeat must be >= 1, got {repeat}")
+        self.repeat = int(repeat)
+
+    @property
+    def dt(self):
+        return self.env.dt * self.repeat
+
+    @property
+    def episode_steps(self) -> int:
+        return -(-self.env.episode_steps // self.repeat)
+
+    def step(self, state: State, action):
+        def one(carry, _):
+            state, reward, terms, done = carry
+            nxt = self.env.step(state, action)
+            live = done == 0
+            reward = reward + jnp.where(live, nxt.reward, 0.0)
+            terms = {k: v + jnp.where(live, nxt.metrics[k], 0.0) for k, v in terms.items()}
+            nxt = jax.tree.map(lambda new, old: jnp.where(live, new, old), nxt, state)
+            return (nxt, reward, terms, jnp.maximum(done, nxt.done)), None
+
+        terms = {k: jnp.zeros_like(v) for k, v in state.metrics.items() if k.startswith("reward/")}
+        init = (state, jnp.zeros_like(state.reward), terms, jnp.zeros_like(state.done))
+        (nxt, reward, terms, done), _ = jax.lax.scan(one, init, None, length=self.repeat)
+        return nxt.replace(reward=reward, done=done, metrics={**nxt.metrics, **terms})
+
+
 class VmapWrapper(Wrapper):
     """Batch over the leading axis: ``reset(keys [B, 2])``, ``step(states, actions [B, A])``."""
 

@@ -19,7 +19,7 @@ from atsd3_jax.train import train  # noqa: E402
 
 OVERRIDES = {
     "env_name": "pendulum", "agent.actor_hidden": [32, 32], "agent.critic_hidden": [32, 32], "agent.batch_size": 32,
-    "agent.num_noise_samples": 8, "train.num_envs": 4, "train.steps_per_chunk": 25, "train.updates_per_step": 2,
+    "agent.num_noise_samples": 8, "train.num_envs": 4, "train.steps_per_chunk": 25, "train.replay_ratio": 0.5,
     "train.warmup_transitions": 100, "train.buffer_capacity": 1000, "train.total_env_steps": 300, "train.eval_envs": 0,
     "train.num_seeds": 2,
 }  # fmt: skip

@@ -7,7 +7,7 @@ import optax
 import pytest
 
 from atsd3_jax import replay_buffer as rb
-from atsd3_jax.config import AgentConfig
+from atsd3_jax.config import AgentConfig, make_config
 from atsd3_jax.learner import make_learner
 from atsd3_jax.representation import Representation
 
@@ -58,10 +58,14 @@ def test_reconstruction_loss_falls_on_a_fixed_batch(buffer):
 
 
 def _ae_step_on_reconstruction_only(learner, state, buffer, key):
-    """What the autoencoder becomes if only its reconstruction loss trains it (TD3: one group)."""
-    batch_key = jax.random.split(key, 3)[0]
-    obs = rb.sample(buffer, batch_key, learner.agent.batch_size).obs
-    grads = jax.grad(learner.representation.reconstruction_loss)(state.ae_params, obs)
+    """What the autoencoder becomes if only its reconstruction loss trains it (TD3: one group): it
+    reconstructs what it encodes, the normalised s'' of the minibatch, not the raw s."""
+    batch_key, _, pair_key = jax.random.split(key, 3)
+    rep, size = learner.representation, learner.agent.batch_size
+    obs = rb.sample(buffer, batch_key, size).obs
+    pairs = rep.sample_pairs(buffer, pair_key, size)
+    inputs = rep.inputs(state.ae_params, state.critic_params, obs, pairs, learner.networks, state.obs_stats)
+    grads = jax.grad(rep.reconstruction_loss)(state.ae_params, inputs)
     updates, _ = learner.ae_optimizer.update(grads, state.ae_opt_state, state.ae_params)
     return optax.apply_updates(state.ae_params, updates)
 
@@ -80,6 +84,59 @@ def test_actor_gradient_never_reaches_the_encoder_and_the_critic_only_when_asked
         for a, b in zip(jax.tree.leaves(new.ae_params), jax.tree.leaves(expected), strict=True)
     )
     assert same == (not critic_gradient)  # the actor's gradient is never in it; the critic's only if asked
+
+
+def test_the_autoencoder_reconstructs_the_normalised_reconstructed_state(buffer):
+    """It is trained on what it is applied to: with attention s'' (about 2x the scale of s), not s."""
+    agent = _agent(algorithm="td3", autoencoder=True, attention=True, ae_critic_gradient=False)
+    learner = make_learner(OBS, ACT, agent, 0.0, 1.0)
+    state = learner.init(jax.random.PRNGKey(2))
+    stats = learner.representation.update_stats(state.obs_stats, buffer.data.obs)
+    state = state.replace(obs_stats=stats)
+    new, _ = jax.jit(learner.update)(state, buffer, jax.random.PRNGKey(3))
+    expected = _ae_step_on_reconstruction_only(learner, state, buffer, jax.random.PRNGKey(3))
+    for a, b in zip(jax.tree.leaves(new.ae_params), jax.tree.leaves(expected), strict=True):
+        np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-5, atol=1e-7)
+    raw_target = jax.grad(learner.representation.reconstruction_loss)(
+        state.ae_params, rb.sample(buffer, jax.random.split(jax.random.PRNGKey(3), 3)[0], 32).obs
+    )
+    updates, _ = learner.ae_optimizer.update(raw_target, state.ae_opt_state, state.ae_params)
+    raw = optax.apply_updates(state.ae_params, updates)
+    assert not all(np.allclose(a, b) for a, b in zip(jax.tree.leaves(new.ae_params), jax.tree.leaves(raw), strict=True))
+
+
+def test_attention_scores_never_train_the_scoring_critic(buffer):
+    """The features' gradient w.r.t. the critics is 0: the scores' gradient is stopped (SPEC.md)."""
+    agent = _agent(algorithm="sd3", attention=True, autoencoder=True)
+    learner = make_learner(OBS, ACT, agent, 0.0, 1.0)
+    state = learner.init(jax.random.PRNGKey(2))
+    rep, obs = learner.representation, buffer.data.obs[:16]
+    pairs = rep.sample_pairs(buffer, jax.random.PRNGKey(4), 16)
+
+    def total(critic_params):
+        return jnp.sum(rep.features(state.ae_params, critic_params, obs, pairs, learner.networks, state.obs_stats))
+
+    grads = jax.grad(total)(state.critic_params)
+    assert all(float(jnp.max(jnp.abs(g))) == 0.0 for g in jax.tree.leaves(grads))
+    with pytest.raises(KeyError, match=r"unknown config key .agent\.attention_stop_gradient"):  # the option is gone
+        make_config({"agent.attention_stop_gradient": False})
+
+
+def test_observations_are_normalised_by_running_statistics(buffer):
+    agent = _agent(algorithm="td3")
+    learner = make_learner(OBS, ACT, agent, 0.0, 1.0)
+    state = learner.init(jax.random.PRNGKey(2))
+    obs = 5.0 + 3.0 * buffer.data.obs
+    state = learner.update_stats(state, obs)
+    np.testing.assert_allclose(np.asarray(state.obs_stats.mean), np.asarray(obs.mean(0)), rtol=1e-5)
+    np.testing.assert_allclose(np.asarray(state.obs_stats.std), np.asarray(obs.std(0)), rtol=1e-4)
+    features = np.asarray(learner.features(state, obs))
+    np.testing.assert_allclose(features.mean(0), 0.0, atol=1e-5)
+    np.testing.assert_allclose(features.std(0), 1.0, rtol=1e-4)
+    off = make_learner(OBS, ACT, _agent(algorithm="td3", normalize_observations=False), 0.0, 1.0)
+    off_state = off.init(jax.random.PRNGKey(2))
+    assert off_state.obs_stats is None and off.update_stats(off_state, obs).obs_stats is None
+    np.testing.assert_array_equal(np.asarray(off.features(off_state, obs)), np.asarray(obs))
 
 
 def test_paper_features_train_through_the_actor(buffer):

@@ -25,12 +25,19 @@ LEG_JOINTS = {"r": slice(9 + 3, 9 + 7), "l": slice(53 + 3, 53 + 7)}  # hip_abd, 
 
 @pytest.fixture(scope="module")
 def env():
-    return envs.load("l2m2019", {"time_limit": 40})
+    """The default config (1000-step limit: no time-limit bonus in the tests' rollouts)."""
+    return envs.load("l2m2019")
 
 
 @pytest.fixture(scope="module")
 def reset_state(env):
     return jax.jit(env.reset)(jax.random.PRNGKey(0))
+
+
+@pytest.fixture(scope="module")
+def step(env):
+    """``env.step`` compiled once for the module."""
+    return jax.jit(env.step)
 
 
 @pytest.fixture(scope="module")
@@ -211,9 +218,35 @@ def test_reset_and_step_states_have_one_structure(overrides):
     assert sorted(terms) == sorted(f"reward/{t}" for t in envs.l2m2019.L2M2019Env.reward_terms)
 
 
+def test_gait_g_max_is_checked():
+    from envs.l2m2019 import validate_config
+
+    for bad in ({"gait_G_max": 0.0}, {"gait_G_max": -0.05}, {"gait_G_max": 0.1}, {"alive_reward": 0.04}):
+        with pytest.raises(ValueError, match="gait_G_max"):
+            envs.load("l2m2019", bad)
+    validate_config(L2M2019Config(gait_G_max=0.09))
+    validate_config(L2M2019Config(gait_reward=False, gait_G_max=0.0))  # unused without R_g
+
+
 @pytest.mark.slow
-def test_reward_is_the_sum_of_its_terms(env, reset_state):
-    state = jax.jit(env.step)(reset_state, jnp.full(22, 0.2))
+def test_standing_alive_scores_more_than_zero_every_step(env, reset_state, step):
+    """Standing from the default reset at a constant 0.05 excitation: the contact clock runs into
+    the swing part of the curves (knee flexion ~60 deg) at ~0.7 s, where the paper's linear G part
+    (-0.11..-0.15) had outweighed alive + F (steps 71-85 scored -0.04..0); bounded by gait_G_max,
+    every alive step scores > 0."""
+    c = env.config
+    state = reset_state
+    for t in range(85):
+        state = step(state, jnp.full(22, 0.05))
+        assert float(state.done) == 0.0 and float(state.metrics["pelvis_height"]) > c.termination_height + 0.2
+        assert float(state.reward) > 0.0, (t, {k: float(v) for k, v in state.metrics.items() if "reward/" in k})
+        assert float(state.metrics["reward/gait_G"]) >= np.float32(-c.gait_G_max)
+    assert float(state.metrics["reward/gait_G"]) < -0.02  # the penalty is still on
+
+
+@pytest.mark.slow
+def test_reward_is_the_sum_of_its_terms(reset_state, step):
+    state = step(reset_state, jnp.full(22, 0.2))
     total = sum(float(v) for k, v in state.metrics.items() if k.startswith("reward/"))
     assert float(state.reward) == pytest.approx(total, rel=1e-5, abs=1e-6)
     assert float(state.metrics["reward/gait_F"]) > 0 and float(state.metrics["reward/alive"]) == pytest.approx(0.1)
@@ -221,12 +254,11 @@ def test_reward_is_the_sum_of_its_terms(env, reset_state):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("pattern", ["rest005", "extensors_both", "sine"])
-def test_body_observation_follows_opensim(env, rollouts, pattern):
+def test_body_observation_follows_opensim(reset_state, step, rollouts, pattern):
     """Replaying OpenSim's excitations, every moving body-observation entry correlates with what
     L2M2019Env observed (a sign or layout error gives a negative correlation)."""
     r = next(r for r in rollouts["rollouts"] if r["pattern"] == pattern)
-    reset, step = jax.jit(env.reset), jax.jit(env.step)
-    state = reset(jax.random.PRNGKey(0))
+    state = reset_state  # reset(PRNGKey(0))
     ours = [np.asarray(state.obs[MAP_SIZE:])]
     for a in r["actions"][:30]:
         state = step(state, jnp.asarray(a, jnp.float32))

@@ -77,3 +77,43 @@ def test_clinical_signs():
     assert angles[0, gr.JOINTS.index("knee_flexion")] == pytest.approx(np.degrees(0.5), rel=1e-5)
     assert angles[1, gr.JOINTS.index("hip_flexion")] == pytest.approx(np.degrees(0.2), rel=1e-5)
     assert angles[0, gr.JOINTS.index("ankle_dorsiflexion")] == pytest.approx(np.degrees(0.1), rel=1e-5)
+
+
+def _default_weights():
+    from envs.l2m2019 import L2M2019Config
+
+    c = L2M2019Config()
+    return c, [c.w_hip_flexion, c.w_hip_adduction, c.w_knee, c.w_ankle]
+
+
+@pytest.mark.parametrize("offset", [90.0, -90.0])
+def test_bounded_g_keeps_an_alive_step_positive_far_outside_the_band(offset):
+    """90 deg off on every joint at every phase: the paper's linear G part (~-0.42 per step) would
+    cancel the alive bonus; the bounded one stays above -gait_G_max, so alive + R_g > 0."""
+    c, weights = _default_weights()
+    norm = gr.load_normative(c.gait_speed)
+    for pct in np.arange(0.0, 100.0, 5.0):
+        mean, sd = gr.desired(norm, jnp.array([pct, (pct + 50.0) % 100.0]))
+        angle = mean + offset
+        total, f_part, g_part = gr.gait_reward(angle, mean, sd, weights, c.w_F, c.w_G, c.gait_G_max)
+        _, _, linear = gr.gait_reward(angle, mean, sd, weights, c.w_F, c.w_G)
+        assert float(linear) < -c.alive_reward  # what the unbounded form gives
+        assert np.float32(-c.gait_G_max) <= g_part < 0.0  # float32, as the env computes it
+        assert float(f_part) >= 0.0 and float(total) == pytest.approx(float(f_part + g_part))
+        assert c.alive_reward + float(total) > 0.0
+
+
+def test_bounded_g_is_the_papers_linear_g_for_small_deviations():
+    c, weights = _default_weights()
+    mean, sd = jnp.full((2, 4), 20.0), jnp.full((2, 4), 5.0)
+    previous = 0.0
+    for excess in (0.5, 1.0, 2.0, 3.0):  # degrees outside the band on every joint
+        angle = mean + sd + excess
+        _, _, bounded = gr.gait_reward(angle, mean, sd, weights, c.w_F, c.w_G, c.gait_G_max)
+        _, _, linear = gr.gait_reward(angle, mean, sd, weights, c.w_F, c.w_G)
+        assert float(linear) == pytest.approx(-c.w_G * sum(weights) * 2 * excess)
+        assert float(bounded) == pytest.approx(float(linear), rel=0.03)  # within 3 % of Eqs. 17-20
+        assert float(bounded) < previous  # strictly monotone: a larger deviation still costs more
+        previous = float(bounded)
+    assert float(gr.bounded_penalty(jnp.asarray(0.0), 0.05)) == 0.0
+    assert float(gr.bounded_penalty(jnp.asarray(-1e3), 0.05)) == pytest.approx(-0.05)

@@ -57,11 +57,15 @@ def _np_softmax_value(q, beta, log_p=None):
 
 
 @pytest.mark.parametrize(
-    "algorithm, importance_sampling, beta",
-    [("sd3", False, 0.05), ("sd3", True, 0.05), ("sd3", False, 3.0), ("td3", False, 0.05), ("ddpg", False, 0.05)],
-)
-def test_target_matches_numpy(algorithm, importance_sampling, beta):
-    agent = _agent(algorithm=algorithm, importance_sampling=importance_sampling, softmax_beta=beta)
+    "algorithm, importance_sampling, beta, noise_clip",
+    [("sd3", False, 0.05, 0.5), ("sd3", True, 0.05, 0.5), ("sd3", True, 0.05, 0.1), ("sd3", False, 3.0, 0.5),
+     ("td3", False, 0.05, 0.5), ("ddpg", False, 0.05, 0.5)],
+)  # fmt: skip
+def test_target_matches_numpy(algorithm, importance_sampling, beta, noise_clip):
+    """The target against NumPy; importance weights use the density of the noise before its clip
+    (SD3's code: calc_pdf, then clamp), which a clip at half the std makes differ from after it."""
+    agent = _agent(algorithm=algorithm, importance_sampling=importance_sampling, softmax_beta=beta,
+                   noise_clip=noise_clip)  # fmt: skip
     nets = make_networks(OBS, ACT, agent, -1.0, 2.0)
     actor_params, critic_params = nets.init(jax.random.PRNGKey(0))
     batch, key = _batch(jax.random.PRNGKey(1)), jax.random.PRNGKey(2)
@@ -70,9 +74,11 @@ def test_target_matches_numpy(algorithm, importance_sampling, beta):
 
     k = agent.target_samples
     assert k == (11 if algorithm == "sd3" else 1)
-    std = 0.0 if algorithm == "ddpg" else agent.policy_noise
+    unit = 1.5  # noise sizes are fractions of the half action range (-1, 2): SD3's code
+    std = 0.0 if algorithm == "ddpg" else agent.policy_noise * unit
     normal = np.asarray(jax.random.normal(key, (B, k, ACT)), np.float64)
-    noise = np.clip(std * normal, -agent.noise_clip, agent.noise_clip)
+    raw_noise = std * normal
+    noise = np.clip(raw_noise, -agent.noise_clip * unit, agent.noise_clip * unit)
     b = jax.tree.map(lambda x: np.asarray(x, np.float64), batch)
     a = _np_actor(actor0, b.next_obs, -1.0, 2.0)
     actions = np.clip(a[:, None, :] + noise, -1.0, 2.0)
@@ -83,11 +89,42 @@ def test_target_matches_numpy(algorithm, importance_sampling, beta):
     q = np.min(qs, axis=0)
     log_p = None
     if importance_sampling:
-        log_p = (-0.5 * (noise / std) ** 2 - np.log(std) - 0.5 * np.log(2 * np.pi)).sum(-1)
+        log_p = (-0.5 * (raw_noise / std) ** 2 - np.log(std) - 0.5 * np.log(2 * np.pi)).sum(-1)
     expected = b.reward + agent.gamma * b.discount * _np_softmax_value(q, beta, log_p)
     np.testing.assert_allclose(np.asarray(y), expected, rtol=2e-5, atol=2e-5)
     if algorithm != "sd3":  # one sample: the softmax is that sample's value
         np.testing.assert_allclose(np.asarray(y), b.reward + agent.gamma * b.discount * q[:, 0], rtol=2e-5, atol=2e-5)
+
+
+def test_absolute_noise_scale_uses_action_units():
+    """``agent.noise_scale: absolute``: the target noise std is policy_noise itself, not a fraction
+    of the half range (a clip of 0 then leaves the target actor's action unchanged)."""
+    nets_args = (OBS, ACT)
+    for scale, expected_unit in (("absolute", 1.0), ("range", 1.5)):
+        agent = _agent(algorithm="td3", noise_scale=scale)
+        assert agent.noise_unit(-1.0, 2.0) == expected_unit
+    agent = _agent(algorithm="td3", noise_scale="absolute", noise_clip=0.0)
+    nets = make_networks(*nets_args, agent, -1.0, 2.0)
+    actor_params, critic_params = nets.init(jax.random.PRNGKey(0))
+    batch = _batch(jax.random.PRNGKey(1))
+    y = losses.target_values(member(actor_params, 0), critic_params, batch, jax.random.PRNGKey(2), nets, agent)
+    next_action = nets.actor.apply(member(actor_params, 0), batch.next_obs)
+    q = jnp.min(nets.critics(critic_params, batch.next_obs, next_action), axis=0)
+    np.testing.assert_allclose(np.asarray(y), np.asarray(batch.reward + agent.gamma * batch.discount * q), rtol=1e-5)
+
+
+def test_critic_layer_norm_keeps_the_split_first_layer_exact():
+    critic = Critic(OBS, ACT, (9, 6), layer_norm=True)
+    obs, act = (
+        jax.random.normal(jax.random.PRNGKey(0), (4, OBS)),
+        jax.random.uniform(jax.random.PRNGKey(1), (4, 7, ACT)),
+    )
+    params = critic.init(jax.random.PRNGKey(2), obs, act[:, 0])
+    assert {"input_norm", "trunk"} <= set(params["params"])
+    emb = critic.apply(params, obs, method=Critic.embed)
+    many = critic.apply(params, emb[:, None, :], act, method=Critic.head)
+    direct = jnp.stack([critic.apply(params, obs, act[:, k]) for k in range(7)], axis=1)
+    np.testing.assert_allclose(np.asarray(many), np.asarray(direct), rtol=1e-5, atol=1e-6)
 
 
 def test_critic_embed_and_head_equal_the_concatenated_mlp():
@@ -168,9 +205,10 @@ def test_policy_acts_with_the_actor_its_critic_prefers():
         state = learner.init(jax.random.PRNGKey(seed))
         obs = jax.random.normal(jax.random.PRNGKey(100 + seed), (64, OBS)) * 3
         action = np.asarray(learner.policy(state, obs))
-        actions = np.asarray(nets.actors(state.actor_params, obs))
+        features = learner.features(state, obs)  # obs normalised by the (initial) running statistics
+        actions = np.asarray(nets.actors(state.actor_params, features))
         scores = np.stack(
-            [np.asarray(nets.critic.apply(member(state.critic_params, i), obs, actions[i])) for i in range(2)]
+            [np.asarray(nets.critic.apply(member(state.critic_params, i), features, actions[i])) for i in range(2)]
         )
         expected = np.where((scores[1] > scores[0])[:, None], actions[1], actions[0])
         np.testing.assert_allclose(action, expected, rtol=1e-6)
@@ -185,3 +223,18 @@ def test_agent_config_variants():
     assert (sd3.num_actors, sd3.num_critics, sd3.target_samples, sd3.actor_delay) == (2, 2, 50, 1)
     assert (td3.num_actors, td3.num_critics, td3.target_samples, td3.actor_delay) == (1, 2, 1, 2)
     assert (ddpg.num_actors, ddpg.num_critics, ddpg.target_samples, ddpg.target_noise) == (1, 1, 1, 0.0)
+
+
+def test_residual_penalty_is_td3_bc_shaped():
+    """w > 0: -Q / mean|Q| + w mean((a / scale)^2), the Q scale not differentiated."""
+    agent = _agent(algorithm="td3")
+    nets = make_networks(OBS, ACT, agent, -0.2, 0.2)
+    actor_params, critic_params = nets.init(jax.random.PRNGKey(0))
+    obs = jax.random.normal(jax.random.PRNGKey(1), (B, OBS))
+    actor, critic = member(actor_params, 0), member(critic_params, 0)
+    action = nets.actor.apply(actor, obs)
+    q = nets.critic.apply(critic, obs, action)
+    expected = -np.mean(q) / np.mean(np.abs(q)) + 0.5 * np.mean((np.asarray(action) / 0.2) ** 2)
+    got = losses.actor_loss(actor, critic, obs, nets, action_penalty=0.5, action_scale=0.2)
+    np.testing.assert_allclose(float(got), expected, rtol=1e-5)
+    assert float(losses.actor_loss(actor, critic, obs, nets)) == pytest.approx(-float(np.mean(q)), rel=1e-5)

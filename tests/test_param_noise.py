@@ -47,20 +47,77 @@ def test_per_env_perturbed_actors_act_differently_from_the_clean_policy():
     assert len({tuple(np.round(a, 6)) for a in noisy}) == 4  # each env has its own perturbation
 
 
-def test_sigma_adapts_inside_the_training_loop():
-    """From sigma_0 = 1.55 the perturbed actors stray far beyond delta = 0.001, so every adaptation
-    (each 50 env steps here) divides sigma by 1.05."""
+def _small_learner(**kw):
+    from atsd3_jax.config import AgentConfig
+    from atsd3_jax.learner import make_learner
+
+    agent = AgentConfig(actor_hidden=(32, 32), critic_hidden=(16,), actor_layer_norm=True, param_noise=True, **kw)
+    learner = make_learner(6, 3, agent, 0.0, 1.0)
+    return learner, learner.init(jax.random.PRNGKey(0))
+
+
+def test_sigma_settles_where_the_distance_is_about_delta():
+    """Plappert et al.: a perturbation of the current actors against the current actors. From
+    Table 2's sigma_0 = 1.55 sigma falls while d > delta, then moves up and down around the sigma
+    whose perturbations stray by delta (every adaptation shrank it before: d was measured against
+    perturbations of older parameters)."""
+    from atsd3_jax import param_noise
+
+    delta = 0.01
+    learner, state = _small_learner(param_noise_delta=delta)
+    states = jax.random.normal(jax.random.PRNGKey(1), (256, 6))
+
+    @jax.jit
+    def one(noise, key):
+        def distance_of(perturbed):
+            return learner.perturbation_distance(state, perturbed, states)
+
+        noise = param_noise.adapt(noise, state.actor_params, distance_of, key, 4, delta, 1.05)
+        return noise, (noise.sigma, noise.distance)
+
+    noise = param_noise.init(state.actor_params, jax.random.PRNGKey(2), 4, 1.55)
+    _, (sigma, distance) = jax.lax.scan(one, noise, jax.random.split(jax.random.PRNGKey(3), 400))
+    sigma, distance = np.asarray(sigma), np.asarray(distance)
+    assert distance[0] > 10 * delta  # sigma_0 strays far: it must come down first
+    late_sigma, late_distance = sigma[-150:], distance[-150:]
+    steps = np.sign(np.diff(late_sigma))
+    assert (steps > 0).sum() > 30 and (steps < 0).sum() > 30  # it moves both ways, not only down
+    assert delta / 2 < float(np.exp(np.mean(np.log(late_distance)))) < 2 * delta
+    assert late_sigma.max() / late_sigma.min() < 3  # settled, not drifting
+
+
+def test_the_distance_compares_the_same_actor_the_clean_policy_selects():
+    """SD3 acts with one of two actors per state; a perturbation that flips that choice must not
+    count as distance: with sigma -> 0 the distance goes to 0 even where the actors disagree."""
+    from atsd3_jax.param_noise import perturb
+
+    learner, state = _small_learner()
+    states = jax.random.normal(jax.random.PRNGKey(1), (256, 6))
+    actions = np.asarray(learner.networks.actors(state.actor_params, learner.features(state, states)))
+    assert np.abs(actions[0] - actions[1]).mean() > 0.01  # the two actors act differently
+    tiny = perturb(state.actor_params, jax.random.PRNGKey(4), jnp.asarray(1e-6))
+    assert float(learner.perturbation_distance(state, tiny, states)) < 1e-4
+    larger = perturb(state.actor_params, jax.random.PRNGKey(4), jnp.asarray(0.1))
+    assert float(learner.perturbation_distance(state, larger, states)) > 1e-3
+
+
+def test_sigma_settles_inside_the_training_loop():
+    """In training, adaptations every 2 env steps from sigma_0 = 0.3: sigma comes to where the
+    perturbation of the current actors strays by about delta = 0.05 (and stays there)."""
     from test_train import PENDULUM
 
     from atsd3_jax.config import make_config
     from atsd3_jax.train import train
 
+    delta = 0.05
     overrides = {
-        **PENDULUM, "agent.param_noise": True, "agent.actor_layer_norm": True, "agent.param_noise_interval": 50,
-        "train.total_env_steps": 3200, "train.warmup_transitions": 800, "train.eval_envs": 0, "train.num_seeds": 1,
+        **PENDULUM, "agent.param_noise": True, "agent.actor_layer_norm": True, "agent.param_noise_interval": 2,
+        "agent.param_noise_sigma": 0.3, "agent.param_noise_delta": delta,
+        "train.total_env_steps": 4800, "train.warmup_transitions": 800, "train.eval_envs": 0, "train.num_seeds": 1,
     }  # fmt: skip
     result = train(make_config(overrides), progress=lambda r: None)
-    history = result.history  # 2 chunks of 200 steps: adaptations at steps 50, 100, 150, then 200 ... 350
     final_sigma = float(jax.device_get(result.state.noise.sigma)[0])
-    assert history[0]["param_noise/distance"] > 0.001
-    np.testing.assert_allclose(final_sigma, 1.55 / 1.05**7, rtol=1e-5)
+    final_distance = float(jax.device_get(result.state.noise.distance)[0])
+    assert 0.3 / 1.05**250 < final_sigma < 0.3  # 299 adaptations: came down, but not all the way
+    assert delta / 2.5 < final_distance < 2.5 * delta
+    assert delta / 2 < result.history[-1]["param_noise/distance"] < 2 * delta  # mean over the last chunk

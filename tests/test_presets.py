@@ -3,25 +3,81 @@
 from pathlib import Path
 
 import pytest
+import yaml
 
 from atsd3_jax import load_config
+from atsd3_jax.config import DEFAULT_RUN, differences, flatten, make_config
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+# the paper's six algorithms (Fig. 8), one preset each
+ALGORITHM_PRESETS = ["at_sd3", "sd3_ae", "sd3", "td3", "ddpg", "ppo"]
+# train keys brax PPO has no use for (no replay buffer, no warm-up, no chunks: ppo.num_evals evaluates)
+PPO_UNUSED_TRAIN_KEYS = {
+    "train.replay_ratio",
+    "train.steps_per_chunk",
+    "train.buffer_capacity",
+    "train.eval_every_chunks",
+    "train.warmup_transitions",
+    "train.checkpoint_every_chunks",
+}
 
 
-@pytest.mark.parametrize("name", ["at_sd3", "sd3_ae", "sd3", "td3", "ddpg", "smoke"])
+def _train_differences(config, reference):
+    return {k: v for k, v in differences(config, reference).items() if k.startswith("train.")}
+
+
+@pytest.mark.parametrize("name", ["at_sd3", "at_sd3_paper", "sd3_ae", "sd3", "td3", "ddpg", "smoke"])
 def test_presets_load(name):
     config = load_config(CONFIGS / f"{name}.yaml")
     assert config.env_name == "l2m2019"
-    expected = {"at_sd3": "sd3", "sd3_ae": "sd3", "smoke": "sd3"}.get(name, name)
+    expected = {"at_sd3": "sd3", "at_sd3_paper": "sd3", "sd3_ae": "sd3", "smoke": "sd3"}.get(name, name)
     assert config.agent.algorithm == expected
-    assert config.agent.attention == (name in ("at_sd3", "smoke"))
-    assert config.agent.autoencoder == (name in ("at_sd3", "sd3_ae", "smoke"))
-    assert config.agent.param_noise == config.agent.actor_layer_norm == (name in ("at_sd3", "smoke"))
+    at_sd3 = name in ("at_sd3", "at_sd3_paper", "smoke")
+    assert config.agent.attention == at_sd3
+    assert config.agent.autoencoder == (at_sd3 or name == "sd3_ae")
+    assert config.agent.param_noise == config.agent.actor_layer_norm == at_sd3
+
+
+def test_the_at_sd3_preset_is_the_default_run():
+    """`atsd3 train` and `atsd3 train --config configs/at_sd3.yaml` are the same run."""
+    from atsd3_jax.cli import resolve_config
+
+    preset = CONFIGS / "at_sd3.yaml"
+    assert differences(load_config(preset), make_config(DEFAULT_RUN)) == {}
+    assert differences(resolve_config(preset, {}), resolve_config(None, {})) == {}
+    stated = flatten(yaml.safe_load(preset.read_text()))
+    assert {key: stated.get(key) for key in DEFAULT_RUN} == DEFAULT_RUN  # every key, train sizes included
+
+
+@pytest.mark.parametrize("name", ALGORITHM_PRESETS)
+def test_every_algorithm_preset_uses_the_default_runs_train_sizes(name):
+    config = load_config(CONFIGS / f"{name}.yaml")
+    different = _train_differences(config, make_config(DEFAULT_RUN))
+    if name == "ppo":
+        different = {k: v for k, v in different.items() if k not in PPO_UNUSED_TRAIN_KEYS}
+    assert different == {}
+
+
+def test_the_paper_preset_is_the_default_run_with_table2s_buffer_and_a_longer_run():
+    config = load_config(CONFIGS / "at_sd3_paper.yaml")
+    assert differences(config, make_config(DEFAULT_RUN)) == {
+        "train.buffer_capacity": (5_000_000, 500_000),
+        "train.total_env_steps": (1_000_000, 500_000),
+    }
+
+
+def test_table2_learning_rates():
+    """Table 2: DDPG 0.01; TD3, SD3, SD3_AE, AT_SD3 and PPO 0.0001."""
+    ddpg = load_config(CONFIGS / "ddpg.yaml").agent
+    assert (ddpg.actor_learning_rate, ddpg.critic_learning_rate) == (0.01, 0.01)
+    assert load_config(CONFIGS / "ppo.yaml").ppo.learning_rate == 1e-4
+    for name in ("at_sd3", "at_sd3_paper", "sd3_ae", "sd3", "td3"):
+        agent = load_config(CONFIGS / f"{name}.yaml").agent
+        assert (agent.actor_learning_rate, agent.critic_learning_rate) == (1e-4, 1e-4), name
 
 
 def test_overrides_win_over_the_file_and_defaults_stay_table2():
-    config = load_config(CONFIGS / "at_sd3.yaml", {"agent.batch_size": 64, "env.difficulty": 3})
+    config = load_config(CONFIGS / "at_sd3_paper.yaml", {"agent.batch_size": 64, "env.difficulty": 3})
     assert config.agent.batch_size == 64 and config.env.difficulty == 3
     assert (config.agent.softmax_beta, config.agent.num_noise_samples, config.train.buffer_capacity) == (
         0.05,

@@ -26,7 +26,7 @@ RUN = {
     "env_name": "pendulum", "agent.attention": True, "agent.autoencoder": True, "agent.param_noise": True,
     "agent.actor_layer_norm": True, "agent.param_noise_interval": 10, "agent.actor_hidden": [32, 32],
     "agent.critic_hidden": [32, 32], "agent.batch_size": 32, "agent.num_noise_samples": 8,
-    "train.num_envs": 4, "train.steps_per_chunk": 25, "train.warmup_transitions": 200,
+    "train.num_envs": 4, "train.steps_per_chunk": 25, "train.replay_ratio": 0.25, "train.warmup_transitions": 200,
     "train.buffer_capacity": 2000, "train.total_env_steps": 800, "train.eval_envs": 2,
     "train.eval_every_chunks": 0, "train.checkpoint_every_chunks": 2, "train.keep_checkpoints": 3,
 }  # fmt: skip

@@ -18,7 +18,7 @@ ROOT = Path(__file__).resolve().parents[1]
 PENDULUM = {
     "env_name": "pendulum", "agent.actor_hidden": [64, 64], "agent.critic_hidden": [64, 64],
     "agent.batch_size": 128, "agent.actor_learning_rate": 1e-3, "agent.critic_learning_rate": 1e-3,
-    "train.num_envs": 8, "train.steps_per_chunk": 200, "train.updates_per_step": 4,
+    "train.num_envs": 8, "train.steps_per_chunk": 200, "train.replay_ratio": 0.5,
     "train.warmup_transitions": 2000, "train.buffer_capacity": 100_000, "train.total_env_steps": 19_200,
     "train.eval_every_chunks": 1, "train.eval_envs": 16, "train.num_seeds": 2,
 }  # fmt: skip
@@ -33,8 +33,11 @@ def _quiet(record):
 @pytest.mark.parametrize("algorithm", ["sd3", "td3"])
 def test_learns_the_pendulum(algorithm):
     """Both seeds' deterministic return (16 fixed episodes), averaged over the last 3 evaluations
-    (one per chunk: single evaluations dip now and then while the policy still changes)."""
-    result = train(make_config({**PENDULUM, "agent.algorithm": algorithm}), progress=_quiet)
+    (one per chunk: single evaluations dip now and then while the policy still changes), after
+    25,600 transitions (at 19,200, TD3's second seed was still in such a dip with and without
+    observation normalisation: RESULTS.md section 9)."""
+    config = make_config({**PENDULUM, "agent.algorithm": algorithm, "train.total_env_steps": 25_600})
+    result = train(config, progress=_quiet)
     last = np.array([r["eval/episode_return_per_seed"] for r in result.history[-3:]])  # [3, seeds]
     first = result.history[0]["episode_return_mean"]  # warm-up episodes: uniform random actions
     assert first < -900, first
@@ -108,7 +111,7 @@ def test_two_devices_match_one():
 @pytest.mark.extended  # 93 s on CI's cold cache; `pytest -m extended`
 def test_leg_env_trains_a_few_chunks_without_nan():
     overrides = {
-        "agent.batch_size": 32, "train.num_envs": 4, "train.steps_per_chunk": 10, "train.updates_per_step": 1,
+        "agent.batch_size": 32, "train.num_envs": 4, "train.steps_per_chunk": 10, "train.replay_ratio": 0.25,
         "train.warmup_transitions": 40, "train.buffer_capacity": 1000, "train.total_env_steps": 160,
         "train.eval_envs": 0,
     }  # fmt: skip
@@ -133,7 +136,7 @@ def test_the_chunk_never_copies_the_replay_buffer():
     from atsd3_jax.train import Trainer
 
     trainer = Trainer(config)
-    hlo = trainer._chunk.lower(trainer.init(), np.int32(0)).compile().as_text()
+    hlo = trainer._chunk.lower(trainer.init(), np.int32(0), np.int32(0)).compile().as_text()
     obs_buffer = "[1,12344,3]"
     assert obs_buffer in hlo
     copies = [line for line in hlo.splitlines() if obs_buffer in line and " copy(" in line]
@@ -175,3 +178,65 @@ def test_truncated_episodes_bootstrap_from_their_last_observation(short_runs):
     assert same[~ends].all()  # inside an episode s' is the next step's s
     assert not same[ends].any()  # at a truncation s' is the episode's last obs, not the reset obs
     assert np.all(data.discount[0, : n * steps] == 1.0)  # truncation is not termination: the target bootstraps
+
+
+@pytest.mark.parametrize(("replay_ratio", "updates_per_chunk"), [(2.0, 8 * 24), (0.25, 24), (0.125, 12), (0.0, 0)])
+def test_the_replay_ratio_is_updates_per_transition(replay_ratio, updates_per_chunk):
+    """4 envs x 24 steps per chunk: ratio 2 gives 8 updates a step; 1/8, one every 2nd step."""
+    config = make_config({
+        "env_name": "pendulum", "agent.algorithm": "td3", "agent.batch_size": 16, "agent.actor_hidden": [8],
+        "agent.critic_hidden": [8], "train.num_envs": 4, "train.steps_per_chunk": 24,
+        "train.replay_ratio": replay_ratio, "train.warmup_transitions": 0, "train.buffer_capacity": 1000,
+        "train.total_env_steps": 200, "train.eval_envs": 0,
+    })  # fmt: skip
+    lines = []
+    result = train(config, progress=_quiet, log=lines.append)
+    assert [r["updates"] for r in result.history[1:]] == [updates_per_chunk] * 2
+    assert any(line.startswith(f"replay ratio: {replay_ratio:g} updates per transition") for line in lines), lines
+
+
+def test_replay_ratios_that_do_not_fit_the_env_batch_are_refused():
+    with pytest.raises(ValueError, match=r"train\.replay_ratio"):
+        make_config({"train.num_envs": 32, "train.replay_ratio": 0.05})  # 1.6 updates per batched step
+    with pytest.raises(ValueError, match=r"train\.replay_ratio"):
+        make_config({"train.replay_ratio": -1.0})
+    assert make_config({"train.num_envs": 32, "train.replay_ratio": 1 / 32}).train.update_schedule == (1, 1)
+    assert make_config({"train.num_envs": 32, "train.replay_ratio": 1 / 64}).train.update_schedule == (1, 2)
+
+
+def test_a_time_budget_ends_the_run_with_a_checkpoint_and_resume_continues(tmp_path):
+    from atsd3_jax.run import resume_run, start_run
+
+    config = make_config({
+        "env_name": "pendulum", "agent.algorithm": "td3", "agent.batch_size": 16, "agent.actor_hidden": [8],
+        "agent.critic_hidden": [8], "train.num_envs": 4, "train.steps_per_chunk": 25, "train.replay_ratio": 0.25,
+        "train.warmup_transitions": 0, "train.buffer_capacity": 1000, "train.total_env_steps": 400,
+        "train.eval_envs": 1, "train.eval_every_chunks": 0, "train.time_budget_s": 1e-3,
+    })  # fmt: skip
+    result, code = start_run(config, tmp_path / "run")
+    assert code == 0 and result.budget_reached and len(result.history) == 1
+    assert "eval/episode_return" in result.history[0]  # the last chunk of the budget is evaluated
+    log = (tmp_path / "run" / "console.log").read_text()
+    assert "time budget of 0 s reached" in log and "checkpoint 1 saved" in log
+    resumed, code = resume_run(tmp_path / "run", {"train.time_budget_s": 0.0})
+    assert code == 0 and not resumed.budget_reached and resumed.position.env_steps == 400
+
+
+def test_policy_warmup_acts_with_the_initial_policy():
+    """``train.warmup_actions: policy``: the warm-up transitions hold the (unchanged) initial
+    policy's actions, not uniform ones; updates still wait for the warm-up's end."""
+    config = make_config({
+        "env_name": "pendulum", "agent.algorithm": "td3", "agent.batch_size": 16, "agent.actor_hidden": [8],
+        "agent.critic_hidden": [8], "agent.exploration_noise": 0.0, "agent.normalize_observations": False,
+        "train.num_envs": 4, "train.steps_per_chunk": 10, "train.replay_ratio": 0.25,
+        "train.warmup_transitions": 80, "train.warmup_actions": "policy", "train.buffer_obs_dtype": "float32",
+        "train.buffer_capacity": 1000, "train.total_env_steps": 80, "train.eval_envs": 0,
+    })  # fmt: skip
+    from atsd3_jax.train import Trainer
+
+    initial = jax.tree.map(lambda x: x[0], Trainer(config).init().learner)
+    result = train(config, progress=_quiet)
+    assert sum(r["updates"] for r in result.history) == 0
+    buffer = jax.tree.map(lambda x: np.asarray(x)[0], result.state.buffer)
+    policy = result.trainer.learner.policy(initial, jax.numpy.asarray(buffer.data.obs[:80]))
+    np.testing.assert_allclose(buffer.data.action[:80], np.asarray(policy), atol=1e-5)

@@ -1,0 +1,70 @@
+"""The env a policy acts in (``policy_env``), and gait adjustment over a base controller: the
+learned policy as a residual on osim-rl's reflex walker.
+
+With ``agent.base_controller: reflex`` the policy does not send excitations itself: its actions
+are corrections in [-``agent.residual_scale``, +``agent.residual_scale``], added to the reflex
+controller's excitations (``atsd3_jax.reflex``, parameters ``agent.base_params``) and clipped to
+[0, 1]. The reflex controller's own state (phases, contact memory) lives in the env state's
+``info["reflex"]``, is reset with the episode and moves with every step, so training, evaluation,
+rendering and the report all see one env: ``policy_env(config)``. A zero residual is the reflex
+gait itself, the "unadjusted" gait of the paper's Table 3; what the policy learns is the
+adjustment towards the normative curves (Table 4).
+"""
+
+from __future__ import annotations
+
+import functools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+import envs
+from envs.mjx_env import MjxEnv, State
+from envs.wrappers import ActionRepeatWrapper, Wrapper
+
+BASE_CONTROLLERS = ("none", "reflex")
+
+
+class ReflexResidualWrapper(Wrapper):
+    """One env whose actions are corrections to the reflex controller's excitations."""
+
+    def __init__(self, env: MjxEnv, controller, params, scale: float):
+        super().__init__(env)
+        controller.check_params(params)
+        self.controller = controller
+        self.params = np.asarray(params, np.float32)
+        self.scale = float(scale)
+        self.action_low, self.action_high = -self.scale, self.scale
+
+    def reset(self, rng: jax.Array) -> State:
+        state = self.env.reset(rng)
+        metrics = {**state.metrics, "residual/abs_mean": jnp.zeros(())}
+        return state.replace(info={**state.info, "reflex": self.controller.init(self.params)}, metrics=metrics)
+
+    def step(self, state: State, action: jax.Array) -> State:
+        reflex_state, base = self.controller.step(state.info["reflex"], state.obs)
+        residual = jnp.clip(action, self.action_low, self.action_high)
+        nxt = self.env.step(state, jnp.clip(base + residual, 0.0, 1.0))
+        metrics = {**nxt.metrics, "residual/abs_mean": jnp.mean(jnp.abs(residual))}
+        return nxt.replace(info={**nxt.info, "reflex": reflex_state}, metrics=metrics)
+
+
+def policy_env(config) -> MjxEnv:
+    """The env a run's policy acts in: the run's env; with ``agent.base_controller: reflex`` under
+    the reflex controller (which acts at every control step); with ``agent.action_repeat`` k > 1
+    each of the policy's actions held for k control steps. Built once per setting in a process."""
+    a = config.agent
+    base = (a.base_controller, a.base_params, a.base_mode, a.base_fix_quirks, a.residual_scale)
+    return _policy_env(config.env_name, config.env, base if a.base_controller != "none" else None, a.action_repeat)
+
+
+@functools.cache
+def _policy_env(env_name: str, env_config, base, action_repeat: int) -> MjxEnv:
+    env = envs.load(env_name, config=env_config)
+    if base is not None:
+        from atsd3_jax.reflex import ReflexController, load_params
+
+        _, params, mode, fix_quirks, scale = base
+        env = ReflexResidualWrapper(env, ReflexController(mode, fix_quirks), load_params(params), scale)
+    return ActionRepeatWrapper(env, action_repeat) if action_repeat > 1 else env

@@ -1,0 +1,190 @@
+"""The recorded benchmark figures (benchmarks/results/*.json) against the issues' targets.
+
+Not a test: speed is measured by the benchmark scripts, and this only re-reads what they recorded,
+so each figure stays visible next to its target ("no" with the reason where a target is known not
+to be reached yet) until a new measurement reaches it. Prints one table row per record and writes
+nothing.
+
+    python benchmarks/check_records.py                   # benchmarks/results
+    python benchmarks/check_records.py --results DIR
+
+Exit status: 0 whether or not the targets are met; 1 when a record file is missing or malformed
+(each one named on stderr).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+RESULTS = Path(__file__).resolve().parent / "results"
+
+
+class RecordError(Exception):
+    """A record file is missing or malformed; the message names it."""
+
+
+class Records:
+    """Reads record files from one directory, remembering the last one read (for error messages)."""
+
+    def __init__(self, root: Path):
+        self.root = root
+        self.last: Path | None = None
+
+    def json(self, name: str):
+        path = self.root / name
+        self.last = path
+        if not path.is_file():
+            raise RecordError(f"missing record file {path}")
+        try:
+            return json.loads(path.read_text())
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
+            raise RecordError(f"malformed record file {path}: {error}") from None
+
+    def require(self, name: str) -> None:
+        """A record that is a file other than JSON (a figure): it must exist."""
+        path = self.root / name
+        self.last = path
+        if not path.is_file():
+            raise RecordError(f"missing record file {path}")
+
+
+@dataclass(frozen=True)
+class Check:
+    record: str  # the record file(s)
+    target: str  # the issue's target, in words
+    measure: Callable[[Records], tuple[str, bool]]  # -> (the recorded figure, met)
+    known: str = ""  # why a target is not met yet (printed with "no")
+
+
+def _env_speed(r: Records) -> tuple[str, bool]:
+    steps = r.json("env_speed.json")["mjx_env_steps_per_s"]
+    return f"{steps:,.0f} control steps/s", steps >= 1740
+
+
+def _learner_speed_variants(r: Records) -> tuple[str, bool]:
+    record = r.json("learner_speed.json")
+    keys = ("sd3_updates_per_s", "td3_updates_per_s", "ddpg_updates_per_s", "torch_sd3_updates_per_s")
+    positive = all(record[key] > 0 for key in keys)
+    chunk = record["chunk"]
+    ok = positive and chunk["buffer_gib"] > 6.7 and chunk["env_steps_per_s"] > 0 and chunk["compile_s"] > 0
+    figure = (
+        f"{sum(record[k] > 0 for k in keys)} of 4 variants; chunk: buffer {chunk['buffer_gib']:.2f} GiB, "
+        f"{chunk['env_steps_per_s']:.0f} env steps/s, compile {chunk['compile_s']:.0f} s"
+    )
+    return figure, ok
+
+
+def _sd3_vs_torch(r: Records) -> tuple[str, bool]:
+    ratio = r.json("learner_speed.json")["sd3_vs_torch"]
+    return f"{ratio:.2f}x", ratio >= 5.0
+
+
+def _at_sd3_vs_sd3(r: Records) -> tuple[str, bool]:
+    ratio = r.json("learner_speed_at_sd3.json")["at_sd3_vs_sd3"]
+    return f"{ratio:.2f}x", ratio >= 0.5
+
+
+COMPARISON_FIGURES = ("train_return_vs_episodes", "eval_return_vs_env_steps", "eval_return_vs_wall_s")
+
+
+def _comparison(r: Records) -> tuple[str, bool]:
+    summary = r.json("comparison/comparison.json")["summary"]
+    for stem in COMPARISON_FIGURES:
+        for suffix in ("png", "svg"):
+            r.require(f"comparison/{stem}.{suffix}")
+    gait = r.json("comparison/gait_summary.json")
+    algorithms = {"AT_SD3", "SD3_AE", "SD3", "TD3", "DDPG", "PPO"}
+    budgets = {s["env_steps_per_seed"] for k, s in summary.items() if k != "PPO"}
+    ok = (
+        set(summary) == algorithms
+        and all(s["seeds"] == 3 for s in summary.values())
+        and budgets == {64_000}
+        and summary.get("PPO", {}).get("env_steps_per_seed", 0) >= 64_000
+        and set(gait) == set(summary)
+        and all(g["seeds"] == 3 and g["episodes_per_seed"] == 8 for g in gait.values())
+    )
+    seeds = sorted({s["seeds"] for s in summary.values()})
+    figure = (
+        f"{len(summary)} algorithms, seeds {seeds}, budget {sorted(budgets)} "
+        f"(PPO {summary.get('PPO', {}).get('env_steps_per_seed')}), gait for {len(gait)}, 6 figures"
+    )
+    return figure, ok
+
+
+CHECKS = (
+    Check("env_speed.json", "issue 3: >= 1,740 control steps/s at batch 256 (MJX env, 2 cores)", _env_speed),
+    Check(
+        "learner_speed.json",
+        "issue 4: SD3, TD3, DDPG and the PyTorch peer recorded; a Table 2 chunk with a > 6.7 GiB buffer",
+        _learner_speed_variants,
+    ),
+    Check(
+        "learner_speed.json",
+        "issue 4: SD3 updates/s >= 5x the PyTorch peer, side by side",
+        _sd3_vs_torch,
+        known="measured SD3 JAX / PyTorch = 2.6x (benchmarks/RESULTS.md section 4), target 5x: "
+        "the K = 50 target is float32 matmul-bound on 2 cores",
+    ),
+    Check(
+        "learner_speed_at_sd3.json",
+        "issue 5: AT_SD3 updates/s (10 pairs per state, batch 256) >= 0.5x plain SD3",
+        _at_sd3_vs_sd3,
+    ),
+    Check(
+        "comparison/*",
+        "issue 7: the six algorithms, 3 seeds each, one budget (64,000; PPO >= that), figures and gait",
+        _comparison,
+    ),
+)
+
+
+def check(root: Path) -> tuple[list[tuple[str, str, str, str]], list[str]]:
+    """(table rows: record, figure, target, met), error messages."""
+    rows, errors = [], []
+    records = Records(root)
+    for c in CHECKS:
+        try:
+            figure, met = c.measure(records)
+        except RecordError as error:
+            errors.append(str(error))
+            rows.append((c.record, "-", c.target, "error: record missing or malformed"))
+            continue
+        except (KeyError, TypeError, ValueError, AttributeError, IndexError) as error:
+            message = f"malformed record file {records.last}: {type(error).__name__}: {error}"
+            errors.append(message)
+            rows.append((c.record, "-", c.target, "error: record missing or malformed"))
+            continue
+        verdict = "yes" if met else ("no (not met): " + c.known if c.known else "no (not met)")
+        rows.append((c.record, figure, c.target, verdict))
+    return rows, list(dict.fromkeys(errors))  # one message per file
+
+
+def print_table(rows: list[tuple[str, str, str, str]]) -> None:
+    print("| record | figure | target | met |")
+    print("|---|---|---|---|")
+    for row in rows:
+        print("| " + " | ".join(row) + " |")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument(
+        "--results", type=Path, default=RESULTS, help="the records' directory (default benchmarks/results)"
+    )
+    args = parser.parse_args(argv)
+    rows, errors = check(args.results)
+    print_table(rows)
+    met = sum(row[3] == "yes" for row in rows)
+    print(f"\n{met} of {len(rows)} targets met")
+    for message in errors:
+        print(f"check_records: {message}", file=sys.stderr)
+    return 1 if errors else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,71 @@
+"""benchmarks/check_records.py on made-up record directories: targets not met are reported, not
+failed; a missing or malformed record file is exit 1 naming it. (The committed records themselves
+are not tests of behaviour: `python benchmarks/check_records.py` prints them against their targets.)"""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "check_records.py"
+
+
+def _records(root: Path, sd3_vs_torch: float = 2.5) -> Path:
+    """A complete set of records, every target met except SD3's 5x (at ``sd3_vs_torch``)."""
+    (root / "comparison").mkdir(parents=True)
+    files = {
+        "env_speed.json": {"mjx_env_steps_per_s": 2000.0},
+        "learner_speed.json": {
+            "sd3_updates_per_s": 15.0,
+            "td3_updates_per_s": 90.0,
+            "ddpg_updates_per_s": 120.0,
+            "torch_sd3_updates_per_s": 6.0,
+            "sd3_vs_torch": sd3_vs_torch,
+            "chunk": {"buffer_gib": 6.76, "env_steps_per_s": 310.0, "compile_s": 80.0},
+        },
+        "learner_speed_at_sd3.json": {"at_sd3_vs_sd3": 0.8},
+    }
+    names = ("AT_SD3", "SD3_AE", "SD3", "TD3", "DDPG", "PPO")
+    summary = {n: {"seeds": 3, "env_steps_per_seed": 81_920 if n == "PPO" else 64_000} for n in names}
+    files["comparison/comparison.json"] = {"summary": summary}
+    files["comparison/gait_summary.json"] = {n: {"seeds": 3, "episodes_per_seed": 8} for n in names}
+    for name, value in files.items():
+        (root / name).write_text(json.dumps(value))
+    for stem in ("train_return_vs_episodes", "eval_return_vs_env_steps", "eval_return_vs_wall_s"):
+        for suffix in ("png", "svg"):
+            (root / "comparison" / f"{stem}.{suffix}").write_bytes(b"figure")
+    return root
+
+
+def _run(root: Path) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, str(SCRIPT), "--results", str(root)], capture_output=True, text=True, timeout=60
+    )
+
+
+def test_a_target_not_met_is_reported_with_its_reason_and_exit_0(tmp_path):
+    root = _records(tmp_path / "results")
+    before = sorted(p.relative_to(root) for p in root.rglob("*"))
+    done = _run(root)
+    assert done.returncode == 0, done.stderr
+    lines = {line.split(" | ")[0].strip("| "): line for line in done.stdout.splitlines() if "issue" in line}
+    sd3 = next(line for line in done.stdout.splitlines() if "5x the PyTorch peer" in line)
+    assert "2.50x" in sd3 and "no (not met)" in sd3 and "matmul-bound" in sd3
+    assert lines["env_speed.json"].endswith("| yes |") and "4 of 5 targets met" in done.stdout
+    assert sorted(p.relative_to(root) for p in root.rglob("*")) == before  # writes nothing
+
+
+def test_a_missing_or_malformed_record_is_exit_1_naming_it(tmp_path):
+    root = _records(tmp_path / "missing")
+    (root / "learner_speed_at_sd3.json").unlink()
+    done = _run(root)
+    assert done.returncode == 1 and "missing record file" in done.stderr
+    assert str(root / "learner_speed_at_sd3.json") in done.stderr
+
+    root = _records(tmp_path / "malformed")
+    (root / "env_speed.json").write_text("{not json")
+    (root / "comparison" / "comparison.json").write_text(json.dumps({"no_summary": {}}))
+    done = _run(root)
+    assert done.returncode == 1
+    assert f"malformed record file {root / 'env_speed.json'}" in done.stderr
+    assert f"malformed record file {root / 'comparison' / 'comparison.json'}" in done.stderr

@@ -1,0 +1,132 @@
+"""Gait adjustment over the reflex walker (``agent.base_controller: reflex``): the env under the
+reflex controller, the zero-residual start, the corrections' bounds, training and config errors."""
+
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from atsd3_jax import reflex
+from atsd3_jax.config import load_config, make_config
+from atsd3_jax.residual import ReflexResidualWrapper, policy_env
+from envs.mjx_env import MjxEnv, State
+
+ROOT = Path(__file__).resolve().parents[1]
+PLANAR = ROOT / "configs" / "reflex_planar.yaml"
+# the planar walk's env (configs/reflex_planar.yaml) with a small TD3 as the residual policy
+RESIDUAL = {
+    "agent.algorithm": "td3", "agent.base_controller": "reflex", "agent.base_params": "params_2D",
+    "agent.actor_hidden": [32, 32], "agent.critic_hidden": [32, 32], "agent.batch_size": 32,
+    "train.num_envs": 4, "train.steps_per_chunk": 20, "train.total_env_steps": 160, "train.replay_ratio": 0.25,
+    "train.warmup_transitions": 40, "train.buffer_capacity": 1000, "train.eval_envs": 1, "train.eval_max_steps": 20,
+}  # fmt: skip
+
+
+class _Recorder(MjxEnv):
+    """A stand-in env: a fixed 339-d observation; each step's action is returned in metrics."""
+
+    action_low, action_high = 0.0, 1.0
+
+    def __init__(self, obs):
+        self._obs = jnp.asarray(obs, jnp.float32)
+
+    def reset(self, rng):
+        return State(None, self._obs, jnp.zeros(()), jnp.zeros(()), {"received": jnp.zeros(22)}, {})
+
+    def step(self, state, action):
+        return state.replace(metrics={"received": action})
+
+    @property
+    def action_size(self):
+        return 22
+
+    @property
+    def observation_size(self):
+        return 339
+
+    @property
+    def mj_model(self):
+        raise NotImplementedError
+
+    @property
+    def mjx_model(self):
+        raise NotImplementedError
+
+
+def test_excitations_are_the_reflex_plus_the_bounded_correction():
+    obs = np.load(ROOT / "tests" / "data" / "reflex_reference.npz")["planar_params_2D/obs"][100]
+    controller, params = reflex.ReflexController("2d"), reflex.load_params("params_2D")
+    env = ReflexResidualWrapper(_Recorder(obs), controller, params, 0.2)
+    assert (env.action_low, env.action_high) == (-0.2, 0.2)
+    state = env.reset(jax.random.PRNGKey(0))
+    _, base = controller.step(controller.init(params), jnp.asarray(obs))
+    action = jnp.linspace(-1.0, 1.0, 22)  # beyond the bounds at both ends
+    nxt = env.step(state, action)
+    expected = np.clip(np.asarray(base) + np.clip(np.asarray(action), -0.2, 0.2), 0.0, 1.0)
+    np.testing.assert_allclose(np.asarray(nxt.metrics["received"]), expected, atol=1e-6)
+    assert float(nxt.metrics["residual/abs_mean"]) == pytest.approx(np.abs(np.clip(action, -0.2, 0.2)).mean())
+    carried, _ = controller.step(controller.init(params), jnp.asarray(obs))
+    for a, b in zip(jax.tree.leaves(nxt.info["reflex"]), jax.tree.leaves(carried), strict=True):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))  # the reflex state moves with the step
+
+
+def test_zero_residual_walks_the_reflex_gait():
+    """At the start the policy is the reflex walker: the actor's last layer is 0, and the planar
+    walk under it equals the reflex controller's own walk (10 s, every step)."""
+    from atsd3_jax.es import reflex_policy
+    from atsd3_jax.evaluation import record_rollout
+    from atsd3_jax.learner import make_learner
+    from atsd3_jax.run import Policy
+
+    config = load_config(PLANAR, RESIDUAL)
+    env = policy_env(config)
+    learner = make_learner(env.observation_size, env.action_size, config.agent, env.action_low, env.action_high)
+    state = learner.init(jax.random.PRNGKey(0))
+    obs = jax.random.normal(jax.random.PRNGKey(1), (5, env.observation_size))
+    assert np.array_equal(np.asarray(learner.policy(state, obs)), np.zeros((5, 22), np.float32))
+    residual = record_rollout(Policy(config, state, jax.jit(learner.policy)), episodes=1, seconds=10.0)
+    reflex_only = record_rollout(reflex_policy(load_config(PLANAR), reflex.load_params("params_2D")),
+                                 episodes=1, seconds=10.0)  # fmt: skip
+    assert residual["alive"].all()
+    # the same computation up to XLA's float32 fusion, whose rounding the contacts amplify
+    # (measured: 0.4 mm apart after 0.6 s, 7.5 mm after 10 s and 13 m)
+    np.testing.assert_allclose(residual["activation"][:20], reflex_only["activation"][:20], atol=1e-4)
+    np.testing.assert_allclose(residual["pelvis_xy"][:100], reflex_only["pelvis_xy"][:100], atol=1e-3)
+    np.testing.assert_allclose(residual["angles"][:100], reflex_only["angles"][:100], atol=1.0)  # degrees
+    np.testing.assert_allclose(residual["pelvis_xy"][-1], reflex_only["pelvis_xy"][-1], atol=0.05)
+
+
+def test_training_a_residual_policy(tmp_path):
+    """A tiny TD3 residual run: the learner acts in [-scale, scale], the corrections are logged,
+    and the run's policy loads and evaluates under the reflex controller."""
+    from atsd3_jax.evaluation import evaluate_run
+    from atsd3_jax.run import load_policy, start_run
+
+    config = load_config(PLANAR, RESIDUAL)
+    result, code = start_run(config, tmp_path / "run")
+    assert code == 0
+    assert result.trainer.action_low == -0.2 and result.trainer.action_high == 0.2
+    record = result.history[-1]
+    assert 0 < record["residual/abs_mean"] <= 0.2 and record["updates"] > 0
+    policy = load_policy(tmp_path / "run")
+    assert policy.config.agent.variant == "TD3+reflex"
+    out = evaluate_run(tmp_path / "run", episodes=1, seconds=1.0, log=lambda *_: None)
+    assert out["basics"]["falls"] == 0
+
+
+@pytest.mark.parametrize(
+    ("overrides", "error", "match"),
+    [
+        ({"agent.base_controller": "pd"}, ValueError, "agent.base_controller"),
+        ({"agent.base_controller": "reflex", "agent.base_params": "no_such_set"}, ValueError, "agent.base_params"),
+        ({"agent.base_controller": "reflex", "agent.base_mode": "3d"}, ValueError, "agent.base_params"),
+        ({"agent.base_controller": "reflex", "agent.residual_scale": 0.0}, ValueError, "agent.residual_scale"),
+        ({"agent.base_controller": "reflex", "agent.algorithm": "cmaes"}, ValueError, "agent.base_controller"),
+        ({"agent.base_controller": "reflex", "env_name": "pendulum"}, ValueError, "agent.base_controller"),
+    ],
+)
+def test_bad_base_controller_configs_are_named(overrides, error, match):
+    with pytest.raises(error, match=match):
+        make_config(overrides)

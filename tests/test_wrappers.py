@@ -1,0 +1,52 @@
+"""Env wrappers: frame skip (``ActionRepeatWrapper``) on the pendulum and on a scripted env."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import envs
+from envs.mjx_env import MjxEnv, State
+from envs.wrappers import ActionRepeatWrapper
+
+
+def test_action_repeat_equals_that_many_steps_of_the_env():
+    env = envs.load("pendulum")
+    repeated = ActionRepeatWrapper(env, 3)
+    assert repeated.dt == pytest.approx(3 * env.dt) and repeated.episode_steps == -(-env.episode_steps // 3)
+    state = env.reset(jax.random.PRNGKey(0))
+    action = jnp.array([0.7])
+    manual, rewards = state, []
+    for _ in range(3):
+        manual = env.step(manual, action)
+        rewards.append(float(manual.reward))
+    out = jax.jit(repeated.step)(state, action)
+    np.testing.assert_allclose(np.asarray(out.obs), np.asarray(manual.obs), rtol=1e-6, atol=1e-6)
+    assert float(out.reward) == pytest.approx(sum(rewards), rel=1e-5)
+
+
+class _Falls(MjxEnv):
+    """Scripted: obs counts steps, reward 1 per step, done at step 2 (reward/alive as a term)."""
+
+    def reset(self, rng):
+        zero = jnp.zeros(())
+        return State(None, jnp.zeros(1), zero, zero, {"reward/alive": zero, "height": zero}, {})
+
+    def step(self, state, action):
+        count = state.obs + 1
+        done = (count[0] >= 2).astype(jnp.float32)
+        one = jnp.ones(())
+        return State(None, count, one, done, {"reward/alive": one, "height": count[0]}, {})
+
+    action_size = 1
+    observation_size = 1
+    mj_model = mjx_model = None
+
+
+def test_action_repeat_stops_at_the_end_of_an_episode():
+    out = ActionRepeatWrapper(_Falls(), 4).step(_Falls().reset(None), jnp.zeros(1))
+    assert float(out.obs[0]) == 2 and float(out.done) == 1  # held where the env ended
+    assert float(out.reward) == 2 and float(out.metrics["reward/alive"]) == 2  # rewards and terms add up
+    assert float(out.metrics["height"]) == 2  # other metrics: the last live step's
+    with pytest.raises(ValueError, match="action repeat"):
+        ActionRepeatWrapper(_Falls(), 0)
