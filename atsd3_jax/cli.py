@@ -224,8 +224,8 @@ def build_parser(with_reference: bool = True) -> argparse.ArgumentParser:
             "Train AT_SD3, SD3_AE, SD3, TD3, DDPG (the SD3-family learner) or PPO (brax) on an env. "
             "Writes a run directory: config.yaml/json, metrics.jsonl, console.log, checkpoints/. "
             "Ctrl-C (SIGINT) or SIGTERM saves a checkpoint after the chunk in flight and stops; "
-            "--resume continues from the last checkpoint. Presets in configs/: at_sd3, sd3_ae, sd3, td3, "
-            "ddpg, ppo, smoke.",
+            "--resume continues from the last checkpoint. Presets in configs/: at_sd3 (the default run), "
+            "at_sd3_paper, sd3_ae, sd3, td3, ddpg, ppo, gait_adjust_planar, reflex_planar, reflex_3d, smoke.",
             CONFIG_HELP_WIDTH,
         ),
         epilog=reference,

@@ -36,6 +36,7 @@ class AgentConfig:
     critic_learning_rate: float = 1e-4  # Adam
     batch_size: int = 256  # minibatch per update (per SD3 half)
     gamma: float = 0.99  # discount
+    n_step: int = 1  # n-step returns: targets sum up to n rewards of the same episode from the buffer
     tau: float = 0.005  # soft target-update rate
     # the three noise sizes below are in units of noise_scale: "range", fractions of the half action
     # range (high - low) / 2, as SD3's and TD3's code scale them by max_action (0.1 of [0, 1] is 0.05);
@@ -48,6 +49,7 @@ class AgentConfig:
     softmax_beta: float = 0.05  # beta of SD3's softmax operator over the K target values
     importance_sampling: bool = False  # weight the K samples by 1 / density of their noise before the clip (SD3's code)
     policy_delay: int = 0  # actor and target updates every this many updates; 0: TD3 2, others 1
+    actor_warmup_updates: int = 0  # the first this many updates train the critics only (the actor stays as it starts)
     actor_layer_norm: bool = False  # LayerNorm after each actor hidden layer (with param noise, Plappert et al.)
     critic_layer_norm: bool = False  # LayerNorm after each critic hidden layer
     action_repeat: int = 1  # frame skip: each action is held for this many env control steps (envs.wrappers)
@@ -345,6 +347,7 @@ def validate(config: Config) -> None:
         ("agent.critic_learning_rate", a.critic_learning_rate > 0, "> 0"),
         ("agent.batch_size", a.batch_size >= 1, ">= 1"),
         ("agent.gamma", 0 <= a.gamma <= 1, "in [0, 1]"),
+        ("agent.n_step", a.n_step >= 1, ">= 1"),
         ("agent.tau", 0 < a.tau <= 1, "in (0, 1]"),
         ("agent.noise_scale", a.noise_scale in ("range", "absolute"), "'range' or 'absolute'"),
         ("agent.action_repeat", a.action_repeat >= 1, ">= 1"),
@@ -354,6 +357,7 @@ def validate(config: Config) -> None:
         ("agent.num_noise_samples", a.num_noise_samples >= 1, ">= 1"),
         ("agent.softmax_beta", a.softmax_beta >= 0, ">= 0 (inf gives the max)"),
         ("agent.policy_delay", a.policy_delay >= 0, ">= 0"),
+        ("agent.actor_warmup_updates", a.actor_warmup_updates >= 0, ">= 0"),
         ("agent.attention_pairs", a.attention_pairs >= 1, ">= 1"),
         ("agent.attention_temperature", a.attention_temperature > 0, "> 0"),
         ("agent.attention_critic", 0 <= a.attention_critic < a.num_critics, f"a critic index below {a.num_critics}"),

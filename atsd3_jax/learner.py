@@ -51,10 +51,14 @@ class Learner:
         agent,
         mesh: jax.sharding.Mesh | None = None,
         representation: Representation | None = None,
+        transition_stride: int = 1,
     ):
         """``mesh``: a 1-D device mesh (axis ``"data"``) to shard each minibatch over (data-parallel);
-        ``representation``: attention / autoencoder features (default: the observation itself)."""
+        ``representation``: attention / autoencoder features (default: the observation itself);
+        ``transition_stride``: buffer slots between an env's consecutive transitions (the env batch
+        size), for ``agent.n_step`` returns."""
         self.networks = networks
+        self.transition_stride = transition_stride
         self.agent = agent
         self.mesh = mesh
         self.representation = representation or Representation(networks.critic.obs_size, agent)
@@ -89,26 +93,36 @@ class Learner:
     def update(self, state: LearnerState, buffer: replay_buffer.ReplayBufferState, key: jax.Array):
         """One update: every group, each on its own minibatch sampled from ``buffer``."""
         update_actor = state.num_updates % self.agent.actor_delay == 0
+        actor_trains = state.num_updates >= self.agent.actor_warmup_updates  # critics first
         nets = self.networks
         if nets.num_actors > 1:  # SD3: half i trains actor i and critic i, one half after the other
 
             def half(state, xs):
                 index, half_key = xs
-                return self._update_group(state, buffer, half_key, index, index, 1, update_actor)
+                return self._update_group(state, buffer, half_key, index, index, 1, update_actor, actor_trains)
 
             indices = jnp.arange(nets.num_actors)
             state, logs = jax.lax.scan(half, state, (indices, jax.random.split(key, nets.num_actors)))
             metrics = jax.tree.map(jnp.mean, logs)
         else:  # TD3 / DDPG: the actor with every critic
-            state, metrics = self._update_group(state, buffer, key, 0, 0, nets.num_critics, update_actor)
+            state, metrics = self._update_group(state, buffer, key, 0, 0, nets.num_critics, update_actor, actor_trains)
         return state.replace(num_updates=state.num_updates + 1), metrics
 
-    def _update_group(self, state, buffer, key, actor_index, critic_start, critic_count: int, update_actor):
+    def _update_group(
+        self, state, buffer, key, actor_index, critic_start, critic_count: int, update_actor, actor_trains=True
+    ):
         """Critics [critic_start, +critic_count) on a fresh minibatch, then actor ``actor_index`` against
-        critic ``actor_index``, then their targets (actor and targets only when ``update_actor``)."""
+        critic ``actor_index``, then their targets (actor and targets only when ``update_actor``; the
+        actor and its target not before ``agent.actor_warmup_updates``: ``actor_trains``)."""
         agent, nets, rep = self.agent, self.networks, self.representation
         batch_key, noise_key, pair_key = jax.random.split(key, 3)
-        batch = self._shard_batch(replay_buffer.sample(buffer, batch_key, agent.batch_size))
+        if agent.n_step > 1:
+            batch = replay_buffer.sample_n_step(
+                buffer, batch_key, agent.batch_size, agent.n_step, agent.gamma, self.transition_stride
+            )
+        else:
+            batch = replay_buffer.sample(buffer, batch_key, agent.batch_size)
+        batch = self._shard_batch(batch)
         ae_params, stats = state.ae_params, state.obs_stats
         # the same pairs reconstruct s and s'; features of s computed once (and pulled back once)
         pairs = rep.sample_pairs(buffer, pair_key, agent.batch_size)
@@ -159,7 +173,7 @@ class Learner:
             if agent.ae_critic_gradient:
                 d_obs = d_obs + d_obs_critic
             if self.actor_trains_ae:
-                d_obs = d_obs + update_actor.astype(jnp.float32) * d_obs_actor
+                d_obs = d_obs + (update_actor & actor_trains).astype(jnp.float32) * d_obs_actor
             (feature_grads,) = features_vjp(d_obs)
             ae_grads = jax.tree.map(jnp.add, r_grads, feature_grads)
             ae_updates, ae_opt = self.ae_optimizer.update(ae_grads, state.ae_opt_state, ae_params)
@@ -177,6 +191,11 @@ class Learner:
             )
             new_actor, new_actor_opt, new_target_actor, new_target_critics = jax.tree.map(
                 lambda n, o: jnp.where(update_actor, n, o), new, old
+            )
+        if agent.actor_warmup_updates > 0:
+            new, old = (new_actor, new_actor_opt, new_target_actor), (actor, actor_opt, target_actor)
+            new_actor, new_actor_opt, new_target_actor = jax.tree.map(
+                lambda n, o: jnp.where(actor_trains, n, o), new, old
             )
         state = state.replace(
             critic_params=critic_params,
@@ -251,8 +270,10 @@ def _select(actions: jax.Array, choice: jax.Array) -> jax.Array:
     return jnp.take_along_axis(actions, choice[None, :, None], axis=0)[0]
 
 
-def make_learner(obs_size: int, action_size: int, agent, low: float, high: float, mesh=None) -> Learner:
+def make_learner(
+    obs_size: int, action_size: int, agent, low: float, high: float, mesh=None, transition_stride: int = 1
+) -> Learner:
     """The learner an ``AgentConfig`` asks for, networks sized to its representation's features."""
     representation = Representation(obs_size, agent)
     networks = make_networks(representation.feature_size, action_size, agent, low, high)
-    return Learner(networks, agent, mesh, representation)
+    return Learner(networks, agent, mesh, representation, transition_stride)

@@ -83,5 +83,37 @@ def sample(state: ReplayBufferState, key: jax.Array, batch_size: int, dtype=jnp.
     return Transition(*(jnp.take(x, idx, axis=0).astype(dtype if x.dtype.kind == "f" else x.dtype) for x in state.data))
 
 
+def sample_n_step(
+    state: ReplayBufferState, key: jax.Array, batch_size: int, n: int, gamma: float, stride: int, dtype=jnp.float32
+) -> Transition:
+    """``batch_size`` n-step transitions: from a uniformly drawn start, up to n consecutive
+    transitions of the same env (``stride`` apart: the env batch size of each insert), cut at an
+    episode's end (termination, or a reset: next_obs differs from the following obs) and at the
+    newest transition. reward = sum_k gamma^k r_k over the m used, next_obs = the m-th's, discount =
+    gamma^(m-1) x its (1 - terminal), so ``r + gamma * discount * V(next_obs)`` is the n-step target."""
+    capacity = state.data.obs.shape[0]
+    start = jax.random.randint(key, (batch_size,), 0, jnp.maximum(state.size, 1))
+    steps = jnp.arange(n)
+    ids = (start[:, None] + steps[None, :] * stride) % capacity  # [B, n]
+    data = Transition(*(jnp.take(x, ids, axis=0) for x in state.data))
+    newer = (state.insert_index - 1 - start) % capacity  # transitions written after the start
+    exists = steps[None, :] * stride <= newer[:, None]  # [B, n]
+    same_episode = jnp.all(data.next_obs[:, :-1] == data.obs[:, 1:], axis=-1) & (data.discount[:, :-1] > 0)
+    alive = jnp.cumprod(jnp.concatenate([exists[:, :1], exists[:, 1:] & same_episode], axis=1), axis=1)
+    used = jnp.sum(alive, axis=1).astype(jnp.int32)  # m >= 1
+    last = used - 1
+    powers = gamma ** steps.astype(jnp.float32)
+    reward = jnp.sum(alive * powers[None, :] * data.reward.astype(jnp.float32), axis=1)
+    pick = jnp.arange(batch_size)
+    discount = powers[last] * data.discount[pick, last].astype(jnp.float32)
+    return Transition(
+        data.obs[:, 0].astype(dtype),
+        data.action[:, 0],
+        reward,
+        discount,
+        data.next_obs[pick, last].astype(dtype),
+    )
+
+
 def can_sample(state: ReplayBufferState, batch_size: int) -> jax.Array:
     return state.size >= batch_size

@@ -69,7 +69,9 @@ class Trainer:
             **({"agent.batch_size": agent.batch_size} if self.mesh.size > 1 else {}),
         )
         mesh = self.mesh if self.mesh.size > 1 else None
-        self.learner = make_learner(self.obs_size, self.action_size, agent, self.action_low, self.action_high, mesh)
+        self.learner = make_learner(
+            self.obs_size, self.action_size, agent, self.action_low, self.action_high, mesh, train.num_envs
+        )
         self.networks = self.learner.networks
         zeros_obs = jnp.zeros((self.obs_size,), jnp.float32)
         self.example = rb.Transition(zeros_obs, jnp.zeros((self.action_size,)), jnp.zeros(()), jnp.ones(()), zeros_obs)

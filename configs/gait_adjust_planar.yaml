@@ -31,7 +31,8 @@ agent:
   base_params: params_2D
   base_mode: 2d
   residual_scale: 0.1
-  residual_penalty: 0.1       # a mild pull towards the reflex gait (TD3+BC's form)
+  residual_penalty: 0.4       # the pull towards the reflex gait (TD3+BC's form, its alpha = 2.5)
+  actor_warmup_updates: 5000  # the critics learn the reflex gait's values before the actor moves
 train:
   num_envs: 32
   steps_per_chunk: 50

@@ -238,3 +238,20 @@ def test_residual_penalty_is_td3_bc_shaped():
     got = losses.actor_loss(actor, critic, obs, nets, action_penalty=0.5, action_scale=0.2)
     np.testing.assert_allclose(float(got), expected, rtol=1e-5)
     assert float(losses.actor_loss(actor, critic, obs, nets)) == pytest.approx(-float(np.mean(q)), rel=1e-5)
+
+
+def test_actor_warmup_updates_train_the_critics_only(filled_buffer):
+    agent = _agent(algorithm="sd3", actor_warmup_updates=2)
+    learner = Learner(make_networks(OBS, ACT, agent, 0.0, 1.0), agent)
+    state = learner.init(jax.random.PRNGKey(0))
+    update = jax.jit(learner.update)
+    moved = []
+    for k in range(3):
+        new, _ = update(state, filled_buffer, jax.random.PRNGKey(k))
+        actor_moved, critic_moved = (
+            any(_changed(state.actor_params, new.actor_params)),
+            any(_changed(state.critic_params, new.critic_params)),
+        )
+        moved.append((actor_moved, critic_moved))
+        state = new
+    assert moved == [(False, True), (False, True), (True, True)]

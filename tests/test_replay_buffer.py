@@ -71,3 +71,58 @@ def test_vmaps_over_seeds():
     for s in range(seeds):
         assert set(np.asarray(out.reward[s]).tolist()) <= {10.0 * s + i for i in range(4)}
     assert np.asarray(states.size).tolist() == [4, 4, 4]
+
+
+def _episodes_buffer(capacity, steps, ends, terminal, envs=2):
+    """``envs`` envs stepped ``steps`` times into a buffer: env e's state at step t is 100 e + t
+    (obs), reward t + 10 e; at the steps in ``ends`` env 0's episode ends (terminal if in
+    ``terminal``) and its next state is a fresh one (-1 - t)."""
+    buf = rb.init(capacity, rb.Transition(jnp.zeros(1), jnp.zeros(1), jnp.zeros(()), jnp.ones(()), jnp.zeros(1)),
+                  obs_dtype=jnp.float32)  # fmt: skip
+    state = np.array([100.0 * e for e in range(envs)])
+    for t in range(steps):
+        last = state + 1
+        nxt = last.copy()
+        discount = np.ones(envs)
+        if t in ends:
+            nxt[0] = -1.0 - t  # auto-reset: the next obs is a new episode's, last_obs the old one's
+            discount[0] = 0.0 if t in terminal else 1.0
+        batch = rb.Transition(state[:, None], np.zeros((envs, 1)), t + 10.0 * np.arange(envs), discount, last[:, None])
+        buf = rb.add(buf, jax.tree.map(jnp.asarray, batch))
+        state = nxt
+    return buf
+
+
+def _reference(buf, start, n, gamma, stride):
+    data = jax.tree.map(np.asarray, buf.data)
+    cap, newest = len(data.obs), (int(buf.insert_index) - 1) % len(data.obs)
+    total, k, i = 0.0, 0, start
+    while True:
+        total += gamma**k * data.reward[i]
+        nxt = (i + stride) % cap
+        newest_of_its_env = (newest - i) % cap < stride  # the env's next transition is not written yet
+        ended = data.discount[i] == 0 or data.next_obs[i, 0] != data.obs[nxt, 0]
+        if k == n - 1 or newest_of_its_env or ended:
+            return total, gamma**k * data.discount[i], data.next_obs[i, 0]
+        i, k = nxt, k + 1
+
+
+@pytest.mark.parametrize("capacity", [40, 16])  # 16: full and wrapped (the oldest overwritten)
+def test_n_step_returns_stop_at_episode_ends_and_at_the_newest(capacity):
+    buf = _episodes_buffer(capacity, steps=20, ends={4, 9, 17}, terminal={4, 17})
+    n, gamma = 3, 0.9
+    out = rb.sample_n_step(buf, jax.random.PRNGKey(0), 256, n, gamma, stride=2)
+    starts = np.asarray(jax.random.randint(jax.random.PRNGKey(0), (256,), 0, jnp.maximum(buf.size, 1)))
+    obs = np.asarray(buf.data.obs)[starts, 0]
+    np.testing.assert_array_equal(np.asarray(out.obs)[:, 0], obs)
+    for b, start in enumerate(starts):
+        reward, discount, next_obs = _reference(buf, int(start), n, gamma, 2)
+        assert float(out.reward[b]) == pytest.approx(reward, rel=1e-6)
+        assert float(out.discount[b]) == pytest.approx(discount, rel=1e-6)
+        assert float(out.next_obs[b, 0]) == next_obs
+    cut = {float(x) for x, d in zip(np.asarray(out.reward), np.asarray(out.discount), strict=True) if d == 0}
+    assert cut  # some samples end at the terminal step, with no bootstrap
+    one = rb.sample_n_step(buf, jax.random.PRNGKey(0), 256, 1, gamma, stride=2)
+    plain = rb.sample(buf, jax.random.PRNGKey(0), 256)
+    for a, b in zip(one, plain, strict=True):
+        np.testing.assert_allclose(np.asarray(a), np.asarray(b))  # n = 1 is the 1-step transition

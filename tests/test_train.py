@@ -229,7 +229,7 @@ def test_policy_warmup_acts_with_the_initial_policy():
         "env_name": "pendulum", "agent.algorithm": "td3", "agent.batch_size": 16, "agent.actor_hidden": [8],
         "agent.critic_hidden": [8], "agent.exploration_noise": 0.0, "agent.normalize_observations": False,
         "train.num_envs": 4, "train.steps_per_chunk": 10, "train.replay_ratio": 0.25,
-        "train.warmup_transitions": 80, "train.warmup_actions": "policy", "train.buffer_obs_dtype": "float32",
+        "train.warmup_transitions": 120, "train.warmup_actions": "policy", "train.buffer_obs_dtype": "float32",
         "train.buffer_capacity": 1000, "train.total_env_steps": 80, "train.eval_envs": 0,
     })  # fmt: skip
     from atsd3_jax.train import Trainer
