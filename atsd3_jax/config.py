@@ -202,6 +202,7 @@ class ESConfig:
     fitness: str = "return"  # return: the env's episode return; distance: forward travel + alive_weight per s alive
     alive_weight: float = 1.0  # m of fitness per second alive (fitness distance)
     effort_weight: float = 0.0  # minus this x time integral of the mean squared excitation (both fitnesses)
+    excitation_noise: float = 0.0  # std of white noise on every excitation in the rollouts (robustness); 0: none
 
 
 @dataclass(frozen=True)
@@ -426,6 +427,7 @@ def validate(config: Config) -> None:
         ("es.fitness", e.fitness in ES_FITNESS, f"one of {', '.join(ES_FITNESS)}"),
         ("es.alive_weight", math.isfinite(e.alive_weight), "finite"),
         ("es.effort_weight", e.effort_weight >= 0, ">= 0"),
+        ("es.excitation_noise", 0 <= e.excitation_noise <= 1, "in [0, 1]"),
         ("es.init_params", a.algorithm != "cmaes" or shipped_params_path(e.init_params).is_file(),
          f"a shipped parameter set ({_shipped_sets()}) or a file"),
         ("agent.algorithm", a.algorithm != "cmaes" or config.env_name == "l2m2019",

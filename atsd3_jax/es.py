@@ -79,12 +79,16 @@ def episode_steps(config: Config, env) -> int:
     return max(1, round(config.es.episode_seconds / env.dt))
 
 
-def rollout_stats(env, controller: reflex.ReflexController, steps: int, sharding_of=None) -> Callable:
+def rollout_stats(
+    env, controller: reflex.ReflexController, steps: int, sharding_of=None, excitation_noise: float = 0.0
+) -> Callable:
     """``(params [B, n], keys [B]) -> per-episode statistics [B]`` of closed-loop reflex episodes in
     one env batch, with nothing counted after a fall (``done`` without truncation). The batch steps
     in a ``lax.while_loop`` that ends at ``steps`` or as soon as every episode has fallen (early
     generations fall within 1-2 s: that saves most of a 10 s rollout). ``sharding_of(x)`` constrains
-    the batch's arrays (the env batch split over the devices)."""
+    the batch's arrays (the env batch split over the devices). ``excitation_noise``: std of white
+    Gaussian noise added to every excitation at every step (drawn from the episode's key, so
+    candidates sharing a reset key share the noise too), clipped to [0, 1]."""
     pelvis_x = _pelvis_x_index(env)
     constrain = sharding_of or (lambda x: x)
     reset, step = jax.vmap(env.reset), jax.vmap(env.step)
@@ -97,6 +101,9 @@ def rollout_stats(env, controller: reflex.ReflexController, steps: int, sharding
         def body(carry):
             t, state, ctrl, alive, acc = carry
             ctrl, excitation = step_ctrl(ctrl, state.obs)
+            if excitation_noise > 0:
+                noise = jax.vmap(lambda k: jax.random.normal(jax.random.fold_in(k, t), excitation.shape[-1:]))(keys)
+                excitation = jnp.clip(excitation + excitation_noise * noise, 0.0, 1.0)
             nxt = step(state, constrain(excitation))
             fell = (nxt.done > 0) & (nxt.info["truncation"] == 0)
             finite = jnp.isfinite(nxt.reward) & jnp.all(jnp.isfinite(nxt.obs), axis=-1)
@@ -155,8 +162,9 @@ class ReflexES:
         sharding.check_divisible(self.mesh, **{"es.population * es.episodes": es.population * es.episodes})
         split = sharding.split_axis(self.mesh, 0, 1)
         self._rollout = rollout_stats(
-            self.env, self.controller, self.steps, lambda x: jax.lax.with_sharding_constraint(x, split)
-        )
+            self.env, self.controller, self.steps, lambda x: jax.lax.with_sharding_constraint(x, split),
+            es.excitation_noise,
+        )  # fmt: skip
         self._generation = jax.jit(self._generation_fn, donate_argnums=0)
         self.compile_s = 0.0
 

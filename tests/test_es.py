@@ -233,3 +233,22 @@ def test_a_3d_parameter_set_walks_10_s_at_1_2_to_1_5_m_s():
     speed = np.asarray(stats["speed"])[0]
     assert walked.mean() >= 0.9, f"walked 10 s in {walked.sum()} of 16 episodes"
     assert np.all((speed[walked] >= 1.2) & (speed[walked] <= 1.5)), speed[walked]
+
+
+@pytest.mark.slow
+def test_excitation_noise_is_common_to_the_candidates_and_topples_params_2d():
+    """``es.excitation_noise``: candidates that share an episode key share its noise; params_2D,
+    which walks 2 s without it, falls within 2 s at std 0.05 (benchmarks/reflex_sensitivity.py)."""
+    import jax
+    import jax.numpy as jnp
+
+    from atsd3_jax.es import ReflexES
+
+    params = jnp.asarray(reflex.load_params("params_2D"), jnp.float32)
+    keys = jax.random.split(jax.random.PRNGKey(0), 2)
+    noisy = ReflexES(load_config(PLANAR, {"es.excitation_noise": 0.05, "es.episode_seconds": 2.0}))
+    stats = jax.jit(noisy.evaluate)(jnp.stack([params, params]), keys)
+    np.testing.assert_array_equal(np.asarray(stats["alive_s"][0]), np.asarray(stats["alive_s"][1]))
+    assert float(stats["alive_s"].max()) < 2.0
+    quiet = ReflexES(load_config(PLANAR, {"es.episode_seconds": 2.0}))
+    assert float(jax.jit(quiet.evaluate)(params[None], keys)["alive_s"].min()) == pytest.approx(2.0)
