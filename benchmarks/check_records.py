@@ -116,6 +116,30 @@ def _comparison(r: Records) -> tuple[str, bool]:
     return figure, ok
 
 
+GAIT_JOINTS = {"hip_adduction": "hip ad/abduction", "hip_flexion": "hip flexion", "knee_flexion": "knee",
+               "ankle_dorsiflexion": "ankle"}  # fmt: skip
+GAIT_ADJUST_LATEST = "gait_adjust/v2"  # the latest gait-adjustment run's records
+
+
+def _gait_adjustment(r: Records) -> tuple[str, bool]:
+    """Issue 14: survival, speed and joint RMSE against the reflex walker alone (16 x 10 s)."""
+    run = r.json(f"{GAIT_ADJUST_LATEST}/gait_metrics.json")
+    alone = r.json("gait_adjust/reflex_alone/gait_metrics.json")
+    basics = run["basics"]
+    walked = (basics["episodes"] - basics["falls"]) / basics["episodes"]
+    speed_error = abs(basics["walking_speed_mps"] - basics["target_speed_mps"])
+    mean = run["metrics"].get("both", {})
+    ratios = {j: mean.get(j, {}).get("rmse_sd", float("nan")) / alone["metrics"]["both"][j]["rmse_sd"]
+              for j in GAIT_JOINTS}  # fmt: skip
+    ok = walked >= 0.9 and speed_error <= 0.2 and all(x <= 0.5 for x in ratios.values())
+    figure = (
+        f"{walked:.0%} of {basics['episodes']} episodes walk 10 s (survival {basics['survival_s_mean']:.2f} s), "
+        f"speed {speed_error:.2f} m/s off the target, RMSE / the reflex walker's: "
+        + ", ".join(f"{GAIT_JOINTS[j]} {x:.2f}" for j, x in ratios.items())
+    )
+    return figure, ok
+
+
 CHECKS = (
     Check("env_speed.json", "issue 3: >= 1,740 control steps/s at batch 256 (MJX env, 2 cores)", _env_speed),
     Check(
@@ -139,6 +163,14 @@ CHECKS = (
         "comparison/*",
         "issue 7: the six algorithms, 3 seeds each, one budget (64,000; PPO >= that), figures and gait",
         _comparison,
+    ),
+    Check(
+        "gait_adjust/*",
+        "issue 14: AT_SD3 over the reflex walker within 2 h: >= 90 % of 16 episodes walk 10 s, speed "
+        "within 0.2 m/s, joint RMSE (SD) <= 0.5x the reflex walker's on all four joints",
+        _gait_adjustment,
+        known="measured: the residual topples the walker within ~1.5 s (benchmarks/RESULTS.md section 9); "
+        "the planar leg's hip adduction is locked, so its RMSE cannot fall there",
     ),
 )
 

@@ -29,6 +29,12 @@ def _records(root: Path, sd3_vs_torch: float = 2.5) -> Path:
     summary = {n: {"seeds": 3, "env_steps_per_seed": 81_920 if n == "PPO" else 64_000} for n in names}
     files["comparison/comparison.json"] = {"summary": summary}
     files["comparison/gait_summary.json"] = {n: {"seeds": 3, "episodes_per_seed": 8} for n in names}
+    joints = ("hip_adduction", "hip_flexion", "knee_flexion", "ankle_dorsiflexion")
+    basics = {"episodes": 16, "falls": 16, "survival_s_mean": 1.5, "walking_speed_mps": 1.3, "target_speed_mps": 1.4}
+    for run, rmse in (("gait_adjust/v2", 1.0), ("gait_adjust/reflex_alone", 1.2)):
+        (root / run).mkdir(parents=True)
+        metrics = {"both": {j: {"rmse_sd": rmse} for j in joints}}
+        files[f"{run}/gait_metrics.json"] = {"basics": basics, "metrics": metrics}
     for name, value in files.items():
         (root / name).write_text(json.dumps(value))
     for stem in ("train_return_vs_episodes", "eval_return_vs_env_steps", "eval_return_vs_wall_s"):
@@ -51,7 +57,7 @@ def test_a_target_not_met_is_reported_with_its_reason_and_exit_0(tmp_path):
     lines = {line.split(" | ")[0].strip("| "): line for line in done.stdout.splitlines() if "issue" in line}
     sd3 = next(line for line in done.stdout.splitlines() if "5x the PyTorch peer" in line)
     assert "2.50x" in sd3 and "no (not met)" in sd3 and "matmul-bound" in sd3
-    assert lines["env_speed.json"].endswith("| yes |") and "4 of 5 targets met" in done.stdout
+    assert lines["env_speed.json"].endswith("| yes |") and "4 of 6 targets met" in done.stdout
     assert sorted(p.relative_to(root) for p in root.rglob("*")) == before  # writes nothing
 
 
