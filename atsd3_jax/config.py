@@ -470,14 +470,16 @@ def from_dict(values: dict[str, Any]) -> Config:
 
 def upgrade_saved(flat: dict[str, Any]) -> dict[str, Any]:
     """A saved flat config in today's keys: ``train.updates_per_step`` u becomes
-    ``train.replay_ratio`` u / num_envs, such a run had no observation normalisation, and its
-    ``agent.attention_stop_gradient`` (removed: the scores' gradient is always stopped) must be true."""
+    ``train.replay_ratio`` u / num_envs, such a run had no observation normalisation and took its
+    noise sizes in action units, and its ``agent.attention_stop_gradient`` (removed: the scores'
+    gradient is always stopped) must be true. (Its env now has the bounded gait penalty.)"""
     if "train.updates_per_step" not in flat:
         return flat
     flat = dict(flat)
     per_step = flat.pop("train.updates_per_step")
     flat["train.replay_ratio"] = per_step / flat.get("train.num_envs", TrainConfig.num_envs)
     flat.setdefault("agent.normalize_observations", False)
+    flat.setdefault("agent.noise_scale", "absolute")
     if flat.pop("agent.attention_stop_gradient", True) is not True:
         raise ValueError("config key 'agent.attention_stop_gradient': false is no longer supported")
     return flat

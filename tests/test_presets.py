@@ -118,3 +118,17 @@ def test_config_round_trips_through_the_run_directory_form():
 
     config = load_config(CONFIGS / "at_sd3.yaml", {"env.difficulty": 3, "agent.actor_hidden": [64, 32]})
     assert from_dict(to_dict(config)) == config
+
+
+def test_configs_saved_before_the_replay_ratio_read_as_the_runs_they_were():
+    """A run directory of the code before issue 14 (updates per batched step, no normalisation,
+    noise in action units) still loads, as that run."""
+    from atsd3_jax.config import from_dict
+
+    saved = yaml.safe_load((CONFIGS.parent / "benchmarks/results/comparison/runs/at_sd3/config.yaml").read_text())
+    assert saved["train"]["updates_per_step"] == 1 and saved["agent"]["attention_stop_gradient"] is True
+    config = from_dict(saved)
+    assert config.train.replay_ratio * config.train.num_envs == 1
+    assert not config.agent.normalize_observations and config.agent.noise_scale == "absolute"
+    with pytest.raises(ValueError, match="attention_stop_gradient"):
+        from_dict({**saved, "agent": {**saved["agent"], "attention_stop_gradient": False}})
