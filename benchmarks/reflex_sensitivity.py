@@ -8,6 +8,7 @@ survives (10 s episodes, the preset's reset noise) when every step adds
 Prints a table and writes JSON.
 
     python benchmarks/reflex_sensitivity.py --json benchmarks/results/reflex_sensitivity.json
+    python benchmarks/reflex_sensitivity.py --base-params runs/reflex_planar_robust/params_best.txt
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ def main() -> None:
     parser.add_argument("--sigmas", type=float, nargs="+", default=[0.0, 0.005, 0.01, 0.02, 0.05])
     parser.add_argument("--episodes", type=int, default=4, help="episodes per setting (reset keys shared)")
     parser.add_argument("--seconds", type=float, default=10.0)
+    parser.add_argument("--base-params", default=None, help="reflex parameters (default: the config's)")
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args()
 
@@ -39,7 +41,10 @@ def main() -> None:
     from envs.l2m2019 import L2M_MUSCLE_LABELS
     from envs.wrappers import VmapWrapper
 
-    config = load_config(args.config, {"agent.residual_scale": 1.0})
+    overrides = {"agent.residual_scale": 1.0}
+    if args.base_params:
+        overrides["agent.base_params"] = args.base_params
+    config = load_config(args.config, overrides)
     env = policy_env(config)
     batched = VmapWrapper(env)
     steps = round(args.seconds / env.dt)
@@ -90,8 +95,9 @@ def main() -> None:
               f"{r['walked_10_s']:>4}/{args.episodes}")  # fmt: skip
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
-        record = {"config": str(Path(args.config).relative_to(ROOT)), "episodes": args.episodes,
-                  "seconds": args.seconds, "wall_s": wall, "rows": rows}  # fmt: skip
+        record = {"config": str(Path(args.config).resolve().relative_to(ROOT)), "episodes": args.episodes,
+                  "base_params": config.agent.base_params, "seconds": args.seconds, "wall_s": wall,
+                  "rows": rows}  # fmt: skip
         args.json.write_text(json.dumps(record, indent=1) + "\n")
 
 
