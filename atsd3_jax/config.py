@@ -203,6 +203,7 @@ class ESConfig:
     alive_weight: float = 1.0  # m of fitness per second alive (fitness distance)
     effort_weight: float = 0.0  # minus this x time integral of the mean squared excitation (both fitnesses)
     excitation_noise: float = 0.0  # std of white noise on every excitation in the rollouts (robustness); 0: none
+    noise_free_episodes: int = 0  # of each candidate's episodes, the first this many run without that noise
 
 
 @dataclass(frozen=True)
@@ -428,6 +429,7 @@ def validate(config: Config) -> None:
         ("es.alive_weight", math.isfinite(e.alive_weight), "finite"),
         ("es.effort_weight", e.effort_weight >= 0, ">= 0"),
         ("es.excitation_noise", 0 <= e.excitation_noise <= 1, "in [0, 1]"),
+        ("es.noise_free_episodes", 0 <= e.noise_free_episodes <= e.episodes, f"in [0, es.episodes ({e.episodes})]"),
         ("es.init_params", a.algorithm != "cmaes" or shipped_params_path(e.init_params).is_file(),
          f"a shipped parameter set ({_shipped_sets()}) or a file"),
         ("agent.algorithm", a.algorithm != "cmaes" or config.env_name == "l2m2019",

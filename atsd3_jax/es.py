@@ -88,14 +88,16 @@ def rollout_stats(
     generations fall within 1-2 s: that saves most of a 10 s rollout). ``sharding_of(x)`` constrains
     the batch's arrays (the env batch split over the devices). ``excitation_noise``: std of white
     Gaussian noise added to every excitation at every step (drawn from the episode's key, so
-    candidates sharing a reset key share the noise too), clipped to [0, 1]."""
+    candidates sharing a reset key share the noise too), clipped to [0, 1]; ``run(params, keys,
+    noise_scale)`` may scale it per episode ([B], e.g. 0 for noise-free episodes)."""
     pelvis_x = _pelvis_x_index(env)
     constrain = sharding_of or (lambda x: x)
     reset, step = jax.vmap(env.reset), jax.vmap(env.step)
     init_ctrl, step_ctrl = jax.vmap(controller.init), jax.vmap(controller.step)
 
-    def run(params, keys):
+    def run(params, keys, noise_scale=None):
         state = reset(constrain(keys))
+        noise_std = excitation_noise * (jnp.ones(keys.shape[0]) if noise_scale is None else noise_scale)
         x0 = state.data.qpos[:, pelvis_x]
 
         def body(carry):
@@ -103,7 +105,7 @@ def rollout_stats(
             ctrl, excitation = step_ctrl(ctrl, state.obs)
             if excitation_noise > 0:
                 noise = jax.vmap(lambda k: jax.random.normal(jax.random.fold_in(k, t), excitation.shape[-1:]))(keys)
-                excitation = jnp.clip(excitation + excitation_noise * noise, 0.0, 1.0)
+                excitation = jnp.clip(excitation + noise_std[:, None] * noise, 0.0, 1.0)
             nxt = step(state, constrain(excitation))
             fell = (nxt.done > 0) & (nxt.info["truncation"] == 0)
             finite = jnp.isfinite(nxt.reward) & jnp.all(jnp.isfinite(nxt.obs), axis=-1)
@@ -196,7 +198,8 @@ class ReflexES:
         p, e = params.shape[0], keys.shape[0]
         flat_params = jnp.repeat(params, e, axis=0)
         flat_keys = jnp.tile(keys, (p, 1))
-        stats = self._rollout(flat_params, flat_keys)
+        noisy = (jnp.arange(e) >= self.config.es.noise_free_episodes).astype(jnp.float32)
+        stats = self._rollout(flat_params, flat_keys, jnp.tile(noisy, p))
         return jax.tree.map(lambda v: v.reshape(p, e), stats)
 
     def _generation_fn(self, state: ESState):

@@ -2,7 +2,9 @@
 # white noise of std 0.005 on its excitations, or a constant 0.02 on one muscle, topples it within
 # a few seconds (benchmarks/reflex_sensitivity.py), so no residual policy can explore on top of it.
 # This searches from params_2D for a set that walks with 0.01 of excitation noise and the gait
-# adjustment preset's reset noise (0.02 rad), fitness = distance + 1 m per second alive.
+# adjustment preset's reset noise (0.02 rad), fitness = distance + 1 m per second alive. Half of
+# each candidate's episodes run without the noise: a first run with noise in every episode found a
+# set that walks under noise but falls without it (benchmarks/RESULTS.md section 9).
 #   atsd3 train --config configs/reflex_planar_robust.yaml --run-dir runs/reflex_planar_robust
 env_name: l2m2019
 env:
@@ -26,6 +28,7 @@ es:
   fitness: distance
   alive_weight: 1.0
   excitation_noise: 0.01
+  noise_free_episodes: 2
 train:
   seed: 0
   checkpoint_every_chunks: 10

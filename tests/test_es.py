@@ -252,3 +252,7 @@ def test_excitation_noise_is_common_to_the_candidates_and_topples_params_2d():
     assert float(stats["alive_s"].max()) < 2.0
     quiet = ReflexES(load_config(PLANAR, {"es.episode_seconds": 2.0}))
     assert float(jax.jit(quiet.evaluate)(params[None], keys)["alive_s"].min()) == pytest.approx(2.0)
+    mixed = ReflexES(load_config(PLANAR, {"es.excitation_noise": 0.05, "es.episode_seconds": 2.0, "es.episodes": 2,
+                                          "es.noise_free_episodes": 1}))  # fmt: skip
+    alive = np.asarray(jax.jit(mixed.evaluate)(params[None], keys)["alive_s"])[0]
+    assert alive[0] == pytest.approx(2.0) and alive[1] < 2.0  # the first episode of each candidate is noise-free
