@@ -163,8 +163,8 @@ def shipped_params_path(name_or_path: str | Path) -> Path:
     return shipped if shipped.is_file() else Path(name_or_path)
 
 
-REFLEX_PARAM_COUNT = {"2d": 37, "3d": 46}  # atsd3_jax.reflex.NUM_PARAMS
-BASE_CONTROLLERS = ("none", "reflex")  # atsd3_jax.residual
+REFLEX_PARAM_COUNT = {"2d": 37, "3d": 46}  # parameters of each reflex controller mode (atsd3_jax.reflex)
+BASE_CONTROLLERS = ("none", "reflex")  # agent.base_controller (atsd3_jax.residual)
 
 
 def _shipped_sets() -> str:

@@ -30,7 +30,7 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-from atsd3_jax.config import PARAMS_DIR, shipped_params_path
+from atsd3_jax.config import PARAMS_DIR, REFLEX_PARAM_COUNT, shipped_params_path
 from envs.l2m2019 import LEG_OBS_SIZE, MAP_SIZE, PELVIS_OBS_SIZE
 
 # LocoCtrl.cp_keys, and set_control_params' map from parameter p to the physical value
@@ -57,7 +57,7 @@ PARAM_MAP: tuple[tuple[str, float, float], ...] = (
     ("HAD_3_PG", 2.0, 0.0), ("HAD_3_DG", 0.3, 0.0), ("HAD_6_PG", 2.0, 0.0),
 )  # fmt: skip
 PARAM_NAMES = tuple(name for name, _, _ in PARAM_MAP)
-NUM_PARAMS = {"2d": 37, "3d": 46}
+NUM_PARAMS = REFLEX_PARAM_COUNT
 PARAMS_INDEX = {name: k for k, name in enumerate(PARAM_NAMES)}
 # LocoCtrl.par_space: bounds in parameter units (what osim-rl's CMA-ES would respect).
 PARAM_LOWER = np.array([0.0, -1.0, 0.0, 0.0, -2.0, -90 / 15, -1.0] + [0.0] * 39)

@@ -23,8 +23,6 @@ import envs
 from envs.mjx_env import MjxEnv, State
 from envs.wrappers import ActionRepeatWrapper, Wrapper
 
-BASE_CONTROLLERS = ("none", "reflex")
-
 
 class ReflexResidualWrapper(Wrapper):
     """One env whose actions are corrections to the reflex controller's excitations."""
