@@ -1,17 +1,15 @@
 """atsd3-jax: AT_SD3 gait adjustment on a batched MJX musculoskeletal leg.
 
-``load_config``, ``load_policy`` and ``evaluate_run`` load lazily, so ``import atsd3_jax`` (and the
-``atsd3`` command line) does not import MuJoCo until it is needed (``atsd3 render`` picks MuJoCo's GL
-backend first).
+``load_config``, ``load_policy``, ``evaluate_run`` and ``softmax_operator`` load lazily, so
+``import atsd3_jax`` (and the ``atsd3`` command line's help and config checks) imports neither JAX
+nor MuJoCo until it is needed (``atsd3 render`` picks MuJoCo's GL backend first).
 """
 
 from __future__ import annotations
 
 from typing import Any
 
-# Eager: the function shares its name with its module (importing the submodule would shadow a lazy
-# attribute). It needs JAX only, not MuJoCo.
-from atsd3_jax.softmax_operator import softmax_operator
+import envs  # noqa: F401  (light; installs envs.quiet_mjx's hook before brax or an env imports MJX)
 
 __version__ = "0.1.0"
 __all__ = ["evaluate_run", "load_config", "load_policy", "softmax_operator"]
@@ -29,6 +27,10 @@ def __getattr__(name: str) -> Any:
         from atsd3_jax.config import load_config
 
         return load_config
+    if name == "softmax_operator":
+        from atsd3_jax.softmax import softmax_operator
+
+        return softmax_operator
     if name == "evaluate_run":
         from atsd3_jax.evaluation import evaluate_run
 

@@ -20,9 +20,7 @@ from typing import Any
 import jax
 import orbax.checkpoint as ocp
 
-
-class CheckpointError(RuntimeError):
-    """A checkpoint that is missing, unreadable or from another config."""
+from atsd3_jax.errors import CheckpointError
 
 
 class Checkpoints:

@@ -94,15 +94,17 @@ def _start_jax(args: argparse.Namespace) -> None:
 
 
 def _train(args: argparse.Namespace) -> int:
-    from atsd3_jax import run as runs
+    from atsd3_jax.run_dir import resume_config
 
     overrides = _config_step(parse_overrides, args.overrides)
     if args.resume is not None:
         if args.config is not None or args.run_dir is not None:
             raise UsageError("--resume continues a run with its saved config: it does not take --config/--run-dir")
-        _config_step(runs.resume_config, args.resume, overrides)  # refuse bad overrides before JAX starts
+        _config_step(resume_config, args.resume, overrides)  # refuse bad overrides before JAX starts
         _start_jax(args)
-        _, code = runs.resume_run(args.resume, overrides)
+        from atsd3_jax.run import resume_run
+
+        _, code = resume_run(args.resume, overrides)
         return code
     config = _config_step(resolve_config, args.config, overrides)
     run_dir = args.run_dir
@@ -110,7 +112,9 @@ def _train(args: argparse.Namespace) -> int:
         name = args.config.stem if args.config is not None else "default"
         run_dir = Path("runs") / f"{name}-{time.strftime('%Y%m%d-%H%M%S')}"
     _start_jax(args)
-    _, code = runs.start_run(config, run_dir)
+    from atsd3_jax.run import start_run
+
+    _, code = start_run(config, run_dir)
     return code
 
 
@@ -118,7 +122,7 @@ def _show_config(args: argparse.Namespace) -> int:
     from atsd3_jax.config import to_dict
 
     if args.resume is not None:
-        from atsd3_jax.run import resume_config
+        from atsd3_jax.run_dir import resume_config
 
         config = _config_step(resume_config, args.resume, _config_step(parse_overrides, args.overrides))
     else:
@@ -142,16 +146,16 @@ def _fidelity(args: argparse.Namespace) -> int:
 
 def _open_run(path: Path) -> None:
     """Refuse a path that is not a run directory before JAX starts."""
-    from atsd3_jax.run import RunDir
+    from atsd3_jax.run_dir import RunDir
 
     RunDir.open(path)
 
 
 def _evaluate(args: argparse.Namespace) -> int:
-    from atsd3_jax.evaluation import evaluate_run
-
     _open_run(args.run_dir)
     _start_jax(args)
+    from atsd3_jax.evaluation import evaluate_run
+
     evaluate_run(args.run_dir, args.episodes, args.seconds, args.seed, args.checkpoint, args.speed)
     return 0
 
@@ -164,21 +168,21 @@ def _compare(args: argparse.Namespace) -> int:
 
 
 def _report(args: argparse.Namespace) -> int:
-    from atsd3_jax.report import write_report
-
     _open_run(args.run_dir)
     _start_jax(args)
+    from atsd3_jax.report import write_report
+
     write_report(args.run_dir, args.out, episodes=args.episodes, seconds=args.seconds)
     return 0
 
 
 def _render(args: argparse.Namespace) -> int:
+    _open_run(args.run_dir)
+    _start_jax(args)
     from atsd3_jax import render
     from atsd3_jax.evaluation import gait_env, record_rollout
     from atsd3_jax.run import load_policy
 
-    _open_run(args.run_dir)
-    _start_jax(args)
     policy = load_policy(args.run_dir, seed=args.seed, checkpoint=args.checkpoint)
     env = gait_env(policy)
     record = record_rollout(policy, 1, args.seconds, seed=args.episode_seed)
@@ -350,17 +354,17 @@ def main(argv: list[str] | None = None) -> int:
     wants_help = any(a in ("-h", "--help") for a in argv)
     parser = build_parser(with_reference=wants_help)
     args = parser.parse_args(argv)
-    from atsd3_jax.render import RenderError, choose_gl_backend
+    # light: the help, the config checks and the errors below import neither JAX nor MuJoCo
+    from atsd3_jax.errors import CheckpointError, EvaluationError, RenderError, RunError
 
     if args.command == "render":  # MuJoCo reads MUJOCO_GL when it is first imported
+        from atsd3_jax.render import choose_gl_backend
+
         try:
             print(f"OpenGL backend: {choose_gl_backend()}", file=sys.stderr)
         except RenderError as error:
             print(f"atsd3: error: {error}", file=sys.stderr)
             return 2
-    from atsd3_jax.checkpoint import CheckpointError
-    from atsd3_jax.evaluation import EvaluationError
-    from atsd3_jax.run import RunError
 
     try:
         return args.func(args)

@@ -78,6 +78,7 @@ class AgentConfig:
     # [-residual_scale, residual_scale] added to osim-rl's reflex controller's excitations (clipped
     # to [0, 1]); "none": the policy's actions are the excitations (the paper)
     base_controller: str = "none"
+    # the reflex controller of base_controller: reflex and of train.warmup_actions: reflex
     base_params: str = "params_2D"  # the reflex parameters: a shipped set (atsd3_jax/data) or a file
     base_mode: str = "2d"  # reflex controller mode: 2d (37 parameters) or 3d (46)
     base_fix_quirks: bool = False  # the fixed versions of osim-rl's two controller quirks
@@ -86,6 +87,12 @@ class AgentConfig:
     # pull of the residual towards 0 (the reflex gait) in the actor loss, TD3+BC's form:
     # -Q / mean|Q| + residual_penalty * mean((a / residual_scale)^2); 0: the plain -Q
     residual_penalty: float = 0.0
+    # behaviour cloning of the replay buffer's actions (with base_controller none; the buffer's first
+    # transitions can be the reflex walker's: train.warmup_actions reflex). The first
+    # bc_warmup_updates updates train the actor on mean(((pi(s) - a) / half range)^2) alone; after
+    # them, bc_weight > 0 adds that term to -Q / mean|Q| (TD3+BC, Fujimoto & Gu 2021)
+    bc_warmup_updates: int = 0
+    bc_weight: float = 0.0  # TD3+BC's weight of the cloning term after bc_warmup_updates (0: none)
     # parameter-space noise (Sec. 4.4, Plappert et al. 2017) instead of Gaussian action noise
     param_noise: bool = False
     param_noise_sigma: float = 1.55  # initial sigma (Table 2)
@@ -153,7 +160,7 @@ class PPOConfig:
     num_evals: int = 20  # evaluations (and metrics lines, checkpoints) over the run
 
 
-ES_FITNESS = ("return", "distance")
+ES_FITNESS = ("return", "distance", "pace")
 PARAMS_DIR = Path(__file__).resolve().parent / "data"  # reflex parameter sets in osim-rl's format
 
 
@@ -165,6 +172,7 @@ def shipped_params_path(name_or_path: str | Path) -> Path:
 
 REFLEX_PARAM_COUNT = {"2d": 37, "3d": 46}  # parameters of each reflex controller mode (atsd3_jax.reflex)
 BASE_CONTROLLERS = ("none", "reflex")  # agent.base_controller (atsd3_jax.residual)
+WARMUP_ACTIONS = ("uniform", "policy", "reflex")  # train.warmup_actions
 
 
 def _shipped_sets() -> str:
@@ -199,8 +207,10 @@ class ESConfig:
     generations: int = 100  # run length (raise it on --resume to continue); 0 records init_params as the policy
     episodes: int = 2  # episodes per candidate (reset keys shared by the candidates, new each generation)
     episode_seconds: float = 10.0  # rollout length of each episode (s)
-    fitness: str = "return"  # return: the env's episode return; distance: forward travel + alive_weight per s alive
-    alive_weight: float = 1.0  # m of fitness per second alive (fitness distance)
+    # return: the env's episode return; distance: forward travel + alive_weight per s alive; pace: as
+    # distance, but travel beyond env.constant_target_speed x time alive counts against it
+    fitness: str = "return"
+    alive_weight: float = 1.0  # m of fitness per second alive (fitness distance and pace)
     effort_weight: float = 0.0  # minus this x time integral of the mean squared excitation (both fitnesses)
     excitation_noise: float = 0.0  # std of white noise on every excitation in the rollouts (robustness); 0: none
     noise_free_episodes: int = 0  # of each candidate's episodes, the first this many run without that noise
@@ -218,9 +228,11 @@ class TrainConfig:
     # the reciprocal of one (one update every 1 / (replay_ratio * num_envs) batched steps)
     replay_ratio: float = 1.0
     warmup_transitions: int = 10_000  # no updates until this many transitions (warmup_actions act meanwhile)
-    # what acts in the warm-up: "uniform" random actions, or "policy": the initial policy with its
-    # exploration noise (for a residual policy: the reflex gait, explored)
+    # what acts in the warm-up: "uniform" random actions, "policy": the initial policy with its
+    # exploration noise (for a residual policy: the reflex gait, explored), or "reflex": the reflex
+    # walker of agent.base_* (prior data in the buffer; with agent.base_controller none)
     warmup_actions: str = "uniform"
+    warmup_noise: float = 0.01  # std of white noise on the reflex walker's excitations (warmup_actions reflex)
     buffer_capacity: int = 5_000_000  # replay transitions per seed
     buffer_obs_dtype: str = "float16"  # "float16" or "float32"
     num_seeds: int = 1  # independent runs vmapped in one process
@@ -373,7 +385,8 @@ def validate(config: Config) -> None:
         ("agent.base_mode", a.base_mode in ("2d", "3d"), "'2d' or '3d'"),
         ("agent.residual_scale", 0 < a.residual_scale <= 1, "in (0, 1]"),
         ("agent.residual_penalty", a.residual_penalty >= 0, ">= 0"),
-        ("agent.base_params", a.base_controller == "none" or _reflex_params_fit(a.base_params, a.base_mode),
+        ("agent.base_params", (a.base_controller == "none" and t.warmup_actions != "reflex")
+         or _reflex_params_fit(a.base_params, a.base_mode),
          f"a shipped parameter set ({_shipped_sets()}) or a file, with {a.base_mode}'s parameter count"),
         ("agent.base_controller", a.base_controller == "none" or a.algorithm != "cmaes",
          "'none' with agent.algorithm cmaes (the reflex controller is the policy there)"),
@@ -389,7 +402,16 @@ def validate(config: Config) -> None:
         ("train.replay_ratio", t.replay_ratio >= 0 and t.replay_ratio_is_schedulable(),
          f">= 0, with replay_ratio * train.num_envs ({t.num_envs}) a whole number or 1 / a whole number"),
         ("train.warmup_transitions", t.warmup_transitions >= 0, ">= 0"),
-        ("train.warmup_actions", t.warmup_actions in ("uniform", "policy"), "'uniform' or 'policy'"),
+        ("train.warmup_actions", t.warmup_actions in WARMUP_ACTIONS, f"one of {', '.join(WARMUP_ACTIONS)}"),
+        ("train.warmup_actions", t.warmup_actions != "reflex" or (config.env_name == "l2m2019"
+         and a.base_controller == "none" and a.action_repeat == 1),
+         "'reflex' only on env_name l2m2019, with agent.base_controller none and agent.action_repeat 1 "
+         "(the reflex walker's excitations are the actions)"),
+        ("train.warmup_noise", t.warmup_noise >= 0, ">= 0"),
+        ("agent.bc_warmup_updates", a.bc_warmup_updates >= 0, ">= 0"),
+        ("agent.bc_weight", a.bc_weight >= 0, ">= 0"),
+        ("agent.bc_weight", (a.bc_weight == 0 and a.bc_warmup_updates == 0) or a.base_controller == "none",
+         "0 with agent.base_controller reflex (a residual's pull to the reflex gait is agent.residual_penalty)"),
         ("train.buffer_capacity", t.buffer_capacity >= max(a.batch_size, t.num_envs),
          f">= agent.batch_size ({a.batch_size}) and >= train.num_envs ({t.num_envs})"),
         ("train.buffer_obs_dtype", t.buffer_obs_dtype in ("float16", "float32"), "'float16' or 'float32'"),

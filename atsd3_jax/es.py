@@ -38,6 +38,8 @@ import envs
 from atsd3_jax import reflex, sharding
 from atsd3_jax.checkpoint import Checkpoints, abstract_like
 from atsd3_jax.config import Config
+from atsd3_jax.policy import Policy
+from atsd3_jax.run_dir import CHECKPOINT_FORMAT, check_same_config
 from atsd3_jax.watchdog import Watchdog
 
 # The 9 frontal-plane parameters (LocoCtrl's 3-D tail: theta_tgt_f ... HAD_6_PG).
@@ -140,8 +142,18 @@ def _pelvis_x_index(env) -> int:
 
 
 def fitness_of(config: Config, stats: dict[str, jax.Array]) -> jax.Array:
+    """The candidates' fitness (``es.fitness``) from :func:`rollout_stats`' episode statistics.
+    ``pace`` credits forward travel up to the target pace (``env.constant_target_speed`` x time
+    alive) and subtracts any travel beyond it, so the search walks at the target speed, not faster."""
     es = config.es
-    base = stats["return"] if es.fitness == "return" else stats["distance"] + es.alive_weight * stats["alive_s"]
+    if es.fitness == "return":
+        base = stats["return"]
+    else:
+        travel = stats["distance"]
+        if es.fitness == "pace":
+            pace = config.env.constant_target_speed * stats["alive_s"]
+            travel = jnp.minimum(travel, pace) - jnp.maximum(travel - pace, 0.0)
+        base = travel + es.alive_weight * stats["alive_s"]
     return base - es.effort_weight * stats["effort"]
 
 
@@ -246,7 +258,6 @@ class ReflexES:
 # ----- runs --------------------------------------------------------------------------------------
 def _save(run, checkpoints: Checkpoints, es: ReflexES, state: ESState, position, wall_s: float) -> Path:
     from atsd3_jax import config as config_lib
-    from atsd3_jax.run import CHECKPOINT_FORMAT
 
     meta = {
         "format": CHECKPOINT_FORMAT,
@@ -266,7 +277,6 @@ def _save(run, checkpoints: Checkpoints, es: ReflexES, state: ESState, position,
 def train_run(config: Config, run, resume_step: int | None, stop):
     """CMA-ES for ``config`` in run directory ``run`` (see ``atsd3_jax.run``); returns a ``TrainResult``
     whose ``state`` is the final ``ESState``."""
-    from atsd3_jax.run import _check_same_config
     from atsd3_jax.train import Position, TrainResult
 
     es_cfg, t = config.es, config.train
@@ -277,7 +287,7 @@ def train_run(config: Config, run, resume_step: int | None, stop):
         state = es.init(t.seed)
     else:
         meta = checkpoints.meta(resume_step)
-        _check_same_config(checkpoints, resume_step, meta, config)
+        check_same_config(checkpoints, resume_step, meta, config)
         state = checkpoints.restore(resume_step, {"es_state": es.abstract_state()})["es_state"]
         position = Position(**meta["position"])
         run.log(f"resumed CMA-ES from checkpoint {resume_step} (generation {position.chunk})")
@@ -364,7 +374,6 @@ def _policy_functions(mode: str, fix_quirks: bool):
 
 def reflex_policy(config: Config, params) -> Any:
     """A stateful ``run.Policy`` for reflex parameters (``policy.initial_carry(B)``, ``policy.step``)."""
-    from atsd3_jax.run import Policy
 
     controller = make_controller(config)
     controller.check_params(params)

@@ -22,16 +22,15 @@ import numpy as np
 
 import envs
 from atsd3_jax import gait
+from atsd3_jax.errors import EvaluationError
+from atsd3_jax.policy import Policy
 from atsd3_jax.residual import policy_env
-from atsd3_jax.run import Policy, RunDir, load_policy
+from atsd3_jax.run import load_policy
+from atsd3_jax.run_dir import RunDir
 from envs.gait_reward import load_normative
 from envs.wrappers import VmapWrapper
 
 EVAL_DIR = "eval"
-
-
-class EvaluationError(Exception):
-    """The run cannot be evaluated as asked (wrong env, bad sizes)."""
 
 
 def gait_env(policy: Policy):

@@ -256,6 +256,29 @@ def gait_basics(record: dict[str, np.ndarray], seg: Segmentation, dt: float) -> 
     }
 
 
+# the rows of the paper's Tables 3-4: (label, metric key, format, which is better)
+TABLE_METRICS = (("RMSE (SD)", "rmse_sd", "{:.2f}", "min"), ("MAE (SD)", "mae_sd", "{:.2f}", "min"),
+                 ("RMSE (deg)", "rmse_deg", "{:.1f}", "min"), ("MAE (deg)", "mae_deg", "{:.1f}", "min"),
+                 ("within 1 SD (%)", "within_1sd", "{:.0%}", "max"))  # fmt: skip
+TABLE_LEGS = (("right", "right leg"), ("left", "left leg"), ("both", "mean (both legs' cycles)"))
+
+
+def table_rows(analysis: GaitAnalysis | dict[str, Any]) -> list[dict[str, Any]]:
+    """The joint metrics as rows (per leg, then pooled; one row per metric of ``TABLE_METRICS``):
+    ``leg``, ``leg_title``, ``cycles``, ``metric``, ``key``, ``better`` ("min"/"max"), ``format`` and
+    ``values`` {joint: value or None}, joints in ``TABLE_JOINTS`` order. Text, HTML and CSV use them."""
+    data = analysis.to_json() if isinstance(analysis, GaitAnalysis) else analysis
+    rows = []
+    for leg, title in TABLE_LEGS:
+        metrics = data["metrics"][leg]
+        for label, key, fmt, better in TABLE_METRICS:
+            values = {j: None if metrics is None or metrics[j][key] is None else float(metrics[j][key])
+                      for j in TABLE_JOINTS}  # fmt: skip
+            rows.append({"leg": leg, "leg_title": title, "cycles": data["cycles"][leg], "metric": label,
+                         "key": key, "better": better, "format": fmt, "values": values})  # fmt: skip
+    return rows
+
+
 def format_table(analysis: GaitAnalysis | dict[str, Any]) -> str:
     """The joint metrics in the layout of the paper's Tables 3-4 (one block per leg), then the basics."""
     data = analysis.to_json() if isinstance(analysis, GaitAnalysis) else analysis
@@ -265,14 +288,11 @@ def format_table(analysis: GaitAnalysis | dict[str, Any]) -> str:
     dropped = ", ".join(f"{v} {k}" for k, v in data["dropped_cycles"].items())
     kept = data["cycles"]
     lines.append(f"gait cycles kept: right {kept['right']}, left {kept['left']} (dropped: {dropped})")
-    rows = (("RMSE (SD)", "rmse_sd", "{:.2f}"), ("MAE (SD)", "mae_sd", "{:.2f}"), ("RMSE (deg)", "rmse_deg", "{:.1f}"),
-            ("MAE (deg)", "mae_deg", "{:.1f}"), ("within 1 SD (%)", "within_1sd", "{:.0%}"))  # fmt: skip
-    for leg, title in (("right", "right leg"), ("left", "left leg"), ("both", "mean (both legs' cycles)")):
-        lines += ["", f"{title}: {data['cycles'][leg]} cycles", header]
-        metrics = data["metrics"][leg]
-        for label, key, fmt in rows:
-            cells = ["-" if metrics is None else fmt.format(metrics[j][key]).rstrip("%") for j in TABLE_JOINTS]
-            lines.append(label.ljust(18) + "".join(c.rjust(width) for c in cells))
+    for row in table_rows(data):
+        if row["key"] == TABLE_METRICS[0][1]:
+            lines += ["", f"{row['leg_title']}: {row['cycles']} cycles", header]
+        cells = ["-" if v is None else row["format"].format(v).rstrip("%") for v in row["values"].values()]
+        lines.append(row["metric"].ljust(18) + "".join(c.rjust(width) for c in cells))
     b = data["basics"]
 
     def num(x, fmt):

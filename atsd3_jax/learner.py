@@ -157,10 +157,17 @@ class Learner:
         critics = optax.apply_updates(critics, updates)
         critic_params = put(state.critic_params, critic_start, critics)
 
-        def actor_objective(actor, obs):
-            return losses.actor_loss(actor, scoring_critic, obs, nets, penalty, agent.residual_scale)
+        residual = agent.base_controller != "none"
+        # the actor's anchor: the reflex gait (a zero residual), or the buffer's actions (cloning)
+        penalty, anchor = (agent.residual_penalty, 0.0) if residual else (agent.bc_weight, batch.action)
+        clone_only = state.num_updates < agent.bc_warmup_updates
+        half_range = (nets.actor.high - nets.actor.low) / 2  # a residual's: residual_scale
 
-        penalty = agent.residual_penalty if agent.base_controller != "none" else 0.0
+        def actor_objective(actor, obs):
+            return losses.actor_loss(
+                actor, scoring_critic, obs, nets, penalty, half_range, anchor, clone_only
+            )  # fmt: skip
+
         actor = member(take(state.actor_params, actor_index, 1), 0)
         actor_opt = member(take(state.actor_opt_state, actor_index, 1), 0)
         scoring_critic = member(take(critic_params, actor_index, 1), 0)

@@ -13,7 +13,7 @@ import jax.numpy as jnp
 
 from atsd3_jax.networks import Params, SD3Networks
 from atsd3_jax.replay_buffer import Transition
-from atsd3_jax.softmax_operator import softmax_operator
+from atsd3_jax.softmax import softmax_operator
 
 
 def noise_log_density(noise: jax.Array, std: float) -> jax.Array:
@@ -62,14 +62,21 @@ def actor_loss(
     networks: SD3Networks,
     action_penalty: float = 0.0,
     action_scale: float = 1.0,
+    anchor: jax.Array | float = 0.0,
+    clone_only: jax.Array | bool = False,
 ) -> jax.Array:
     """-mean Q(s, pi(s)) for one actor and one critic (gradients reach the actor only).
 
-    With ``action_penalty`` w > 0 (a residual policy's pull towards its base controller, TD3+BC's
-    form): -mean Q / mean |Q| + w mean (pi(s) / action_scale)^2, the Q scale held fixed."""
+    With ``action_penalty`` w > 0 (TD3+BC's form): -mean Q / mean |Q| + w D, the Q scale held fixed,
+    where D = mean(((pi(s) - anchor) / action_scale)^2) pulls the actor towards ``anchor``: 0 for a
+    residual policy (its base controller's gait), the minibatch's actions for behaviour cloning.
+    ``clone_only`` (traced): D alone, a behaviour-cloning warm start."""
     action = networks.actor.apply(actor_params, obs)
     q = networks.critic.apply(jax.lax.stop_gradient(critic_params), obs, action)
+    deviation = jnp.mean(((action - anchor) / action_scale) ** 2)
     if action_penalty == 0:
-        return -jnp.mean(q)
-    q_scale = jax.lax.stop_gradient(jnp.maximum(jnp.mean(jnp.abs(q)), 1e-6))
-    return -jnp.mean(q) / q_scale + action_penalty * jnp.mean((action / action_scale) ** 2)
+        loss = -jnp.mean(q)
+    else:
+        q_scale = jax.lax.stop_gradient(jnp.maximum(jnp.mean(jnp.abs(q)), 1e-6))
+        loss = -jnp.mean(q) / q_scale + action_penalty * deviation
+    return jnp.where(clone_only, deviation, loss)

@@ -28,7 +28,9 @@ from brax.training.agents.ppo import train as brax_ppo
 
 from atsd3_jax.checkpoint import Checkpoints, abstract_like
 from atsd3_jax.config import Config
+from atsd3_jax.policy import Policy
 from atsd3_jax.residual import policy_env
+from atsd3_jax.run_dir import CHECKPOINT_FORMAT, check_same_config
 from atsd3_jax.watchdog import Watchdog
 from envs.mjx_env import MjxEnv, State
 from envs.wrappers import wrap_for_training
@@ -111,7 +113,6 @@ def train_run(config: Config, run, resume_step: int | None, stop):
     """brax PPO for ``config`` in run directory ``run`` (see ``atsd3_jax.run``). Returns a
     ``TrainResult`` whose ``state`` is the final (normaliser, policy, value) parameters."""
     from atsd3_jax import config as config_lib
-    from atsd3_jax.run import CHECKPOINT_FORMAT, _check_same_config
     from atsd3_jax.train import Position, TrainResult
 
     t, p = config.train, config.ppo
@@ -121,7 +122,7 @@ def train_run(config: Config, run, resume_step: int | None, stop):
     offset, evals_done, restore_params, wall_before = 0, 0, None, 0.0
     if resume_step is not None:
         meta = checkpoints.meta(resume_step)
-        _check_same_config(checkpoints, resume_step, meta, config)
+        check_same_config(checkpoints, resume_step, meta, config)
         target = {"ppo_params": _abstract_params(config, obs_size, action_size)}
         restore_params = checkpoints.restore(resume_step, target)["ppo_params"]
         offset, evals_done = meta["position"]["env_steps"], meta["position"]["chunk"]
@@ -232,7 +233,6 @@ def train_run(config: Config, run, resume_step: int | None, stop):
 
 def load_policy(config: Config, checkpoints: Checkpoints, step: int):
     """The deterministic PPO policy of checkpoint ``step`` (see ``atsd3_jax.run.load_policy``)."""
-    from atsd3_jax.run import Policy
 
     base_env = policy_env(config)
     obs_size, action_size = base_env.observation_size, base_env.action_size

@@ -19,16 +19,14 @@ from pathlib import Path
 
 import numpy as np
 
+from atsd3_jax.errors import RenderError
+
 BACKENDS = ("egl", "osmesa")
 INSTALL_HINT = (
     "install an offscreen OpenGL backend: EGL (Debian/Ubuntu: apt install libegl1 libgl1-mesa-dri; "
     "then MUJOCO_GL=egl) or OSMesa (apt install libosmesa6; then MUJOCO_GL=osmesa)"
 )
 _PROBE = "import mujoco; c = mujoco.GLContext(16, 16); c.make_current(); c.free()"
-
-
-class RenderError(RuntimeError):
-    """No OpenGL backend, or the renderer failed."""
 
 
 def probe_backend(backend: str, timeout_s: float = 60.0) -> bool:

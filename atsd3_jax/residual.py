@@ -1,5 +1,6 @@
-"""The env a policy acts in (``policy_env``), and gait adjustment over a base controller: the
-learned policy as a residual on osim-rl's reflex walker.
+"""The env a policy acts in (``policy_env``), gait adjustment over a base controller (the learned
+policy as a residual on osim-rl's reflex walker), and the reflex walker alongside the env for
+prior data (``training_env``, ``train.warmup_actions: reflex``).
 
 With ``agent.base_controller: reflex`` the policy does not send excitations itself: its actions
 are corrections in [-``agent.residual_scale``, +``agent.residual_scale``], added to the reflex
@@ -48,6 +49,50 @@ class ReflexResidualWrapper(Wrapper):
         return nxt.replace(info={**nxt.info, "reflex": reflex_state}, metrics=metrics)
 
 
+class ReflexPriorWrapper(Wrapper):
+    """The env unchanged (actions are excitations), with the reflex walker run alongside: at reset
+    and after every step ``info["reflex_action"]`` holds the reflex controller's excitations for
+    the state's observation (its own state in ``info["reflex"]``, moved by every step whatever the
+    action was). The trainer acts with them during the warm-up (``train.warmup_actions: reflex``):
+    the reflex walker's transitions as prior data in the replay buffer."""
+
+    def __init__(self, env: MjxEnv, controller, params):
+        super().__init__(env)
+        controller.check_params(params)
+        self.controller = controller
+        self.params = np.asarray(params, np.float32)
+
+    def _with_reflex(self, state: State, reflex_state) -> State:
+        reflex_state, action = self.controller.step(reflex_state, state.obs)
+        return state.replace(info={**state.info, "reflex": reflex_state, "reflex_action": action})
+
+    def reset(self, rng: jax.Array) -> State:
+        return self._with_reflex(self.env.reset(rng), self.controller.init(self.params))
+
+    def step(self, state: State, action: jax.Array) -> State:
+        return self._with_reflex(self.env.step(state, action), state.info["reflex"])
+
+
+def reflex_controller(agent):
+    """The reflex controller and parameters of ``agent.base_*``."""
+    return _reflex(agent.base_params, agent.base_mode, agent.base_fix_quirks)
+
+
+def _reflex(params: str, mode: str, fix_quirks: bool):
+    from atsd3_jax.reflex import ReflexController, load_params
+
+    return ReflexController(mode, fix_quirks), load_params(params)
+
+
+def training_env(config) -> MjxEnv:
+    """The env the trainer steps: ``policy_env``, with the reflex walker alongside it for
+    ``train.warmup_actions: reflex`` (``ReflexPriorWrapper``)."""
+    env = policy_env(config)
+    if config.train.warmup_actions != "reflex":
+        return env
+    return ReflexPriorWrapper(env, *reflex_controller(config.agent))
+
+
 def policy_env(config) -> MjxEnv:
     """The env a run's policy acts in: the run's env; with ``agent.base_controller: reflex`` under
     the reflex controller (which acts at every control step); with ``agent.action_repeat`` k > 1
@@ -61,8 +106,6 @@ def policy_env(config) -> MjxEnv:
 def _policy_env(env_name: str, env_config, base, action_repeat: int) -> MjxEnv:
     env = envs.load(env_name, config=env_config)
     if base is not None:
-        from atsd3_jax.reflex import ReflexController, load_params
-
         _, params, mode, fix_quirks, scale = base
-        env = ReflexResidualWrapper(env, ReflexController(mode, fix_quirks), load_params(params), scale)
+        env = ReflexResidualWrapper(env, *_reflex(params, mode, fix_quirks), scale)
     return ActionRepeatWrapper(env, action_repeat) if action_repeat > 1 else env

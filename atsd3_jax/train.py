@@ -2,8 +2,9 @@
 
 One chunk is one ``jax.jit`` call: a ``lax.scan`` over ``train.steps_per_chunk`` steps of the
 ``train.num_envs`` batched envs; each step acts (uniform random actions during the first
-``train.warmup_transitions`` transitions unless ``train.warmup_actions`` is ``policy``, then the
-policy with Gaussian exploration noise or parameter noise), adds the new observations to the
+``train.warmup_transitions`` transitions, or the reflex walker's excitations with
+``train.warmup_actions: reflex``, or the policy from the start with ``policy``; then the policy
+with Gaussian exploration noise or parameter noise), adds the new observations to the
 running observation statistics, inserts the transitions into the replay buffer and runs learner
 updates at ``train.replay_ratio`` updates per transition (none during warm-up). Seeds are vmapped
 (``train.num_seeds`` independent runs in one program, purejaxrl style); the env batch and the
@@ -30,7 +31,7 @@ from atsd3_jax import param_noise, sharding
 from atsd3_jax import replay_buffer as rb
 from atsd3_jax.config import OFF_POLICY, Config
 from atsd3_jax.learner import LearnerState, make_learner
-from atsd3_jax.residual import policy_env
+from atsd3_jax.residual import policy_env, training_env
 from atsd3_jax.watchdog import Watchdog
 from envs.mjx_env import State
 from envs.wrappers import VmapWrapper, wrap_for_training
@@ -58,7 +59,7 @@ class Trainer:
             raise ValueError(f"Trainer runs {', '.join(OFF_POLICY)}, not agent.algorithm={agent.algorithm!r}")
         base_env = policy_env(config)  # the env, or the env under the reflex controller
         self.base_env = base_env
-        self.env = wrap_for_training(base_env)
+        self.env = wrap_for_training(training_env(config))  # with the reflex walker alongside for its prior data
         self.eval_env = VmapWrapper(base_env)
         self.obs_size, self.action_size = base_env.observation_size, base_env.action_size
         self.action_low, self.action_high = float(base_env.action_low), float(base_env.action_high)
@@ -184,9 +185,13 @@ class Trainer:
                 explore = self.learner.explore(carry.learner, obs, k_act, pairs)
             else:
                 explore = self.learner.perturbed_policy(carry.learner, noise.env_actor_params, obs, pairs)
-            uniform = jax.random.uniform(k_random, explore.shape, minval=low, maxval=high)
-            warming_up = (seen < train.warmup_transitions) & (train.warmup_actions == "uniform")
-            action = jnp.where(warming_up, uniform, explore)
+            if train.warmup_actions == "reflex":  # the reflex walker's excitations, with white noise
+                noise_std = train.warmup_noise * jax.random.normal(k_random, explore.shape)
+                warmup = jnp.clip(carry.env_state.info["reflex_action"] + noise_std, low, high)
+            else:
+                warmup = jax.random.uniform(k_random, explore.shape, minval=low, maxval=high)
+            warming_up = (seen < train.warmup_transitions) & (train.warmup_actions != "policy")
+            action = jnp.where(warming_up, warmup, explore)
             nxt = self.env.step(carry.env_state, action)
             terminal = nxt.done * (1.0 - nxt.info["truncation"])
             transition = rb.Transition(obs, action, nxt.reward, 1.0 - terminal, nxt.info["last_obs"])

@@ -1,6 +1,9 @@
 # Gait adjustment (issue 14): AT_SD3 as a residual over osim-rl's reflex walker on the planar leg.
-# The reflex controller (params_2D, as configs/reflex_planar.yaml) walks by itself: its gait is the
-# "unadjusted" one (the paper's Table 3). The policy adds corrections in [-0.1, 0.1] to its 22
+# The reflex controller walks by itself: its gait is the "unadjusted" one (the paper's Table 3).
+# Its parameters: params_2D_pace, the robust walker found by CMA-ES from params_2D with excitation
+# noise and the pace fitness (records in benchmarks/results/reflex/planar_pace): 16 of 16 episodes
+# walk 10 s at 1.39 m/s, and it walks under 0.01 of excitation noise, where params_2D falls within
+# 2 s (RESULTS.md section 9). The policy adds corrections in [-0.1, 0.1] to its 22
 # excitations (atsd3_jax.residual), starting at 0, and learns from R_b + R_g which corrections bring
 # the joint angles towards the Schwartz 2008 curves (Table 4). Reset: osim-rl's example pose with
 # joint-angle noise (std 0.02 rad), so evaluation episodes differ. The planar leg's hip adduction
@@ -28,7 +31,7 @@ agent:
   param_noise_interval: 10    # adapt every 320 transitions
   critic_layer_norm: true
   base_controller: reflex
-  base_params: params_2D
+  base_params: params_2D_pace
   base_mode: 2d
   residual_scale: 0.1
   residual_penalty: 0.4       # the pull towards the reflex gait (TD3+BC's form, its alpha = 2.5)

@@ -33,8 +33,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from envs.l2m2019_config import SPEED_GROUPS
+
 DATA_CSV = Path(__file__).resolve().parent / "data" / "schwartz2008_lower_limb_angles.csv"
-SPEED_GROUPS = ("very_slow", "slow", "free", "fast", "very_fast")
 JOINTS = ("hip_flexion", "hip_adduction", "knee_flexion", "ankle_dorsiflexion")
 # clinical angle (deg) = sign * degrees(OpenSim coordinate)
 CLINICAL_SIGN = {"hip_flexion": 1.0, "hip_adduction": 1.0, "knee_flexion": -1.0, "ankle_dorsiflexion": 1.0}

@@ -10,9 +10,12 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import mujoco
 import numpy as np
+
+if TYPE_CHECKING:
+    import mujoco
 
 ASSET_DIR = Path(__file__).resolve().parent / "assets"
 MODEL_XML = ASSET_DIR / "gait14dof22musc.xml"
@@ -51,6 +54,8 @@ def load_mj_model(path: str | Path | None = None, *, model: str = "3d") -> mujoc
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"leg model not found: {path}")
+    import mujoco
+
     return mujoco.MjModel.from_xml_path(str(path))
 
 

@@ -10,7 +10,6 @@ pendulum, for rendering only (the dynamics are the closed-form ones above).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Any
 
 import jax
@@ -21,6 +20,7 @@ from mujoco import mjx
 
 from envs.config_utils import replace_fields
 from envs.mjx_env import MjxEnv, State
+from envs.pendulum_config import PendulumConfig, default_config
 
 _MJCF = """
 <mujoco model="pendulum">
@@ -34,24 +34,6 @@ _MJCF = """
   <actuator><motor joint="hinge" ctrlrange="-2 2"/></actuator>
 </mujoco>
 """
-
-
-@dataclass(frozen=True)
-class PendulumConfig:
-    max_torque: float = 2.0  # N m, the action bound
-    max_speed: float = 8.0  # rad/s, angular speed clip
-    ctrl_dt: float = 0.05  # s per step
-    gravity: float = 10.0  # m/s^2
-    mass: float = 1.0  # kg
-    length: float = 1.0  # m
-    episode_steps: int = 200  # truncation (Gym's TimeLimit)
-
-    def replace(self, **overrides: Any) -> PendulumConfig:
-        return replace_fields(self, overrides)
-
-
-def default_config() -> PendulumConfig:
-    return PendulumConfig()
 
 
 @struct.dataclass

@@ -18,11 +18,14 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from envs.l2m2019_config import DIFFICULTY_LEVELS
+
 GRID_HALF_WIDTH = 20.0
 GRID_SPACING = 0.5
 LOCAL_OFFSETS = np.arange(-5.0, 6.0)  # the 11 x 11 observed map, 1 m spacing
 # difficulty -> (sink angle half range in rad, number of new targets); difficulty 0 is constant.
 DIFFICULTY = {0: (0.0, 0), 1: (0.0, np.inf), 2: (np.pi / 2, np.inf), 3: (np.pi, 2)}
+assert tuple(DIFFICULTY) == DIFFICULTY_LEVELS
 
 
 class FieldParams(NamedTuple):

@@ -182,6 +182,19 @@ def test_bad_es_configs_are_named(overrides, match):
         load_config(PLANAR, overrides)
 
 
+def test_pace_fitness_credits_travel_up_to_the_target_speed_only():
+    from atsd3_jax.es import fitness_of
+
+    config = load_config(PLANAR, {"es.fitness": "pace", "es.alive_weight": 1.0, "env.constant_target_speed": 1.4})
+    alive = np.array([10.0, 10.0, 10.0, 2.0])
+    stats = {"distance": np.array([14.0, 10.0, 18.0, 2.8]), "alive_s": alive, "effort": np.zeros(4)}
+    fitness = np.asarray(fitness_of(config, stats))
+    # at the pace: 14 + 10; slower: 10 + 10; 4 m beyond the pace: 14 - 4 + 10; a fall at the pace: 2.8 + 2
+    np.testing.assert_allclose(fitness, [24.0, 20.0, 20.0, 4.8], rtol=1e-6)
+    distance = np.asarray(fitness_of(load_config(PLANAR, {"es.fitness": "distance"}), stats))
+    np.testing.assert_allclose(distance, [24.0, 20.0, 28.0, 4.8], rtol=1e-6)
+
+
 def test_cmaes_needs_the_leg():
     with pytest.raises(ValueError, match="cmaes only with env_name l2m2019"):
         load_config(None, {"env_name": "pendulum", "agent.algorithm": "cmaes"})

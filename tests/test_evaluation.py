@@ -1,7 +1,10 @@
 """The evaluation commands on a real (tiny) leg run: evaluate, report, render, compare, and their errors."""
 
+import csv
 import json
 import shutil
+import subprocess
+from html.parser import HTMLParser
 
 import numpy as np
 import pytest
@@ -38,6 +41,60 @@ def test_evaluate_writes_gait_metrics_and_the_recorded_rollout(evaluated_run, ca
     assert record["contact"][0, 0].all() and record["grf"][0, 0].sum() > 0.5  # both feet loaded at first
 
 
+class _Tables(HTMLParser):
+    """The data tables of a page: {css class: {"caption", "header", "rows"}} (cell texts)."""
+
+    def __init__(self):
+        super().__init__()
+        self.tables, self._table, self._cell, self._row = {}, None, None, None
+
+    def handle_starttag(self, tag, attrs):
+        attrs = dict(attrs)
+        if tag == "table" and "data" in (attrs.get("class") or "").split():
+            self._table = {"caption": "", "header": [], "rows": []}
+            self.tables[attrs["class"]] = self._table
+        elif self._table is not None and tag == "tr":
+            self._row = []
+        elif self._table is not None and tag in ("td", "th", "caption"):
+            self._cell = [tag, ""]
+
+    def handle_data(self, data):
+        if self._cell is not None:
+            self._cell[1] += data
+
+    def handle_endtag(self, tag):
+        if self._table is None:
+            return
+        if tag == "caption":
+            self._table["caption"], self._cell = self._cell[1], None
+        elif tag in ("td", "th") and self._cell is not None:
+            self._row.append(self._cell[1])
+            self._cell = None
+        elif tag == "tr":
+            (self._table["header"] if not self._table["header"] else self._table["rows"]).append(self._row)
+            if len(self._table["header"]) == 1 and isinstance(self._table["header"][0], list):
+                self._table["header"] = self._table["header"][0]
+        elif tag == "table":
+            self._table = None
+
+
+def _tables(page: str) -> dict:
+    parser = _Tables()
+    parser.feed(page)
+    return parser.tables
+
+
+def _check_report_tables(tables: dict) -> None:
+    gait = tables["data gait"]
+    assert gait["header"][3:] == ["Hip Ad/Abduction", "Hip Flex/Extension", "Knee", "Ankle"]
+    assert len(gait["rows"]) == 15 and all(len(r) == 7 for r in gait["rows"])  # 3 legs x 5 metrics
+    assert [r[0] for r in gait["rows"][::5]] == ["right leg", "left leg", "mean (both legs' cycles)"]
+    assert "units of the normative SD" in gait["caption"] and "Schwartz et al. 2008" in gait["caption"]
+    summary = tables["data summary"]
+    assert summary["header"][0] == "group" and len(summary["rows"]) == 1 and summary["rows"][0][0] == "AT_SD3"
+    assert tables["data basics"]["rows"][0][0] == "episodes"
+
+
 def test_report_is_one_self_contained_page(evaluated_run):
     assert cli.main(["report", str(evaluated_run)]) == 0
     page = (evaluated_run / "report.html").read_text()
@@ -45,6 +102,35 @@ def test_report_is_one_self_contained_page(evaluated_run):
         assert words in page
     assert page.count("data:image/png;base64,") >= 4  # curves, reward terms, joints, muscles
     assert 'src="http' not in page and "src='http" not in page
+    tables = _tables(page)
+    _check_report_tables(tables)
+    # the CSV copies next to the page hold the same cells, and the page links them as data URIs
+    for name in ("gait", "summary"):
+        rows = list(csv.reader((evaluated_run / f"report_{name}.csv").open()))
+        assert rows == [tables[f"data {name}"]["header"], *tables[f"data {name}"]["rows"]]
+        assert f"download='report_{name}.csv' href='data:text/csv;base64," in page
+
+
+def test_the_report_renders_in_a_headless_browser(evaluated_run, tmp_path):
+    """Chromium (Debian's package; skipped where it is not installed) loads the page and its DOM
+    holds the same tables; a screenshot of it is not blank."""
+    browser = shutil.which("chromium") or shutil.which("chromium-browser") or shutil.which("google-chrome")
+    if browser is None:
+        pytest.skip("no Chromium here (Debian: apt install chromium)")
+    page = evaluated_run / "report.html"
+    if not page.is_file():
+        assert cli.main(["report", str(evaluated_run)]) == 0
+    flags = ["--headless", "--no-sandbox", "--disable-gpu", f"--user-data-dir={tmp_path / 'profile'}"]
+    dom = subprocess.run([browser, *flags, "--dump-dom", page.as_uri()], capture_output=True, text=True, timeout=120)
+    assert dom.returncode == 0, dom.stderr[-2000:]
+    _check_report_tables(_tables(dom.stdout))
+    shot = tmp_path / "report.png"
+    subprocess.run([browser, *flags, f"--screenshot={shot}", "--window-size=1100,1400", page.as_uri()],
+                   capture_output=True, timeout=120, check=True)  # fmt: skip
+    from PIL import Image
+
+    image = np.asarray(Image.open(shot).convert("L"), np.float32)
+    assert image.shape[0] >= 1000 and image.std() > 5
 
 
 def test_render_writes_a_video_of_the_rollout(evaluated_run, tmp_path):

@@ -255,3 +255,36 @@ def test_actor_warmup_updates_train_the_critics_only(filled_buffer):
         moved.append((actor_moved, critic_moved))
         state = new
     assert moved == [(False, True), (False, True), (True, True)]
+
+
+def test_behaviour_cloning_pulls_the_actor_to_the_buffer_actions():
+    """bc_warmup_updates: the actor's loss is mean(((pi(s) - a) / half range)^2) alone, and it falls
+    to near 0 on a buffer whose actions are a function of the state; bc_weight adds it to TD3's -Q."""
+    n = 256
+    obs = jax.random.normal(jax.random.PRNGKey(5), (n, OBS))
+    actions = 0.5 + 0.4 * jnp.tanh(obs[:, :ACT])  # in (0.1, 0.9): what the buffer's actor did
+    data = rb.Transition(obs, actions, jnp.zeros((n,)), jnp.ones((n,)), obs)
+    buffer = rb.add(rb.init(n, jax.tree.map(lambda x: x[0], data), obs_dtype=jnp.float32), data)
+    agent = _agent(algorithm="td3", policy_delay=1, bc_warmup_updates=300, actor_learning_rate=3e-3, batch_size=64)
+    agent = dataclasses.replace(agent, normalize_observations=False)
+    learner = Learner(make_networks(OBS, ACT, agent, 0.0, 1.0), agent)
+    state = learner.init(jax.random.PRNGKey(0))
+
+    def clone_error(s):
+        return float(jnp.mean(((learner.policy(s, obs) - actions) / 0.5) ** 2))
+
+    before = clone_error(state)
+    keys = jax.random.split(jax.random.PRNGKey(1), 300)
+    state, logs = jax.lax.scan(lambda s, k: learner.update(s, buffer, k), state, keys)
+    after = clone_error(state)
+    assert after < 0.1 * before and after < 0.02, (before, after)
+    # the logged actor loss is the cloning error on the minibatch, not -Q
+    assert float(logs["learner/actor_loss"][-1]) == pytest.approx(after, abs=0.02)
+
+    nets = learner.networks
+    actor, critic = member(state.actor_params, 0), member(state.critic_params, 0)
+    q = nets.critic.apply(critic, obs, nets.actor.apply(actor, obs))
+    got = losses.actor_loss(actor, critic, obs, nets, 0.7, 0.5, actions)
+    expected = -np.mean(q) / np.mean(np.abs(q)) + 0.7 * after
+    np.testing.assert_allclose(float(got), expected, rtol=1e-4)
+    assert float(losses.actor_loss(actor, critic, obs, nets, 0.7, 0.5, actions, True)) == pytest.approx(after, rel=1e-4)

@@ -1,5 +1,7 @@
 """Gait adjustment over the reflex walker (``agent.base_controller: reflex``): the env under the
-reflex controller, the zero-residual start, the corrections' bounds, training and config errors."""
+reflex controller, the zero-residual start, the corrections' bounds, training and config errors;
+and the reflex walker's transitions as prior data (``train.warmup_actions: reflex``) with
+behaviour cloning."""
 
 from pathlib import Path
 
@@ -10,7 +12,7 @@ import pytest
 
 from atsd3_jax import reflex
 from atsd3_jax.config import load_config, make_config
-from atsd3_jax.residual import ReflexResidualWrapper, policy_env
+from atsd3_jax.residual import ReflexPriorWrapper, ReflexResidualWrapper, policy_env
 from envs.mjx_env import MjxEnv, State
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -116,6 +118,48 @@ def test_training_a_residual_policy(tmp_path):
     assert out["basics"]["falls"] == 0
 
 
+def test_the_prior_wrapper_passes_actions_through_and_runs_the_reflex_alongside():
+    obs = np.load(ROOT / "tests" / "data" / "reflex_reference.npz")["planar_params_2D/obs"][100]
+    controller, params = reflex.ReflexController("2d"), reflex.load_params("params_2D")
+    env = ReflexPriorWrapper(_Recorder(obs), controller, params)
+    state = env.reset(jax.random.PRNGKey(0))
+    first_state, first = controller.step(controller.init(params), jnp.asarray(obs))
+    np.testing.assert_allclose(np.asarray(state.info["reflex_action"]), np.asarray(first), atol=1e-7)
+    action = jnp.linspace(0.0, 1.0, 22)
+    nxt = env.step(state, action)
+    np.testing.assert_array_equal(np.asarray(nxt.metrics["received"]), np.asarray(action))  # unchanged
+    _, second = controller.step(first_state, jnp.asarray(obs))
+    np.testing.assert_allclose(np.asarray(nxt.info["reflex_action"]), np.asarray(second), atol=1e-7)
+
+
+def test_reflex_prior_data_and_behaviour_cloning(tmp_path):
+    """``train.warmup_actions: reflex`` with no noise: the buffer's warm-up transitions are the
+    reflex walker's closed loop (the controller replayed on the buffer's observations gives its
+    actions); the policy acts directly in excitations and its cloning loss falls."""
+    from atsd3_jax.run import start_run
+
+    overrides = {
+        **{k: v for k, v in RESIDUAL.items() if k not in ("agent.base_controller",)},
+        "train.warmup_actions": "reflex", "train.warmup_noise": 0.0, "train.buffer_obs_dtype": "float32",
+        "train.warmup_transitions": 80, "train.total_env_steps": 400, "train.replay_ratio": 1.0,
+        "agent.bc_warmup_updates": 10_000, "agent.actor_learning_rate": 1e-3,
+    }  # fmt: skip
+    config = load_config(PLANAR, overrides)
+    result, code = start_run(config, tmp_path / "run")
+    assert code == 0
+    assert (result.trainer.action_low, result.trainer.action_high) == (0.0, 1.0)
+    data = jax.tree.map(lambda x: np.asarray(x[0]), result.state.buffer.data)
+    n, steps = config.train.num_envs, config.train.warmup_transitions // config.train.num_envs
+    controller, params = reflex.ReflexController("2d"), reflex.load_params("params_2D")
+    for env_index in range(n):
+        ctrl = controller.init(params)
+        for t in range(steps):
+            ctrl, expected = controller.step(ctrl, jnp.asarray(data.obs[t * n + env_index]))
+            np.testing.assert_allclose(data.action[t * n + env_index], np.asarray(expected), atol=1e-5)
+    losses = [m["learner/actor_loss"] for m in result.history if m["updates"] > 0]
+    assert len(losses) >= 3 and losses[-1] < losses[0], losses
+
+
 @pytest.mark.parametrize(
     ("overrides", "error", "match"),
     [
@@ -125,6 +169,14 @@ def test_training_a_residual_policy(tmp_path):
         ({"agent.base_controller": "reflex", "agent.residual_scale": 0.0}, ValueError, "agent.residual_scale"),
         ({"agent.base_controller": "reflex", "agent.algorithm": "cmaes"}, ValueError, "agent.base_controller"),
         ({"agent.base_controller": "reflex", "env_name": "pendulum"}, ValueError, "agent.base_controller"),
+        ({"train.warmup_actions": "reflex", "env_name": "pendulum"}, ValueError, "train.warmup_actions"),
+        ({"train.warmup_actions": "reflex", "agent.base_controller": "reflex"}, ValueError, "train.warmup_actions"),
+        ({"train.warmup_actions": "reflex", "agent.action_repeat": 4}, ValueError, "train.warmup_actions"),
+        ({"train.warmup_actions": "reflex", "agent.base_params": "no_such_set"}, ValueError, "agent.base_params"),
+        ({"train.warmup_actions": "reflex", "train.warmup_noise": -0.1}, ValueError, "train.warmup_noise"),
+        ({"train.warmup_actions": "expert"}, ValueError, "train.warmup_actions"),
+        ({"agent.base_controller": "reflex", "agent.bc_weight": 1.0}, ValueError, "agent.bc_weight"),
+        ({"agent.bc_warmup_updates": -1}, ValueError, "agent.bc_warmup_updates"),
     ],
 )
 def test_bad_base_controller_configs_are_named(overrides, error, match):

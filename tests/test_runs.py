@@ -196,6 +196,51 @@ def test_show_config_and_help(capsys):
         assert "agent.batch_size=256" in out and "minibatch per update" in out and "train.total_env_steps=" in out
 
 
+# what a command that fails on its config, or prints its help, may have imported (none of JAX, MuJoCo)
+_IMPORT_PROBE = """
+import sys
+from atsd3_jax import cli
+try:
+    code = cli.main(sys.argv[1:])
+except SystemExit as exit_:
+    code = exit_.code
+heavy = sorted(m for m in ("jax", "jaxlib", "mujoco", "flax", "orbax", "brax") if m in sys.modules)
+sys.stderr.write("HEAVY " + ",".join(heavy) + "\\n")
+sys.exit(code)
+"""
+
+
+@pytest.mark.parametrize(
+    ("argv", "code", "stream", "starts"),
+    [
+        (["--help"], 0, "stdout", "usage: atsd3"),
+        (["train", "--help"], 0, "stdout", "usage: atsd3 train"),
+        (["train", "agent.batch_sise=3"], 2, "stderr", "atsd3: error: unknown config key 'agent.batch_sise'"),
+        (["train", "--resume", "no/such/run"], 2, "stderr", "atsd3: error: 'no/such/run' is not a run directory"),
+        (["evaluate", "no/such/run"], 2, "stderr", "atsd3: error: 'no/such/run' is not a run directory"),
+    ],
+)
+def test_help_and_config_errors_print_only_their_own_text_and_import_no_jax(argv, code, stream, starts):
+    """No "Failed to import warp" lines or other stray output, and neither JAX nor MuJoCo imported."""
+    out = subprocess.run([sys.executable, "-c", _IMPORT_PROBE, *argv], cwd=ROOT, capture_output=True, text=True)
+    assert out.returncode == code, out
+    err_lines = out.stderr.splitlines()
+    assert err_lines[-1] == "HEAVY ", out.stderr  # nothing heavy was imported
+    text = {"stdout": out.stdout, "stderr": "\n".join(err_lines[:-1])}
+    assert text[stream].startswith(starts), text
+    other = "stderr" if stream == "stdout" else "stdout"
+    assert text[other] == "", text
+    if stream == "stderr":
+        assert len(text["stderr"].splitlines()) == 1, text
+
+
+def test_importing_the_env_prints_nothing():
+    """mujoco.mjx's optional Warp backend prints two lines at import without Warp: filtered."""
+    probe = "import envs, envs.l2m2019; envs.load('pendulum')"
+    out = subprocess.run([sys.executable, "-c", probe], cwd=ROOT, capture_output=True, text=True)
+    assert out.returncode == 0 and out.stdout == "" and "warp" not in out.stderr.lower(), out
+
+
 def test_parse_overrides():
     got = cli.parse_overrides(["a=1e6", "b=0.5", "c=true", "d=[64, 64]", "e=sd3", "f=1e-4", "g="])
     assert got == {"a": 1_000_000, "b": 0.5, "c": True, "d": [64, 64], "e": "sd3", "f": 1e-4, "g": ""}
