@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import math
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -21,9 +22,10 @@ import jax.numpy as jnp
 import numpy as np
 
 import envs
-from atsd3_jax import gait
+from atsd3_jax import gait, program_cache, runtime
 from atsd3_jax.errors import EvaluationError
 from atsd3_jax.policy import Policy
+from atsd3_jax.program_cache import ProgramCache
 from atsd3_jax.residual import policy_env
 from atsd3_jax.run import load_policy
 from atsd3_jax.run_dir import RunDir
@@ -31,6 +33,7 @@ from envs.gait_reward import load_normative
 from envs.wrappers import VmapWrapper
 
 EVAL_DIR = "eval"
+ROLLOUT_STARTS = "rolling out"  # what ``evaluate_run`` logs once its rollout program is ready
 
 
 def gait_env(policy: Policy):
@@ -40,13 +43,18 @@ def gait_env(policy: Policy):
     return policy_env(policy.config)
 
 
-def record_rollout(policy: Policy, episodes: int = 8, seconds: float = 10.0, seed: int = 0) -> dict[str, np.ndarray]:
-    """Roll out ``policy`` deterministically in ``episodes`` envs for ``seconds``: [T, B, ...] arrays."""
+def record_rollout(
+    policy: Policy, episodes: int = 8, seconds: float = 10.0, seed: int = 0, on_start: Callable[[], None] | None = None
+) -> dict[str, np.ndarray]:
+    """Roll out ``policy`` deterministically in ``episodes`` envs for ``seconds``: [T, B, ...] arrays.
+    ``on_start()`` runs once the rollout program is compiled, just before it runs."""
     if episodes < 1 or seconds <= 0:
         raise EvaluationError(f"need episodes >= 1 and seconds > 0, got {episodes} and {seconds}")
     env = gait_env(policy)
     steps = max(1, math.ceil(seconds / env.dt - 1e-9))
-    run = _rollout_program(policy.config, episodes, steps, policy)
+    run = _rollout_program(policy.config, episodes, steps, policy).compiled()
+    if on_start is not None:
+        on_start()
     out = jax.device_get(run(policy.params, policy.pool, jax.random.PRNGKey(seed)))
     return {k: np.asarray(v) for k, v in out.items()}
 
@@ -85,7 +93,11 @@ def _rollout_program(config, episodes: int, steps: int, policy: Policy):
             _, records = jax.lax.scan(step, init, jnp.arange(steps))
             return records
 
-        _PROGRAMS[key] = jax.jit(run)
+        # exported once per config and size, and reused by later processes (atsd3_jax.program_cache)
+        programs = ProgramCache(runtime.program_cache_dir())
+        example = (policy.params, policy.pool, jax.random.PRNGKey(0))
+        key_parts = {**program_cache.config_key(config), "episodes": episodes, "steps": steps}
+        _PROGRAMS[key] = programs.jit("rollout", run, example, key_parts)
     return _PROGRAMS[key]
 
 
@@ -104,7 +116,8 @@ def evaluate_run(run_dir: str | Path, episodes: int = 8, seconds: float = 10.0, 
     env = gait_env(policy)
     speed_group = speed_group or policy.config.env.gait_speed
     start = time.perf_counter()
-    record = record_rollout(policy, episodes, seconds)
+    announce = f"{ROLLOUT_STARTS} {episodes} episode(s) x {seconds:g} s of {policy.config.agent.variant} ..."
+    record = record_rollout(policy, episodes, seconds, on_start=lambda: log(announce))
     rollout_s = time.perf_counter() - start
     analysis = analyse_record(record, env.dt, speed_group)
     result = analysis.to_json()

@@ -35,6 +35,18 @@ def enable_compilation_cache(path: str | Path | None = None, min_compile_time_s:
     return cache
 
 
+def program_cache_dir() -> Path | None:
+    """Where exported programs live (``atsd3_jax.program_cache``): ``programs/`` inside the
+    compilation cache, once ``enable_compilation_cache`` has turned it on; None otherwise, or with
+    ``ATSD3_JAX_PROGRAM_CACHE=off``."""
+    import jax
+
+    directory = jax.config.jax_compilation_cache_dir
+    if not directory or os.environ.get("ATSD3_JAX_PROGRAM_CACHE", "").lower() == "off":
+        return None
+    return Path(directory) / "programs"
+
+
 def start_jax(devices: int = 1, cache: bool = True):
     """Set up a fresh process: ``devices`` XLA host devices (if > 1), the compilation cache; returns ``jax``."""
     if devices > 1:

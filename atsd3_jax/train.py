@@ -14,9 +14,11 @@ Python runs only between chunks: logging, deterministic evaluation, the watchdog
 
 from __future__ import annotations
 
+import concurrent.futures
 import math
 import os
 import sys
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -27,10 +29,11 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-from atsd3_jax import param_noise, sharding
+from atsd3_jax import param_noise, program_cache, runtime, sharding
 from atsd3_jax import replay_buffer as rb
 from atsd3_jax.config import OFF_POLICY, Config
 from atsd3_jax.learner import LearnerState, make_learner
+from atsd3_jax.program_cache import CachedProgram, ProgramCache
 from atsd3_jax.residual import policy_env, training_env
 from atsd3_jax.watchdog import Watchdog
 from envs.mjx_env import State
@@ -80,18 +83,34 @@ class Trainer:
         self.eval_steps = train.eval_max_steps or base_env.episode_steps
         self.update_start = max(train.warmup_transitions, agent.batch_size)
 
-        shardings = self.state_shardings()
-        rep = sharding.replicated(self.mesh)
-        self._init = jax.jit(jax.vmap(self._init_one), out_shardings=shardings)
-        self._chunk = jax.jit(
-            jax.vmap(self._chunk_one, in_axes=(0, None, None)),
-            in_shardings=(shardings, rep, rep),
-            out_shardings=(shardings, rep),
-            donate_argnums=0,
-        )
-        self._evaluate = jax.jit(jax.vmap(self._evaluate_one))
+        # on one device the init, chunk and evaluation programs are exported once and reused by later
+        # processes (atsd3_jax.program_cache: no tracing on a warm start); sharded runs trace them
+        self.programs = ProgramCache(runtime.program_cache_dir() if self.mesh.size == 1 else None)
+        self._program_key = program_cache.config_key(config)
+        self._cached: dict[str, CachedProgram] = {}
+        if self.mesh.size > 1:
+            shardings = self.state_shardings()
+            rep = sharding.replicated(self.mesh)
+            self._init = jax.jit(jax.vmap(self._init_one), out_shardings=shardings)
+            self._chunk = jax.jit(
+                jax.vmap(self._chunk_one, in_axes=(0, None, None)),
+                in_shardings=(shardings, rep, rep),
+                out_shardings=(shardings, rep),
+                donate_argnums=0,
+            )
+            self._evaluate = jax.jit(jax.vmap(self._evaluate_one))
         self._compiled_chunk = None
+        self._chunk_build: concurrent.futures.Future | None = None
         self.compile_s: float | None = None
+
+    def _program(self, name: str, fn: Callable, example: tuple, donate_argnums: tuple = ()) -> CachedProgram:
+        """One of the run's programs on a single device, from the program cache or traced."""
+        if name not in self._cached:
+            self._cached[name] = self.programs.jit(name, fn, example, self._program_key, donate_argnums)
+        return self._cached[name]
+
+    def _init_program(self) -> CachedProgram:
+        return self._program("train_init", jax.vmap(self._init_one), (self.seed_keys(),))
 
     # ----- sizes and placement -----------------------------------------------------------------
     def buffer_bytes(self) -> int:
@@ -101,9 +120,13 @@ class Trainer:
         )
 
     def abstract_state(self) -> TrainState:
-        """Shapes and dtypes of every seed's initial state (traced once: the env reset is costly to trace)."""
+        """Shapes and dtypes of every seed's initial state (traced once: the env reset is costly to
+        trace; on one device the init program's output, from the program cache)."""
         if self._abstract_state is None:
-            self._abstract_state = jax.eval_shape(jax.vmap(self._init_one), self.seed_keys())
+            if self.mesh.size == 1:
+                self._abstract_state = self._init_program().out_spec
+            else:
+                self._abstract_state = jax.eval_shape(jax.vmap(self._init_one), self.seed_keys())
         return self._abstract_state
 
     def state_shardings(self):
@@ -292,16 +315,53 @@ class Trainer:
     # ----- the public steps --------------------------------------------------------------------
     def init(self) -> TrainState:
         """The initial state of every seed (placed on the mesh)."""
+        if self.mesh.size == 1:
+            return self._init_program()(self.seed_keys())
         return self._init(self.seed_keys())
+
+    def prepare_chunk(self) -> None:
+        """Build the chunk program (load or trace it, then compile) in a background thread, so that it
+        overlaps building the initial state; ``chunk`` waits for it. One device only (a no-op else)."""
+        if self.mesh.size == 1 and self._compiled_chunk is None and self._chunk_build is None:
+            self.abstract_state()  # the init program first, on this thread: the chunk's arguments' shapes
+            self._chunk_build = future = concurrent.futures.Future()
+
+            def build():  # a daemon thread: a process with nothing left to train does not wait for it
+                try:
+                    future.set_result(self._build_chunk())
+                except BaseException as error:  # raised again by ``chunk``
+                    future.set_exception(error)
+
+            threading.Thread(target=build, name="chunk-program", daemon=True).start()
+
+    def _build_chunk(self) -> tuple[Callable, float]:
+        start = time.perf_counter()
+        fn = jax.vmap(self._chunk_one, in_axes=(0, None, None))
+        example = (self.abstract_state(), np.int32(0), np.int32(0))
+        program = self._program("train_chunk", fn, example, donate_argnums=(0,))
+        return program.compiled(), time.perf_counter() - start
+
+    def chunk_hlo(self) -> str:
+        """The compiled chunk program's optimised HLO text (to inspect it: buffer copies, fusions)."""
+        if self.mesh.size == 1:
+            if "train_chunk" not in self._cached or self._cached["train_chunk"].executable is None:
+                self._build_chunk()
+            return self._cached["train_chunk"].executable.as_text()
+        example = (self.abstract_state(), np.int32(0), np.int32(0))
+        return self._chunk.lower(*example).compile().as_text()
 
     def chunk(self, state: TrainState, env_steps: int, updates_from: int = 0) -> tuple[TrainState, dict]:
         """One compiled chunk from ``env_steps`` transitions per seed; consumes ``state`` (donated).
         No updates before ``updates_from`` transitions (nor during the warm-up)."""
         args = (np.int32(env_steps), np.int32(updates_from))
         if self._compiled_chunk is None:
-            start = time.perf_counter()
-            self._compiled_chunk = self._chunk.lower(state, *args).compile()
-            self.compile_s = time.perf_counter() - start
+            if self.mesh.size == 1:  # ``compile_s``: the build's own time (it may have overlapped other work)
+                build = self._chunk_build.result() if self._chunk_build is not None else self._build_chunk()
+                self._compiled_chunk, self.compile_s = build
+            else:
+                start = time.perf_counter()
+                self._compiled_chunk = self._chunk.lower(state, *args).compile()
+                self.compile_s = time.perf_counter() - start
         return self._compiled_chunk(state, *args)
 
     def evaluate(self, state: TrainState) -> dict[str, np.ndarray]:
@@ -309,6 +369,11 @@ class Trainer:
         if self.config.train.eval_envs == 0:
             return {}
         keys = jax.vmap(lambda k: jax.random.fold_in(k, 1))(self.seed_keys())
+        if self.mesh.size == 1:
+            abstract = self.abstract_state()
+            example = (abstract.learner, abstract.buffer, keys)
+            evaluate = self._program("train_evaluate", jax.vmap(self._evaluate_one), example)
+            return jax.device_get(evaluate(state.learner, state.buffer, keys))
         return jax.device_get(self._evaluate(state.learner, state.buffer, keys))
 
     def policy(self) -> Callable[..., jax.Array]:
@@ -419,6 +484,7 @@ def train(
     result = TrainResult(None, [], trainer)
     try:
         watchdog.beat("initialising the envs, networks and replay buffer")
+        trainer.prepare_chunk()  # the chunk program builds while the initial state does
         state, position = start(trainer) if start is not None else (trainer.init(), Position())
         if position.chunk >= total_chunks:
             log(

@@ -140,6 +140,20 @@ def _gait_adjustment(r: Records) -> tuple[str, bool]:
     return figure, ok
 
 
+def _warm_start(r: Records) -> tuple[str, bool]:
+    record = r.json("time_to_first_chunk.json")
+    warm, cold = record["warm"]["time_to_first_chunk_s"], record["cold"]["time_to_first_chunk_s"]
+    return f"warm {warm:.1f} s, cold {cold:.1f} s", warm <= 10.0 and cold <= 90.0
+
+
+def _policy_start(r: Records) -> tuple[str, bool]:
+    warm = r.json("time_to_first_chunk.json")["policy"]["warm"]
+    figure = (f"load_policy {warm['load_policy_s']:.1f} s (process {warm['load_policy_process_s']:.1f} s); "
+              f"atsd3 evaluate: rollout starts after {warm['evaluate_start_s']:.1f} s "
+              f"(the whole command, one 0.01 s episode: {warm['evaluate_command_s']:.1f} s)")  # fmt: skip
+    return figure, warm["load_policy_process_s"] <= 5.0 and warm["evaluate_start_s"] <= 5.0
+
+
 CHECKS = (
     Check("env_speed.json", "issue 3: >= 1,740 control steps/s at batch 256 (MJX env, 2 cores)", _env_speed),
     Check(
@@ -171,6 +185,16 @@ CHECKS = (
         _gait_adjustment,
         known="measured: the residual topples the walker within ~1.5 s (benchmarks/RESULTS.md section 9); "
         "the planar leg's hip adduction is locked, so its RMSE cannot fall there",
+    ),
+    Check(
+        "time_to_first_chunk.json",
+        "issue 16: `atsd3 train` (the default run) shows its first progress line within 10 s warm, 90 s cold",
+        _warm_start,
+    ),
+    Check(
+        "time_to_first_chunk.json",
+        "issue 16: load_policy and the start of `atsd3 evaluate` within 5 s warm",
+        _policy_start,
     ),
 )
 

@@ -24,6 +24,18 @@ def _records(root: Path, sd3_vs_torch: float = 2.5) -> Path:
             "chunk": {"buffer_gib": 6.76, "env_steps_per_s": 310.0, "compile_s": 80.0},
         },
         "learner_speed_at_sd3.json": {"at_sd3_vs_sd3": 0.8},
+        "time_to_first_chunk.json": {  # warm met, cold not (95 s > 90 s)
+            "warm": {"time_to_first_chunk_s": 7.0},
+            "cold": {"time_to_first_chunk_s": 95.0},
+            "policy": {
+                "warm": {
+                    "load_policy_s": 2.0,
+                    "load_policy_process_s": 3.0,
+                    "evaluate_start_s": 4.0,
+                    "evaluate_command_s": 4.5,
+                }
+            },
+        },
     }
     names = ("AT_SD3", "SD3_AE", "SD3", "TD3", "DDPG", "PPO")
     summary = {n: {"seeds": 3, "env_steps_per_seed": 81_920 if n == "PPO" else 64_000} for n in names}
@@ -57,7 +69,11 @@ def test_a_target_not_met_is_reported_with_its_reason_and_exit_0(tmp_path):
     lines = {line.split(" | ")[0].strip("| "): line for line in done.stdout.splitlines() if "issue" in line}
     sd3 = next(line for line in done.stdout.splitlines() if "5x the PyTorch peer" in line)
     assert "2.50x" in sd3 and "no (not met)" in sd3 and "matmul-bound" in sd3
-    assert lines["env_speed.json"].endswith("| yes |") and "4 of 6 targets met" in done.stdout
+    assert lines["env_speed.json"].endswith("| yes |") and "5 of 8 targets met" in done.stdout
+    start = next(line for line in done.stdout.splitlines() if "first progress line" in line)
+    assert "warm 7.0 s, cold 95.0 s" in start and "no (not met)" in start
+    policy = next(line for line in done.stdout.splitlines() if "load_policy and the start" in line)
+    assert policy.endswith("| yes |")
     assert sorted(p.relative_to(root) for p in root.rglob("*")) == before  # writes nothing
 
 

@@ -136,7 +136,7 @@ def test_the_chunk_never_copies_the_replay_buffer():
     from atsd3_jax.train import Trainer
 
     trainer = Trainer(config)
-    hlo = trainer._chunk.lower(trainer.init(), np.int32(0), np.int32(0)).compile().as_text()
+    hlo = trainer.chunk_hlo()  # the program the run executes (exported, from the program cache)
     obs_buffer = "[1,12344,3]"
     assert obs_buffer in hlo
     copies = [line for line in hlo.splitlines() if obs_buffer in line and " copy(" in line]
