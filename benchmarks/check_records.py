@@ -118,13 +118,15 @@ def _comparison(r: Records) -> tuple[str, bool]:
 
 GAIT_JOINTS = {"hip_adduction": "hip ad/abduction", "hip_flexion": "hip flexion", "knee_flexion": "knee",
                "ankle_dorsiflexion": "ankle"}  # fmt: skip
-GAIT_ADJUST_LATEST = "gait_adjust/v2"  # the latest gait-adjustment run's records
+# the latest gait-adjustment run's records, and those of its reflex walker alone (the unadjusted gait)
+GAIT_ADJUST_LATEST = "gait_adjust/v3"
+GAIT_ADJUST_BASE = "reflex/planar_pace"
 
 
 def _gait_adjustment(r: Records) -> tuple[str, bool]:
     """Issue 14: survival, speed and joint RMSE against the reflex walker alone (16 x 10 s)."""
     run = r.json(f"{GAIT_ADJUST_LATEST}/gait_metrics.json")
-    alone = r.json("gait_adjust/reflex_alone/gait_metrics.json")
+    alone = r.json(f"{GAIT_ADJUST_BASE}/gait_metrics.json")
     basics = run["basics"]
     walked = (basics["episodes"] - basics["falls"]) / basics["episodes"]
     speed_error = abs(basics["walking_speed_mps"] - basics["target_speed_mps"])
@@ -183,8 +185,9 @@ CHECKS = (
         "issue 14: AT_SD3 over the reflex walker within 2 h: >= 90 % of 16 episodes walk 10 s, speed "
         "within 0.2 m/s, joint RMSE (SD) <= 0.5x the reflex walker's on all four joints",
         _gait_adjustment,
-        known="measured: the residual topples the walker within ~1.5 s (benchmarks/RESULTS.md section 9); "
-        "the planar leg's hip adduction is locked, so its RMSE cannot fall there",
+        known="measured over the robust walker (67 min of the 2 h): 16 of 16 walk, speed met, but RMSE ratios "
+        "0.96-1.00 (benchmarks/RESULTS.md section 9); the planar leg's hip adduction is locked, so its RMSE "
+        "cannot fall there",
     ),
     Check(
         "time_to_first_chunk.json",
