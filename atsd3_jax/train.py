@@ -102,6 +102,7 @@ class Trainer:
         self._compiled_chunk = None
         self._chunk_build: concurrent.futures.Future | None = None
         self.compile_s: float | None = None
+        self.compile_wait_s = 0.0  # seconds the first ``chunk`` call waited for the program
 
     def _program(self, name: str, fn: Callable, example: tuple, donate_argnums: tuple = ()) -> CachedProgram:
         """One of the run's programs on a single device, from the program cache or traced."""
@@ -355,13 +356,14 @@ class Trainer:
         No updates before ``updates_from`` transitions (nor during the warm-up)."""
         args = (np.int32(env_steps), np.int32(updates_from))
         if self._compiled_chunk is None:
+            start = time.perf_counter()
             if self.mesh.size == 1:  # ``compile_s``: the build's own time (it may have overlapped other work)
                 build = self._chunk_build.result() if self._chunk_build is not None else self._build_chunk()
                 self._compiled_chunk, self.compile_s = build
             else:
-                start = time.perf_counter()
                 self._compiled_chunk = self._chunk.lower(state, *args).compile()
                 self.compile_s = time.perf_counter() - start
+            self.compile_wait_s = time.perf_counter() - start  # what this call spent on it (not the chunk)
         return self._compiled_chunk(state, *args)
 
     def evaluate(self, state: TrainState) -> dict[str, np.ndarray]:
@@ -504,7 +506,7 @@ def train(
             if i == first:
                 log(f"compiled in {trainer.compile_s:.1f} s")
             metrics = jax.device_get(metrics)
-            chunk_s = time.perf_counter() - chunk_start - (trainer.compile_s if i == first else 0.0)
+            chunk_s = time.perf_counter() - chunk_start - (trainer.compile_wait_s if i == first else 0.0)
             position.chunk, position.env_steps = i + 1, position.env_steps + per_chunk
             record = {"chunk": i + 1, "env_steps": position.env_steps, **_summary(metrics)}
             if record["episodes"] == 0:  # no episode ended in this chunk: no mean to report

@@ -133,3 +133,24 @@ def test_a_trainer_from_the_cache_runs_the_same_chunk(tmp_path, monkeypatch):
     assert sources == [{"train_init": "traced", "train_chunk": "traced", "train_evaluate": "traced"},
                        {"train_init": "cache", "train_chunk": "cache", "train_evaluate": "cache"}]  # fmt: skip
     _same(results[0], results[1])
+
+
+def test_the_chunk_program_builds_while_the_initial_state_does(tmp_path, monkeypatch):
+    """``prepare_chunk`` builds the chunk in the background; a ``chunk`` call after the build has
+    finished waits for nothing, so the train loop subtracts that wait (``compile_wait_s``), not the
+    build's own time (``compile_s``), from the first chunk's time."""
+    from atsd3_jax import runtime
+    from atsd3_jax.train import Trainer
+
+    monkeypatch.setattr(runtime, "program_cache_dir", lambda: tmp_path)
+    config = make_config({"env_name": "pendulum", "agent.algorithm": "ddpg", "agent.actor_hidden": [8],
+                          "agent.critic_hidden": [8], "agent.batch_size": 8, "train.num_envs": 2,
+                          "train.steps_per_chunk": 5, "train.warmup_transitions": 10, "train.buffer_capacity": 100,
+                          "train.eval_envs": 0})  # fmt: skip
+    trainer = Trainer(config)
+    trainer.prepare_chunk()
+    state = trainer.init()
+    trainer._chunk_build.result()  # as if building the initial state had taken longer than the program
+    state, metrics = trainer.chunk(state, 0)
+    assert trainer.compile_s > 0.5 and trainer.compile_wait_s < 0.1 * trainer.compile_s
+    assert int(metrics["buffer_size"][0]) == 10

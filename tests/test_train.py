@@ -89,6 +89,10 @@ def test_chunk_metrics_and_updates(short_runs):
     for r in history:
         assert r["episodes"] == 8 * 8 / 8  # 200-step episodes, 8 envs, 200 steps per chunk
         assert np.isfinite(r["learner/critic_loss"]) and np.isfinite(r["reward/cost"])
+    # a chunk's own time leaves out only what the first one waited for its program (built in the
+    # background while the initial state was): a traced run and a run loaded from the program cache
+    for run in ("a", "again"):
+        assert all(r["chunk_s"] > 0 for r in short_runs[run].history), [r["chunk_s"] for r in short_runs[run].history]
 
 
 def test_two_devices_match_one():

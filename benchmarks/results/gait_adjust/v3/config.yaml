@@ -157,7 +157,7 @@ es:
   noise_free_episodes: 0
 train:
   num_envs: 32
-  total_env_steps: 2000000
+  total_env_steps: 273600
   steps_per_chunk: 50
   replay_ratio: 0.125
   warmup_transitions: 10000
@@ -174,6 +174,6 @@ train:
   watchdog_s: 1800.0
   time_budget_s: 7200.0
   checkpoint_every_chunks: 25
-  keep_checkpoints: 2
-  checkpoint_buffer: true
+  keep_checkpoints: 3
+  checkpoint_buffer: false
   tensorboard: false
