@@ -160,7 +160,7 @@ class Learner:
         residual = agent.base_controller != "none"
         # the actor's anchor: the reflex gait (a zero residual), or the buffer's actions (cloning)
         penalty, anchor = (agent.residual_penalty, 0.0) if residual else (agent.bc_weight, batch.action)
-        clone_only = state.num_updates < agent.bc_warmup_updates
+        clone_only = state.num_updates < agent.bc_warmup_updates if agent.bc_warmup_updates > 0 else False
         half_range = (nets.actor.high - nets.actor.low) / 2  # a residual's: residual_scale
 
         def actor_objective(actor, obs):

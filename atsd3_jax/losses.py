@@ -79,4 +79,6 @@ def actor_loss(
     else:
         q_scale = jax.lax.stop_gradient(jnp.maximum(jnp.mean(jnp.abs(q)), 1e-6))
         loss = -jnp.mean(q) / q_scale + action_penalty * deviation
+    if clone_only is False:  # no cloning phase: the plain objective (and no deviation to compute)
+        return loss
     return jnp.where(clone_only, deviation, loss)
