@@ -167,6 +167,18 @@ def _compare(args: argparse.Namespace) -> int:
     return 0
 
 
+def _compare_gait(args: argparse.Namespace) -> int:
+    from atsd3_jax.compare import compare_gait, format_gait_comparison
+
+    rows = compare_gait(args.run_dirs, args.label)
+    print(format_gait_comparison(rows))
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(rows, indent=1) + "\n")
+        print(f"wrote {args.json}")
+    return 0
+
+
 def _report(args: argparse.Namespace) -> int:
     _open_run(args.run_dir)
     _start_jax(args)
@@ -292,6 +304,20 @@ def build_parser(with_reference: bool = True) -> argparse.ArgumentParser:
     cmp.add_argument("--label", action="append", default=None, help="a label per run, in order (default: variant)")
     cmp.add_argument("--smooth", type=int, default=5, help="moving mean over this many chunks (default 5; 1: raw)")
     cmp.set_defaults(func=_compare)
+
+    cg = _command(
+        sub,
+        "compare-gait",
+        "evaluated gaits side by side: survival, speed, symmetry, metabolic proxy, joint RMSE",
+        "Read each run's eval/gait_metrics.json (atsd3 evaluate) and print survival, falls, walking speed, "
+        "the step-length symmetry index, the metabolic proxy per step and per metre, and the joint RMSE in "
+        "normative SDs (both legs' cycles), then each run's ratios to the first run's: an assisted patient "
+        "against the unassisted one and the healthy leg, say.",
+    )
+    cg.add_argument("run_dirs", type=Path, nargs="+", metavar="RUN_DIR")
+    cg.add_argument("--label", action="append", default=None, help="a label per run, in order (default: its name)")
+    cg.add_argument("--json", type=Path, default=None, help="also write the rows as JSON here")
+    cg.set_defaults(func=_compare_gait)
 
     rep = sub.add_parser(
         "report",

@@ -6,6 +6,10 @@ training curve of a seed is its chunk-mean return of the episodes that ended in 
 against the run's episodes per seed, env steps per seed and wall time. The evaluation curve is
 the deterministic evaluation's return (``train.eval_every_chunks``; for PPO, brax's evaluations,
 which are also PPO's only return: brax reports no training episodes).
+
+``compare_gait`` sets the evaluated gaits of several runs side by side (``atsd3 compare-gait``): an
+assisted patient against the unassisted one and the healthy leg, say. Each run needs its
+``eval/gait_metrics.json`` (``atsd3 evaluate``); the first run is the reference of the ratios.
 """
 
 from __future__ import annotations
@@ -157,3 +161,64 @@ def compare_runs(run_dirs: list[str | Path], out_dir: str | Path, labels: list[s
     log(format_summary(summary))
     log(f"wrote {len(paths)} figure files and comparison.json to {out_dir}")
     return result
+
+
+GAIT_COLUMNS = (  # (header, basics key or joint, format)
+    ("survival (s)", "survival_s_mean", "{:.2f}"), ("falls", "falls", "{}"),
+    ("speed (m/s)", "walking_speed_mps", "{:.2f}"), ("step SI (%)", "step_length_symmetry_index", "{:.1%}"),
+    ("metabolic/step", "metabolic_proxy", "{:.4f}"),
+    ("metabolic/m", "metabolic_proxy_per_m", "{:.4f}"),
+)  # fmt: skip
+GAIT_JOINTS = {"hip_flexion": "RMSE hip flex", "knee_flexion": "RMSE knee", "ankle_dorsiflexion": "RMSE ankle",
+               "hip_adduction": "RMSE hip add"}  # fmt: skip
+RATIO_KEYS = ("step_length_symmetry_index", "metabolic_proxy", "metabolic_proxy_per_m")
+
+
+def compare_gait(run_dirs: list[str | Path], labels: list[str] | None = None) -> list[dict[str, Any]]:
+    """One row per run from its ``eval/gait_metrics.json``: survival, falls, speed, step-length
+    symmetry index, metabolic proxy, joint RMSE (SD, both legs' cycles) and the gait cycles; and
+    ``ratio``: each of the symmetry index, metabolic proxy and RMSE over the first run's."""
+    if labels and len(labels) != len(run_dirs):
+        raise ValueError(f"--label given {len(labels)} times for {len(run_dirs)} runs: give one per run or none")
+    rows = []
+    for i, d in enumerate(run_dirs):
+        path = Path(d) / "eval" / "gait_metrics.json"
+        if not path.is_file():
+            raise FileNotFoundError(f"{path} not found: run `atsd3 evaluate {d}` first")
+        data = json.loads(path.read_text())
+        b, metrics = data["basics"], data["metrics"]["both"]
+        rmse = {j: None if metrics is None else metrics[j]["rmse_sd"] for j in GAIT_JOINTS}
+        label = labels[i] if labels else Path(d).name
+        rows.append({"label": label, "run_dir": str(d), "cycles": data["cycles"]["both"],
+                     "basics": {k: b.get(k) for _, k, _ in GAIT_COLUMNS}, "rmse_sd": rmse})  # fmt: skip
+    ref = rows[0]
+
+    def ratio(value, base):
+        return None if value is None or base in (None, 0) else value / base
+
+    for row in rows:
+        row["ratio"] = {k: ratio(row["basics"][k], ref["basics"][k]) for k in RATIO_KEYS}
+        row["ratio"].update({f"rmse_{j}": ratio(row["rmse_sd"][j], ref["rmse_sd"][j]) for j in GAIT_JOINTS})
+    return rows
+
+
+def format_gait_comparison(rows: list[dict[str, Any]]) -> str:
+    """The rows of ``compare_gait`` as a text table, then the ratios to the first run."""
+
+    def cell(value, fmt):
+        return "-" if value is None else fmt.format(value).rstrip("%") if fmt.endswith("%}") else fmt.format(value)
+
+    width = max(12, *(len(r["label"]) for r in rows)) + 2
+    joints = list(GAIT_JOINTS.values())
+    header = "".ljust(width) + "".join(h.rjust(15) for h, _, _ in GAIT_COLUMNS) + "".join(h.rjust(14) for h in joints)
+    lines = [header + "cycles".rjust(8)]
+    for r in rows:
+        values = "".join(cell(r["basics"][k], f).rjust(15) for _, k, f in GAIT_COLUMNS)
+        rmse = "".join(cell(r["rmse_sd"][j], "{:.2f}").rjust(14) for j in GAIT_JOINTS)
+        lines.append(r["label"].ljust(width) + values + rmse + str(r["cycles"]).rjust(8))
+    lines += ["", f"ratio to {rows[0]['label']}:"]
+    keys = [*RATIO_KEYS, *(f"rmse_{j}" for j in GAIT_JOINTS)]
+    lines.append("".ljust(width) + "".join(k.replace("_proxy", "").rjust(24) for k in keys))
+    for r in rows[1:]:
+        lines.append(r["label"].ljust(width) + "".join(cell(r["ratio"][k], "{:.2f}").rjust(24) for k in keys))
+    return "\n".join(lines)

@@ -76,7 +76,9 @@ class AgentConfig:
 
     # gait adjustment (atsd3_jax.residual): "reflex" makes the policy's actions corrections in
     # [-residual_scale, residual_scale] added to osim-rl's reflex controller's excitations (clipped
-    # to [0, 1]); "none": the policy's actions are the excitations (the paper)
+    # to [0, 1]); "none": the policy's actions are the excitations (the paper). With an exoskeleton
+    # (env.exo), "reflex" drives the muscles and the policy commands the exoskeleton alone, in [-1, 1]
+    # x each torque's peak (residual_scale unused, residual_penalty pulls towards no torque)
     base_controller: str = "none"
     # the reflex controller of base_controller: reflex and of train.warmup_actions: reflex
     base_params: str = "params_2D"  # the reflex parameters: a shipped set (atsd3_jax/data) or a file
@@ -307,6 +309,11 @@ RESUME_KEYS = (
 )  # fmt: skip
 
 
+def _has_exo(config: Config) -> bool:
+    exo = getattr(config.env, "exo", None)
+    return exo is not None and exo.enabled
+
+
 def make_config(overrides: dict[str, Any] | None = None, base: Config | None = None) -> Config:
     """``base`` (default ``Config()``) with dotted overrides applied, validated."""
     overrides = dict(overrides or {})
@@ -407,6 +414,8 @@ def validate(config: Config) -> None:
          and a.base_controller == "none" and a.action_repeat == 1),
          "'reflex' only on env_name l2m2019, with agent.base_controller none and agent.action_repeat 1 "
          "(the reflex walker's excitations are the actions)"),
+        ("train.warmup_actions", t.warmup_actions != "reflex" or not _has_exo(config),
+         "not 'reflex' with an exoskeleton (env.exo): the reflex walker commands no exo torques"),
         ("train.warmup_noise", t.warmup_noise >= 0, ">= 0"),
         ("agent.bc_warmup_updates", a.bc_warmup_updates >= 0, ">= 0"),
         ("agent.bc_weight", a.bc_weight >= 0, ">= 0"),

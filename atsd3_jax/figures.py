@@ -158,6 +158,33 @@ def muscle_patterns(analysis: dict[str, Any], out_stem: str | Path) -> list[Path
     return save(fig, out_stem)
 
 
+def exo_profiles(analysis: dict[str, Any], out_stem: str | Path) -> list[Path]:
+    """The exoskeleton's mean torque and power over the gait cycle, per actuated joint and leg."""
+    pct = np.asarray(analysis["pct_gait_cycle"])
+    exo = analysis.get("exo_cycle") or {}
+    torque = exo.get("torque", {})
+    joints = [j for j in ("hip", "knee", "ankle") if any(torque.get(leg) and np.any(torque[leg][j]) for leg in torque)]
+    fig, axes = plt.subplots(2, max(len(joints), 1), figsize=(4 * max(len(joints), 1), 6), sharex=True, squeeze=False)
+    for col, joint in enumerate(joints):
+        for row, (kind, unit) in enumerate((("torque", "N m"), ("power", "W"))):
+            ax = axes[row, col]
+            for leg, color in (("right", "tab:blue"), ("left", "tab:green")):
+                curve = exo[kind].get(leg)
+                if curve is not None and np.any(curve[joint]):
+                    ax.plot(pct, curve[joint], color=color, label=leg)
+            ax.axhline(0, color="0.5", lw=0.8)
+            ax.set_title(f"{joint} {kind}", fontsize=10)
+            ax.set_ylabel(unit)
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=7)
+    if not joints:
+        fig.text(0.5, 0.5, "no exoskeleton torque over a complete gait cycle", ha="center", fontsize=12)
+    for ax in axes[-1]:
+        ax.set_xlabel("gait cycle (%)")
+    fig.suptitle("exoskeleton torque (+ flexion / dorsiflexion) and power (+ work on the leg)")
+    return save(fig, out_stem)
+
+
 def reward_terms(records: list[dict[str, Any]], out_stem: str | Path) -> list[Path]:
     """Each ``reward/<term>`` (mean per step over a chunk) against env steps."""
     terms = sorted({k for r in records for k in r if k.startswith("reward/")})

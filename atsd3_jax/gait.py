@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from envs.gait_reward import JOINTS, NormativeGait
+from envs.patient_config import EXO_JOINTS
 
 PCT = np.arange(0, 101, 2, dtype=np.float64)  # the normative data's grid: 0, 2, ..., 100 % of the cycle
 LEGS = ("right", "left")
@@ -159,6 +160,9 @@ class GaitAnalysis:
     activation: dict[str, np.ndarray | None]  # right, left: mean activation over the cycle [51, 11]
     basics: dict[str, Any]
     norm: NormativeGait
+    # right, left: mean exoskeleton torque (N m) and power (W) over the cycle, [51, 3] (hip, knee,
+    # ankle); None without an exoskeleton in the recording
+    exo: dict[str, dict[str, np.ndarray | None]] | None = None
 
     def to_json(self) -> dict[str, Any]:
         def curves(x):
@@ -176,9 +180,19 @@ class GaitAnalysis:
                 leg: None if a is None else np.round(a, 4).tolist() for leg, a in self.activation.items()
             },
             "basics": self.basics,
+            "exo_cycle": self._exo_json(),
             "pct_gait_cycle": PCT.tolist(),
             "cycle_list": [asdict(c) for c in self.segmentation.cycles],
         }
+
+    def _exo_json(self) -> dict[str, Any] | None:
+        if self.exo is None:
+            return None
+
+        def joints(x):
+            return None if x is None else {j: np.round(x[:, k], 3).tolist() for k, j in enumerate(EXO_JOINTS)}
+
+        return {kind: {leg: joints(x) for leg, x in legs.items()} for kind, legs in self.exo.items()}
 
 
 def analyse(record: dict[str, np.ndarray], dt: float, norm: NormativeGait, speed_group: str,
@@ -202,7 +216,21 @@ def analyse(record: dict[str, np.ndarray], dt: float, norm: NormativeGait, speed
     for k, name in enumerate(LEGS):
         c = cycle_curves(act, per_leg[k])
         activation[name] = c.mean(axis=0) if len(c) else None
-    return GaitAnalysis(speed_group, dt, seg, legs, activation, gait_basics(record, seg, dt), norm)
+    exo = None
+    if "exo_torque" in record and np.any(np.asarray(record["exo_torque"]) != 0):
+        exo = {}
+        for kind in ("torque", "power"):
+            series = np.asarray(record[f"exo_{kind}"], np.float64)  # [T, B, 2 legs, 3 joints]
+            curves = [cycle_curves(series, per_leg[k]) for k in range(2)]
+            exo[kind] = {name: c.mean(axis=0) if len(c) else None for name, c in zip(LEGS, curves, strict=True)}
+    return GaitAnalysis(speed_group, dt, seg, legs, activation, gait_basics(record, seg, dt), norm, exo)
+
+
+def symmetry_index(right: float | None, left: float | None) -> float | None:
+    """Robinson et al. 1987's symmetry index, |R - L| / ((R + L) / 2), as a fraction (0: symmetric)."""
+    if right is None or left is None or right + left <= 0:
+        return None
+    return float(abs(right - left) / (0.5 * (right + left)))
 
 
 def _mean(values) -> float | None:
@@ -222,11 +250,12 @@ def gait_basics(record: dict[str, np.ndarray], seg: Segmentation, dt: float) -> 
     error = np.linalg.norm(v - v_tgt, axis=-1)
     n = max(int(alive.sum()), 1)
     heels = np.asarray(record["heel_xy"], np.float64)
-    step_lengths = []  # distance between the heels at each heel strike
+    step_lengths: list[list[float]] = [[], []]  # distance between the heels at each heel strike, per striking leg
     for i, strikes in enumerate(seg.heel_strikes):
         b = i // 2
         for s in strikes:
-            step_lengths.append(np.linalg.norm(heels[s, b, 0] - heels[s, b, 1]))
+            step_lengths[i % 2].append(np.linalg.norm(heels[s, b, 0] - heels[s, b, 1]))
+    step_right, step_left = _mean(step_lengths[0]), _mean(step_lengths[1])
     pelvis = np.asarray(record["pelvis_xy"], np.float64)
     strides = [np.linalg.norm(pelvis[c.end, c.episode] - pelvis[c.start, c.episode]) for c in seg.cycles]
     durations = [c.duration_s for c in seg.cycles]
@@ -251,9 +280,39 @@ def gait_basics(record: dict[str, np.ndarray], seg: Segmentation, dt: float) -> 
         "stride_time_s": stride_time,
         "cadence_steps_per_min": None if stride_time is None else 120.0 / stride_time,
         "stride_length_m": _mean(strides),
-        "step_length_m": _mean(step_lengths),
+        "step_length_m": _mean(step_lengths[0] + step_lengths[1]),
+        "step_length_right_m": step_right,
+        "step_length_left_m": step_left,
+        "step_length_symmetry_index": symmetry_index(step_right, step_left),
         "stance_fraction": _mean(c.stance_fraction for c in seg.cycles),
+        **_effort_basics(record, alive, pelvis, dt),
     }
+
+
+def _effort_basics(record: dict[str, np.ndarray], alive: np.ndarray, pelvis: np.ndarray, dt: float) -> dict[str, Any]:
+    """The metabolic proxy (mean per alive step, and summed per metre walked) and the exoskeleton's
+    mean |torque| and mean positive power (W) per actuated joint, where the recording has them."""
+    out: dict[str, Any] = {}
+    n = max(int(alive.sum()), 1)
+    if "metabolic" in record:
+        metabolic = np.asarray(record["metabolic"], np.float64)
+        # distance: the pelvis's travel up to the last alive sample of each episode
+        last = np.maximum(alive.sum(axis=0) - 1, 0)
+        distance = float(sum(np.linalg.norm(pelvis[t, b] - pelvis[0, b]) for b, t in enumerate(last)))
+        out["metabolic_proxy"] = float((metabolic * alive).sum() / n)
+        out["metabolic_proxy_per_m"] = float((metabolic * alive).sum() * dt / distance) if distance > 0 else None
+    if "exo_torque" in record:
+        torque = np.asarray(record["exo_torque"], np.float64)
+        power = np.asarray(record["exo_power"], np.float64)
+        mask = alive[..., None, None]
+        abs_torque = (np.abs(torque) * mask).sum(axis=(0, 1)) / n  # [2 legs, 3 joints]
+        positive = (np.maximum(power, 0) * mask).sum(axis=(0, 1)) / n
+        out["exo_torque_abs_mean_nm"] = {f"{j}_{side}": float(abs_torque[k, i])
+                                         for k, side in enumerate("rl") for i, j in enumerate(EXO_JOINTS)
+                                         if np.any(torque[:, :, k, i] != 0)}  # fmt: skip
+        out["exo_positive_power_w"] = {key: float(positive["rl".index(key[-1]), EXO_JOINTS.index(key[:-2])])
+                                       for key in out["exo_torque_abs_mean_nm"]}  # fmt: skip
+    return out
 
 
 # the rows of the paper's Tables 3-4: (label, metric key, format, which is better)
@@ -307,5 +366,15 @@ def format_table(analysis: GaitAnalysis | dict[str, Any]) -> str:
         f"cadence {num(b['cadence_steps_per_min'], '{:.0f}')} steps/min, stride {num(b['stride_time_s'], '{:.2f}')} s"
         f" / {num(b['stride_length_m'], '{:.2f}')} m, step length {num(b['step_length_m'], '{:.2f}')} m, "
         f"stance {num(b['stance_fraction'], '{:.0%}')} of the cycle",
+        f"step length right {num(b.get('step_length_right_m'), '{:.2f}')} m, left "
+        f"{num(b.get('step_length_left_m'), '{:.2f}')} m: symmetry index "
+        f"{num(b.get('step_length_symmetry_index'), '{:.1%}')}",
     ]
+    if b.get("metabolic_proxy") is not None:
+        lines.append(f"metabolic proxy {b['metabolic_proxy']:.4f} per step, "
+                     f"{num(b.get('metabolic_proxy_per_m'), '{:.4f}')} per m walked")  # fmt: skip
+    if b.get("exo_torque_abs_mean_nm"):
+        lines.append("exoskeleton: " + ", ".join(
+            f"{k} |torque| {v:.1f} N m, positive power {b['exo_positive_power_w'][k]:.1f} W"
+            for k, v in b["exo_torque_abs_mean_nm"].items()))  # fmt: skip
     return "\n".join(lines)

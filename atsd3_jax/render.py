@@ -1,5 +1,7 @@
 """Offscreen video of a rollout: ``mujoco.Renderer`` with a tracking camera, muscles coloured by
-activation (blue = 0 to red = 1), written with mediapy.
+activation (blue = 0 to red = 1), and with an exoskeleton a sphere at each actuated joint whose
+colour and size give its torque (``torque_colors``: grey at 0, orange towards +peak (flexion /
+dorsiflexion), purple towards -peak; radius 2 to 6 cm with |torque| / peak), written with mediapy.
 
 MuJoCo picks its OpenGL backend from ``MUJOCO_GL`` when ``mujoco`` is first imported. Headless
 machines need EGL (``apt install libegl1 libgl1-mesa-dri``: Mesa's software EGL works without a
@@ -59,6 +61,13 @@ def activation_colors(activation: np.ndarray) -> np.ndarray:
     return (1 - a) * blue + a * red
 
 
+def torque_colors(torque_fraction: np.ndarray) -> np.ndarray:
+    """RGBA [n, 4] per exo torque from torque / peak in [-1, 1]: grey at 0, orange at +1, purple at -1."""
+    f = np.clip(np.asarray(torque_fraction, np.float64), -1.0, 1.0)[:, None]
+    grey, orange, purple = (np.array(c) for c in ([0.6, 0.6, 0.6, 0.9], [1.0, 0.55, 0.0, 0.9], [0.55, 0.1, 0.8, 0.9]))
+    return np.where(f >= 0, (1 - f) * grey + f * orange, (1 + f) * grey - f * purple)
+
+
 class LegRenderer:
     """Frames of the leg at given joint positions and muscle activations (L2M2019 action order)."""
 
@@ -83,14 +92,39 @@ class LegRenderer:
         self.camera.distance, self.camera.azimuth, self.camera.elevation = distance, azimuth, elevation
         # the tendon of each muscle, in the env's action order (activation index k)
         self.tendon_of_action = self.model.actuator_trnid[env.action_actuators, 0]
+        # the exoskeleton's joints ([2 legs, 3 joints] torque grid of ``gait_record``) and peaks
+        exo = getattr(env, "exo", None)
+        self.exo_joints: list[tuple[int, int, int, float]] = []  # (leg, joint, MuJoCo joint id, peak)
+        if exo is not None:
+            from envs.exoskeleton import coordinate
+            from envs.patient_config import EXO_JOINTS, SIDES
 
-    def frame(self, qpos: np.ndarray, activation: np.ndarray | None = None) -> np.ndarray:
+            for (side, joint), peak in zip(env.config.exo.actuators, exo.peak, strict=True):
+                jid = self.model.joint(coordinate(side, joint)).id
+                self.exo_joints.append((SIDES.index(side), EXO_JOINTS.index(joint), jid, float(peak)))
+
+    def frame(self, qpos: np.ndarray, activation: np.ndarray | None = None,
+              exo_torque: np.ndarray | None = None) -> np.ndarray:  # fmt: skip
+        """One frame; ``exo_torque`` [2 legs, 3 joints] (N m, ``gait_record``'s) adds the torque markers."""
         self.data.qpos[:] = qpos
         self.mujoco.mj_forward(self.model, self.data)
         if activation is not None:
             self.model.tendon_rgba[self.tendon_of_action] = activation_colors(activation)
         self.renderer.update_scene(self.data, camera=self.camera)
+        if exo_torque is not None and self.exo_joints:
+            self._torque_markers(np.asarray(exo_torque))
         return self.renderer.render().copy()
+
+    def _torque_markers(self, exo_torque: np.ndarray) -> None:
+        scene, mj = self.renderer.scene, self.mujoco
+        fractions = np.array([exo_torque[leg, joint] / peak for leg, joint, _, peak in self.exo_joints])
+        for (_, _, jid, _), fraction, rgba in zip(self.exo_joints, fractions, torque_colors(fractions), strict=True):
+            if scene.ngeom >= scene.maxgeom:
+                return
+            radius = 0.02 + 0.04 * min(abs(float(fraction)), 1.0)
+            mj.mjv_initGeom(scene.geoms[scene.ngeom], mj.mjtGeom.mjGEOM_SPHERE, np.array([radius, 0.0, 0.0]),
+                            self.data.xanchor[jid].copy(), np.eye(3).ravel(), rgba.astype(np.float32))  # fmt: skip
+            scene.ngeom += 1
 
     def close(self) -> None:
         self.renderer.close()
@@ -104,8 +138,9 @@ def frames_from_record(env, record: dict[str, np.ndarray], episode: int = 0, fps
     every = max(1, round(1.0 / (fps * env.dt)))
     renderer = LegRenderer(env, width, height)
     try:
-        return [renderer.frame(record["qpos"][t, episode], record["activation"][t, episode]) for t in
-                range(0, last, every)]  # fmt: skip
+        exo = record.get("exo_torque")
+        return [renderer.frame(record["qpos"][t, episode], record["activation"][t, episode],
+                               None if exo is None else exo[t, episode]) for t in range(0, last, every)]  # fmt: skip
     finally:
         renderer.close()
 

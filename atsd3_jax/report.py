@@ -144,7 +144,17 @@ def basics_table(basics: dict[str, Any]) -> tuple[list[str], list[list[Any]]]:
             ["stride time (s), length (m)",
              f"{num(b['stride_time_s'], '{:.2f}')}, {num(b['stride_length_m'], '{:.2f}')}"],
             ["step length (m)", num(b["step_length_m"], "{:.2f}")],
-            ["stance (% of the cycle)", num(b["stance_fraction"], "{:.0%}").rstrip("%")]]  # fmt: skip
+            ["stance (% of the cycle)", num(b["stance_fraction"], "{:.0%}").rstrip("%")],
+            ["step length right, left (m)",
+             f"{num(b.get('step_length_right_m'), '{:.2f}')}, {num(b.get('step_length_left_m'), '{:.2f}')}"],
+            ["step length symmetry index (%)",
+             num(b.get("step_length_symmetry_index"), "{:.1%}").rstrip("%")]]  # fmt: skip
+    if b.get("metabolic_proxy") is not None:
+        rows.append(["metabolic proxy: per step, per m",
+                     f"{b['metabolic_proxy']:.4f}, {num(b.get('metabolic_proxy_per_m'), '{:.4f}')}"])  # fmt: skip
+    for joint, torque in (b.get("exo_torque_abs_mean_nm") or {}).items():
+        rows.append([f"exo {joint}: mean |torque| (N m), positive power (W)",
+                     f"{torque:.1f}, {b['exo_positive_power_w'][joint]:.1f}"])  # fmt: skip
     return ["measure", "value"], rows
 
 
@@ -225,6 +235,8 @@ def write_report(run_dir: str | Path, out: str | Path | None = None, log=print, 
             sections.append(html_table(header, rows, "The evaluated episodes", css_class="data basics"))
             sections.append(_img(figures.joint_cycles(analysis, tmp / "joints")[0]))
             sections.append(_img(figures.muscle_patterns(analysis, tmp / "muscles")[0]))
+            if analysis.get("exo_cycle"):
+                sections.append(_img(figures.exo_profiles(analysis, tmp / "exo")[0]))
         sections.append("<h2>Speed</h2>")
         sections.append(_table([(k, v) for k, v in speed.items()]))
         sections.append("<h2>Config</h2>")

@@ -10,6 +10,10 @@ controller's excitations (``atsd3_jax.reflex``, parameters ``agent.base_params``
 rendering and the report all see one env: ``policy_env(config)``. A zero residual is the reflex
 gait itself, the "unadjusted" gait of the paper's Table 3; what the policy learns is the
 adjustment towards the normative curves (Table 4).
+
+With an exoskeleton on the env (``env.exo``) and ``agent.base_controller: reflex``, the reflex
+controller drives the (patient's) muscles alone and the policy commands the exoskeleton only
+(``ReflexExoWrapper``): the human-in-the-loop set-up of learned assistance.
 """
 
 from __future__ import annotations
@@ -47,6 +51,33 @@ class ReflexResidualWrapper(Wrapper):
         nxt = self.env.step(state, jnp.clip(base + residual, 0.0, 1.0))
         metrics = {**nxt.metrics, "residual/abs_mean": jnp.mean(jnp.abs(residual))}
         return nxt.replace(info={**nxt.info, "reflex": reflex_state}, metrics=metrics)
+
+
+class ReflexExoWrapper(Wrapper):
+    """One env where the reflex controller sends the 22 excitations and the policy's actions, in
+    [-1, 1], are the exoskeleton's torque commands (x each torque's peak)."""
+
+    action_low, action_high = -1.0, 1.0
+
+    def __init__(self, env: MjxEnv, controller, params):
+        super().__init__(env)
+        controller.check_params(params)
+        self.controller = controller
+        self.params = np.asarray(params, np.float32)
+
+    @property
+    def action_size(self) -> int:
+        return self.env.exo_size
+
+    def reset(self, rng: jax.Array) -> State:
+        state = self.env.reset(rng)
+        return state.replace(info={**state.info, "reflex": self.controller.init(self.params)})
+
+    def step(self, state: State, action: jax.Array) -> State:
+        reflex_state, excitation = self.controller.step(state.info["reflex"], state.obs)
+        command = (jnp.clip(action, -1.0, 1.0) + 1.0) / 2.0  # the env's [0, 1] exo commands
+        nxt = self.env.step(state, jnp.concatenate([excitation, command]))
+        return nxt.replace(info={**nxt.info, "reflex": reflex_state})
 
 
 class ReflexPriorWrapper(Wrapper):
@@ -102,10 +133,19 @@ def policy_env(config) -> MjxEnv:
     return _policy_env(config.env_name, config.env, base if a.base_controller != "none" else None, a.action_repeat)
 
 
+def controls_exo_only(config) -> bool:
+    """The policy commands the exoskeleton alone (the reflex controller drives the muscles)."""
+    exo = getattr(config.env, "exo", None)
+    return config.agent.base_controller == "reflex" and exo is not None and exo.enabled
+
+
 @functools.cache
 def _policy_env(env_name: str, env_config, base, action_repeat: int) -> MjxEnv:
     env = envs.load(env_name, config=env_config)
     if base is not None:
         _, params, mode, fix_quirks, scale = base
-        env = ReflexResidualWrapper(env, *_reflex(params, mode, fix_quirks), scale)
+        if getattr(env_config, "exo", None) is not None and env_config.exo.enabled:
+            env = ReflexExoWrapper(env, *_reflex(params, mode, fix_quirks))
+        else:
+            env = ReflexResidualWrapper(env, *_reflex(params, mode, fix_quirks), scale)
     return ActionRepeatWrapper(env, action_repeat) if action_repeat > 1 else env

@@ -262,7 +262,7 @@ class Trainer:
         for k, v in logs.items():
             if k.startswith("learner/"):
                 metrics[k] = jnp.sum(v * logs["updated"]) / jnp.maximum(updated, 1)
-            elif k.startswith(("reward", "param_noise", "residual")):
+            elif k.startswith(("reward", "param_noise", "residual", "exo/", "metabolic")):
                 metrics[k] = jnp.mean(v)
         metrics["buffer_size"] = state.buffer.size
         return state, metrics

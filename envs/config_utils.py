@@ -12,7 +12,8 @@ def replace_fields(config, overrides: dict[str, Any] | None, path: str = ""):
     Keys may be dotted (``"agent.batch_size"``) to reach nested dataclass fields. Unknown keys and
     values of the wrong type raise ``KeyError`` / ``TypeError`` naming the full key. Ints are
     accepted for float fields and lists for tuple fields; nested dataclasses can also be given as
-    mappings.
+    mappings, or as a preset's name where the dataclass has a ``preset(name)`` classmethod (dotted
+    keys given with it apply on top).
     """
     if not overrides:
         return config
@@ -41,6 +42,8 @@ def coerce(key: str, current: Any, value: Any) -> Any:
     """``value`` as the type of ``current`` (the field's default), or a TypeError naming ``key``."""
     expected = type(current)
     if dataclasses.is_dataclass(current):
+        if isinstance(value, str) and hasattr(expected, "preset"):  # a named preset (``env.patient: NAME``)
+            return expected.preset(value)
         if type(value) is not expected:
             raise TypeError(f"config key {key!r} expects a {expected.__name__} or a mapping, got {value!r}")
         return value

@@ -38,11 +38,12 @@ import mujoco
 import numpy as np
 from mujoco import mjx
 
-from envs import gait_reward, target_field
+from envs import exoskeleton, gait_reward, impairment, target_field
 from envs.contact import CONTACT_SPHERES
 from envs.l2m2019_config import INIT_POSE_SIZE, L2M2019Config, apply_overrides, default_config, validate_config
 from envs.leg_model import COORDINATES, coordinate_index, coordinates_to_qpos, joint_coordinates, load_mj_model
 from envs.mjx_env import MjxEnv, State
+from envs.patient_config import EXO_JOINTS, MUSCLE_LABELS, SIDES
 from envs.physics import LegPhysics, LegState, StepInfo
 
 # osim-rl's per-leg action / observation order and the MJCF muscle of each.
@@ -50,7 +51,8 @@ L2M_MUSCLE_ORDER = (
     "abd", "add", "iliopsoas", "glut_max", "hamstrings", "rect_fem", "vasti", "bifemsh",
     "gastroc", "soleus", "tib_ant",
 )  # fmt: skip
-L2M_MUSCLE_LABELS = ("HAB", "HAD", "HFL", "GLU", "HAM", "RF", "VAS", "BFSH", "GAS", "SOL", "TA")
+L2M_MUSCLE_LABELS = MUSCLE_LABELS
+N_MUSCLES = 2 * len(MUSCLE_LABELS)
 MAP_SIZE = 2 * 11 * 11
 BODY_OBS_SIZE = 97
 PELVIS_OBS_SIZE = 9  # then per leg: 3 GRF, 4 angles, 4 rates, 11 x 3 muscle values
@@ -79,6 +81,9 @@ class L2M2019Env(MjxEnv):
         self.config = apply_overrides(config or default_config(), config_overrides)
         validate_config(self.config)
         self._mj_model = load_mj_model(model=self.config.model)
+        self.human_mass = float(self._mj_model.body_mass.sum())  # kg, without the exoskeleton
+        if self.config.exo.enabled:
+            exoskeleton.add_masses(self._mj_model, self.config.exo)
         self.physics = LegPhysics(self._mj_model, impl=self.config.impl)
         m = self._mj_model
         self.n_substeps = round(self.config.ctrl_dt / self.physics.sim_dt)
@@ -90,6 +95,16 @@ class L2M2019Env(MjxEnv):
         order = [f"{mus}_{side}" for side in "rl" for mus in L2M_MUSCLE_ORDER]
         self._action_to_muscle = np.array([order.index(n) for n in names])  # excitation = action[this]
         self._muscle_to_obs = np.array([names.index(n) for n in order])  # obs muscle k = muscle[this]
+        self.impairment = impairment.Impairment.from_config(self.config.patient)
+        healthy = self.physics.params.muscle
+        patient = impairment.muscle_params(healthy, self.impairment, self._action_to_muscle)
+        self.physics.params = self.physics.params._replace(muscle=patient)
+        self._volume = impairment.muscle_volumes(patient, healthy.max_isometric_force)  # actuator order
+        self.exo = exoskeleton.ExoActuators.from_config(self.config.exo, m) if self.config.exo.enabled else None
+        strength = self.impairment.strength[self._action_to_muscle]
+        self._lost_strength = (1.0 - strength) / strength  # actuator order
+        self._exo_leg = np.array([SIDES.index(s) for s, _ in self.config.exo.actuators], np.int32)
+        self._exo_joint = np.array([EXO_JOINTS.index(j) for _, j in self.config.exo.actuators], np.int32)
         self._field = self.config.field_params
         self._qadr = {m.joint(i).name: int(m.jnt_qposadr[i]) for i in range(m.njnt)}
         self._coord_index = coordinate_index(m)  # model vector (padded) -> 14 coordinates
@@ -120,7 +135,12 @@ class L2M2019Env(MjxEnv):
     # -- MjxEnv interface -------------------------------------------------------------------
     @property
     def action_size(self) -> int:
-        return self._mj_model.nu
+        """22 excitations, then one command per exo torque (``ExoConfig.actuators``) if any."""
+        return self._mj_model.nu + self.exo_size
+
+    @property
+    def exo_size(self) -> int:
+        return self.exo.size if self.exo is not None else 0
 
     @property
     def mj_model(self) -> mujoco.MjModel:
@@ -132,7 +152,7 @@ class L2M2019Env(MjxEnv):
 
     @property
     def observation_size(self) -> int:
-        return MAP_SIZE + BODY_OBS_SIZE
+        return MAP_SIZE + BODY_OBS_SIZE + self.exo_size
 
     @property
     def action_actuators(self) -> np.ndarray:
@@ -171,24 +191,77 @@ class L2M2019Env(MjxEnv):
             "target_reached": jnp.zeros((), bool),
             "phase": phase,
         }
-        obs = self._observation(leg, self._foot_force(forces), forces, field)
+        if self.impairment.history_length:
+            info["excitation_history"] = jnp.full((self.impairment.history_length, N_MUSCLES), c.init_activation)
+        if self.exo is not None:
+            info["exo_torque"] = jnp.zeros(self.exo.size)
+            info["exo_assist"] = self._exo_assist(leg, forces)
+        obs = self._observation(leg, self._foot_force(forces), forces, field, info)
         zero = jnp.zeros(())
         metrics = {f"reward/{k}": zero for k in self.reward_terms}
         height = leg.data.qpos[self._qadr["pelvis_ty"]]
         metrics.update({"footsteps": zero, "targets_reached": zero, "pelvis_height": height,
-                        "gait_phase_r": zero, "gait_phase_l": zero})  # fmt: skip
+                        "gait_phase_r": zero, "gait_phase_l": zero,
+                        "metabolic": jnp.sum(self._volume * leg.muscle.activation**2)})  # fmt: skip
+        metrics.update(self._exo_metrics(info, leg.data.qvel))
         return State(leg.data, obs, zero, zero, metrics, info)
 
-    reward_terms = ("alive", "footstep", "velocity", "effort", "target", "time_limit", "gait_F", "gait_G")
+    reward_terms = ("alive", "footstep", "velocity", "effort", "target", "time_limit", "gait_F", "gait_G",
+                    "metabolic", "exo_torque", "exo_power")  # fmt: skip
+
+    def _exo_metrics(self, info: dict, qvel: jax.Array) -> dict[str, jax.Array]:
+        if self.exo is None:
+            return {}
+        torque = info["exo_torque"]
+        power = exoskeleton.power(self.exo, torque, qvel)
+        out = {f"exo/torque_{n}": torque[k] for k, n in enumerate(self.exo.names)}
+        out.update({f"exo/power_{n}": power[k] for k, n in enumerate(self.exo.names)})
+        return out
+
+    def _exo_assist(self, leg: LegState, forces: StepInfo) -> jax.Array:
+        """[n] the strength-restoring base torques (N m) at a state (``ExoConfig.strength_assist_gain``)."""
+        gain = self.config.exo.strength_assist_gain
+        if gain == 0:
+            return jnp.zeros(self.exo.size)
+        moment = leg.data._impl.actuator_moment
+        return gain * exoskeleton.strength_assist(self.exo, moment, forces.fiber.tendon_force, self._lost_strength)
+
+    def _excitation(self, state: State, action: jax.Array) -> tuple[jax.Array, dict]:
+        """The muscles' excitations (actuator order) for ``action``'s commands: delayed and with
+        the spastic reflex of the patient; and the info entries this moves."""
+        u, info = action[:N_MUSCLES], {}
+        if self.impairment.history_length:
+            u, info["excitation_history"] = impairment.delayed_excitation(
+                state.info["excitation_history"], u, self.impairment.delay
+            )
+        if self.impairment.spastic:
+            legs = state.obs[MAP_SIZE + PELVIS_OBS_SIZE : MAP_SIZE + BODY_OBS_SIZE].reshape(2, LEG_OBS_SIZE)
+            velocity = legs[:, 11:].reshape(2, len(MUSCLE_LABELS), 3)[..., 2].reshape(-1)  # lopt/s, action order
+            u = impairment.spastic_excitation(u, velocity, self.impairment)
+        return u[self._action_to_muscle], info
 
     def step(self, state: State, action: jax.Array) -> State:
         c = self.config
         info = state.info
+        if action.shape[-1] not in (N_MUSCLES, self.action_size):
+            raise ValueError(
+                f"action has {action.shape[-1]} values; the env takes {self.action_size}"
+                + (f" (or {N_MUSCLES}: the exoskeleton unpowered)" if self.exo is not None else "")
+            )
         action = jnp.clip(action, 0.0, 1.0)
-        excitation = action[self._action_to_muscle]
+        excitation, moved = self._excitation(state, action)
+        qfrc = None
+        if self.exo is not None:
+            command = 2.0 * action[N_MUSCLES:] - 1.0 if action.shape[-1] > N_MUSCLES else jnp.zeros(self.exo.size)
+            moved["exo_torque"] = exoskeleton.next_torque(
+                self.exo, info["exo_torque"], command, c.ctrl_dt, info["exo_assist"]
+            )
+            qfrc = exoskeleton.generalized_force(self.exo, moved["exo_torque"], self.mjx_model.nv)
         leg = LegState(state.data, info["muscle"])
-        leg = self.physics.step(leg, excitation, self.n_substeps)
+        leg = self.physics.step(leg, excitation, self.n_substeps, qfrc)
         forces = self.physics.observe(leg)
+        if self.exo is not None:
+            moved["exo_assist"] = self._exo_assist(leg, forces)
         d = leg.data
         step = info["step"] + 1
         dt = c.ctrl_dt
@@ -222,13 +295,21 @@ class L2M2019Env(MjxEnv):
             )
         else:
             terms["gait_F"] = terms["gait_G"] = jnp.zeros(())
+        metabolic = jnp.sum(self._volume * leg.muscle.activation**2)
+        terms["metabolic"] = -c.w_metabolic * metabolic
+        terms["exo_torque"] = terms["exo_power"] = jnp.zeros(())
+        if self.exo is not None:
+            torque = moved["exo_torque"]
+            terms["exo_torque"] = -c.w_exo_torque * jnp.mean((torque / self.exo.peak) ** 2)
+            exo_power = jnp.sum(jnp.abs(exoskeleton.power(self.exo, torque, d.qvel)))
+            terms["exo_power"] = -c.w_exo_power * exo_power / self.human_mass
         reward = sum(terms.values())
         k_field, k_next = jax.random.split(info["rng"])
         field = target_field.update_field(field, k_field, xy, dt, c.difficulty, self._field)
-        obs = self._observation(leg, foot, forces, field)
         truncated = at_limit & ~terminated
         new_info = {
             **info,
+            **moved,
             "rng": k_next,
             "muscle": leg.muscle,
             "field": field,
@@ -242,6 +323,7 @@ class L2M2019Env(MjxEnv):
             "target_reached": field.reached,
             "phase": phase,
         }
+        obs = self._observation(leg, foot, forces, field, new_info)
         metrics = {f"reward/{k}": jnp.asarray(v, jnp.float32) for k, v in terms.items()}
         metrics.update(
             {
@@ -250,6 +332,8 @@ class L2M2019Env(MjxEnv):
                 "pelvis_height": height,
                 "gait_phase_r": phase_pct[0],
                 "gait_phase_l": phase_pct[1],
+                "metabolic": metabolic,
+                **self._exo_metrics(new_info, d.qvel),
             }
         )
         done = (terminated | at_limit).astype(jnp.float32)
@@ -298,9 +382,18 @@ class L2M2019Env(MjxEnv):
         muscle activations in the action order (right then left, ``L2M_MUSCLE_LABELS``);
         pelvis_xy, pelvis_velocity, target_velocity [2]: the ground plane of L2M2019's target
         map; heel_xy [2 legs, 2]: calcaneus origins on the ground plane; pelvis_height; fallen
-        (pelvis below ``termination_height``); qpos (the model's own, for rendering).
+        (pelvis below ``termination_height``); qpos (the model's own, for rendering); metabolic: the
+        metabolic cost proxy (``L2M2019Config.w_metabolic``); exo_torque, exo_power [2 legs, 3
+        joints]: the exoskeleton's torques (N m, clinical signs) and powers (W) at hip, knee and
+        ankle, 0 where it has no actuator.
         """
         d, c, a = state.data, self.config, self._ci
+        exo_torque = exo_power = jnp.zeros((2, len(EXO_JOINTS)))
+        if self.exo is not None:
+            torque = state.info["exo_torque"]
+            where = (self._exo_leg, self._exo_joint)
+            exo_torque = exo_torque.at[where].set(torque)
+            exo_power = exo_power.at[where].set(exoskeleton.power(self.exo, torque, d.qvel))
         q, v = self.coordinates(d.qpos), self.coordinates(d.qvel)
         xy = jnp.stack([q[a["pelvis_tx"]], -q[a["pelvis_tz"]]])
         velocity = jnp.stack([v[a["pelvis_tx"]], -v[a["pelvis_tz"]]])
@@ -318,6 +411,9 @@ class L2M2019Env(MjxEnv):
             "pelvis_height": q[a["pelvis_ty"]],
             "fallen": q[a["pelvis_ty"]] < c.termination_height,
             "qpos": d.qpos,
+            "metabolic": jnp.sum(self._volume * state.info["muscle"].activation ** 2),
+            "exo_torque": exo_torque,
+            "exo_power": exo_power,
         }
 
     # -- observation ------------------------------------------------------------------------
@@ -326,7 +422,8 @@ class L2M2019Env(MjxEnv):
         world = jnp.stack([forces.contact.force[self._foot_of_sphere == k].sum(0) for k in (0, 1)])
         return jnp.stack([world[:, 0], world[:, 2], -world[:, 1]], axis=-1)  # (x, z_w, -y_w)
 
-    def _observation(self, leg: LegState, foot_force, forces: StepInfo, field: target_field.FieldState) -> jax.Array:
+    def _observation(self, leg: LegState, foot_force, forces: StepInfo, field: target_field.FieldState,
+                     info: dict) -> jax.Array:  # fmt: skip
         c = self.config
         q, v = self.coordinates(leg.data.qpos), self.coordinates(leg.data.qvel)
         a = self._ci
@@ -371,6 +468,8 @@ class L2M2019Env(MjxEnv):
         obs = jnp.concatenate([vmap, pelvis, *legs]).astype(jnp.float32)
         if c.clip_observation:
             obs = jnp.clip(obs, self._obs_lo, self._obs_hi)
+        if self.exo is not None:
+            obs = jnp.concatenate([obs, (info["exo_torque"] / self.exo.peak).astype(jnp.float32)])
         return obs
 
 

@@ -5,11 +5,12 @@ from __future__ import annotations
 
 import math
 import numbers
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 from envs.config_utils import replace_fields
 from envs.leg_model import MODELS
+from envs.patient_config import ExoConfig, PatientConfig, validate_exo, validate_patient
 
 if TYPE_CHECKING:
     from envs import target_field
@@ -78,6 +79,20 @@ class L2M2019Config:
     # start each episode in the normative pose and joint rates at a random phase (left leg half a cycle
     # on, stride time gait_default_stride), pelvis moving forward at the gait_speed group's walking speed
     reset_from_gait: bool = False
+    # the leg's impairments (envs.impairment): a preset's name (healthy, weak_plantarflexors,
+    # hemiparetic_right, slow_activation_elderly; envs.patient_config) or its fields
+    patient: PatientConfig = field(default_factory=PatientConfig)
+    # a powered exoskeleton (envs.exoskeleton): a preset's name (none, hip, knee, ankle, ankle_right,
+    # hip_knee_ankle) or its fields. With one, the action is the 22 excitations then one command in
+    # [0, 1] per exo torque (0.5: no torque; torque = peak (2 a - 1)), and the observation ends with
+    # each exo torque / its peak; 22 excitations alone leave the exoskeleton unpowered
+    exo: ExoConfig = field(default_factory=ExoConfig)
+    # metabolic cost proxy per step: sum over muscles of volume x activation^2 / the healthy leg's
+    # total volume (volume ~ Fmax x lopt, the specific tension cancels): 1 with every muscle fully
+    # active; the reward term metabolic = -w_metabolic x it
+    w_metabolic: float = 0.0
+    w_exo_torque: float = 0.0  # reward term exo_torque = -w x mean over exo torques of (torque / peak)^2
+    w_exo_power: float = 0.0  # reward term exo_power = -w x sum of |exo mechanical power| / body mass (W/kg)
     impl: str = "jax"  # MJX implementation (only jax: the force laws are JAX)
 
     def replace(self, **overrides: Any) -> L2M2019Config:
@@ -139,6 +154,11 @@ def validate_config(c) -> None:
             raise ValueError(f"init_pose must be empty or {INIT_POSE_SIZE} finite numbers, got {c.init_pose!r}")
         if c.init_pose and c.reset_from_gait:
             raise ValueError("init_pose and reset_from_gait both set the reset state: use one")
+        validate_patient(c.patient)
+        validate_exo(c.exo)
+        for name in ("w_metabolic", "w_exo_torque", "w_exo_power"):
+            if not getattr(c, name) >= 0:
+                raise ValueError(f"{name} must be >= 0 (a penalty's weight), got {getattr(c, name)}")
 
 
 def default_config() -> L2M2019Config:

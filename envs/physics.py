@@ -207,12 +207,14 @@ class LegPhysics:
         solve = jax.vmap(lambda x: mjx_solve_m(self.mjx_model, d, x))
         return force_laws(self.params, self.kinematics(d), state.muscle, excitation, self.sim_dt, jnp, solve)
 
-    def substep(self, state: LegState, excitation) -> LegState:
+    def substep(self, state: LegState, excitation, qfrc_extra=None) -> LegState:
         """One physics step: forces at the state, MuJoCo's acceleration and Euler stages, then the
-        position and velocity stages of the new state (so its data is current)."""
+        position and velocity stages of the new state (so its data is current). ``qfrc_extra``
+        [nv]: generalised forces added to the force laws' (an exoskeleton's joint torques)."""
         m = self.mjx_model
         f = self._forces(state, excitation)
-        d = state.data.replace(ctrl=f.tension, xfrc_applied=f.xfrc_applied, qfrc_applied=f.qfrc_applied)
+        qfrc = f.qfrc_applied if qfrc_extra is None else f.qfrc_applied + qfrc_extra
+        d = state.data.replace(ctrl=f.tension, xfrc_applied=f.xfrc_applied, qfrc_applied=qfrc)
         d = mjx.fwd_acceleration(m, mjx.fwd_actuation(m, d))
         d = mjx.euler(m, d.replace(qacc=d.qacc_smooth))
         return LegState(self.forward(d), f.muscle)
@@ -223,9 +225,13 @@ class LegPhysics:
         f = self._forces(state, state.muscle.activation)
         return StepInfo(f.fiber, f.contact)
 
-    def step(self, state: LegState, excitation, n_substeps: int) -> LegState:
-        """Hold ``excitation`` for ``n_substeps`` physics steps (one control step)."""
-        return jax.lax.scan(lambda s, _: (self.substep(s, excitation), None), state, None, length=n_substeps)[0]
+    def step(self, state: LegState, excitation, n_substeps: int, qfrc_extra=None) -> LegState:
+        """Hold ``excitation`` (and ``qfrc_extra``) for ``n_substeps`` physics steps (one control step)."""
+
+        def body(s, _):
+            return self.substep(s, excitation, qfrc_extra), None
+
+        return jax.lax.scan(body, state, None, length=n_substeps)[0]
 
 
 class NativeLegPhysics:

@@ -1,0 +1,90 @@
+"""How far the strength-restoring base assistance alone carries a patient: survival and speed of
+the reflex walker with the exoskeleton's torque = gain x the moment the lost strength would add
+(``env.exo.strength_assist_gain``), no learned command, for a sweep of gains.
+
+An exo config (``configs/exo_*.yaml``) gives the patient, the exoskeleton and the reflex walker;
+every episode runs the deterministic closed loop (its reset noise, fixed seeds). Gain 0 is the
+patient wearing the exoskeleton unpowered. Prints a table and writes JSON.
+
+    python benchmarks/exo_assist_sweep.py --json benchmarks/results/patients/assist_sweep_weak_plantarflexors.json
+    python benchmarks/exo_assist_sweep.py --config configs/exo_hemiparetic_right.yaml --gains 0 0.8
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--config", default=str(ROOT / "configs" / "exo_weak_plantarflexors.yaml"))
+    parser.add_argument("--gains", type=float, nargs="+", default=[0.0, 0.6, 0.8, 1.0, 1.2])
+    parser.add_argument("--episodes", type=int, default=16)
+    parser.add_argument("--seconds", type=float, default=10.0)
+    parser.add_argument("--json", type=Path, default=None)
+    args = parser.parse_args()
+
+    from atsd3_jax.config import load_config
+    from atsd3_jax.residual import policy_env
+
+    steps = round(args.seconds / 0.01)
+    rows = []
+    shown = Path(args.config).resolve()
+    shown = shown.relative_to(ROOT) if shown.is_relative_to(ROOT) else shown
+    print(f"{shown}: {args.episodes} episodes x {args.seconds:g} s per gain")
+    print(f"{'gain':>6} {'survival (s)':>13} {'min':>6} {'walk 10 s':>10} {'speed (m/s)':>12}  mean |torque| (N m)")
+    for gain in args.gains:
+        config = load_config(args.config, {"env.exo.strength_assist_gain": gain})
+        env = policy_env(config)
+        if not env.unwrapped.config.exo.enabled:
+            raise SystemExit(f"{args.config} has no exoskeleton (env.exo)")
+        dt, zero = env.dt, jnp.zeros(env.action_size)
+
+        def episode(key, env=env, zero=zero):
+            state = env.reset(key)
+
+            def body(carry, _):
+                state, alive = carry
+                state = env.step(state, zero)
+                alive = alive & (state.data.qpos[1] >= env.unwrapped.config.termination_height)
+                return (state, alive), (alive, jnp.abs(state.info["exo_torque"]), state.data.qpos[0])
+
+            x0 = state.data.qpos[0]
+            _, (alive, torque, x) = jax.lax.scan(body, (state, jnp.ones((), bool)), None, length=steps)
+            n = alive.sum()
+            travel = x[jnp.maximum(n - 1, 0)] - x0  # pelvis travel up to the last step alive
+            return n, (torque * alive[:, None]).sum(0) / jnp.maximum(n, 1), travel
+
+        start = time.perf_counter()
+        alive, torque, x = jax.jit(jax.vmap(episode))(jax.random.split(jax.random.PRNGKey(0), args.episodes))
+        alive, torque, x = np.asarray(alive), np.asarray(torque), np.asarray(x)
+        survival = alive * dt
+        names = env.unwrapped.exo.names
+        row = {
+            "gain": gain, "survival_s_mean": float(survival.mean()), "survival_s_min": float(survival.min()),
+            "walk_full": int((alive == steps).sum()), "episodes": args.episodes,
+            "speed_mps": float(x.sum() / max(survival.sum(), dt)),
+            "torque_abs_mean_nm": {n: round(float(v), 2) for n, v in zip(names, torque.mean(0), strict=True)},
+            "wall_s": time.perf_counter() - start,
+        }  # fmt: skip
+        rows.append(row)
+        print(f"{gain:6.2f} {row['survival_s_mean']:13.2f} {row['survival_s_min']:6.2f} {row['walk_full']:>5} / "
+              f"{args.episodes:<3} {row['speed_mps']:12.2f}  {row['torque_abs_mean_nm']}")  # fmt: skip
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        out = {"config": str(shown), "seconds": args.seconds, "episodes": args.episodes, "rows": rows}
+        args.json.write_text(json.dumps(out, indent=1) + "\n")
+        print(f"wrote {args.json}")
+
+
+if __name__ == "__main__":
+    main()
