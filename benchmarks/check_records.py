@@ -142,6 +142,25 @@ def _gait_adjustment(r: Records) -> tuple[str, bool]:
     return figure, ok
 
 
+# the latest learned ankle assistance of the weak-plantarflexor patient, and the patient unassisted
+EXO_WEAK_LATEST = "patients/exo_weak_plantarflexors_penalty0.1"
+EXO_WEAK_UNASSISTED = "patients/unassisted_weak_plantarflexors"
+
+
+def _exo_weak_plantarflexors(r: Records) -> tuple[str, bool]:
+    """Issue 15: the assisted patient walks 10 s in >= 90 % of 16 episodes, ankle RMSE <= 0.5x unassisted."""
+    run = r.json(f"{EXO_WEAK_LATEST}/gait_metrics.json")
+    alone = r.json(f"{EXO_WEAK_UNASSISTED}/gait_metrics.json")
+    b, u = run["basics"], alone["basics"]
+    walked = (b["episodes"] - b["falls"]) / b["episodes"]
+    ankle = run["metrics"]["both"]["ankle_dorsiflexion"]["rmse_sd"]
+    ratio = ankle / alone["metrics"]["both"]["ankle_dorsiflexion"]["rmse_sd"]
+    unassisted = (u["episodes"] - u["falls"]) / u["episodes"]
+    figure = f"{walked:.0%} of {b['episodes']} walk 10 s (unassisted {unassisted:.0%}), ankle RMSE {ankle:.2f} SD = "
+    figure += f"{ratio:.2f}x unassisted"
+    return figure, walked >= 0.9 and ratio <= 0.5
+
+
 def _warm_start(r: Records) -> tuple[str, bool]:
     record = r.json("time_to_first_chunk.json")
     warm, cold = record["warm"]["time_to_first_chunk_s"], record["cold"]["time_to_first_chunk_s"]
@@ -188,6 +207,14 @@ CHECKS = (
         known="measured over the robust walker (67 min of the 2 h): 16 of 16 walk, speed met, but RMSE ratios "
         "0.96-1.00 (benchmarks/RESULTS.md section 9); the planar leg's hip adduction is locked, so its RMSE "
         "cannot fall there",
+    ),
+    Check(
+        "patients/*",
+        "issue 15: weak_plantarflexors with AT_SD3-learned ankle assistance (2 h): >= 90 % of 16 episodes walk "
+        "10 s, ankle RMSE (SD) <= 0.5x the unassisted patient's",
+        _exo_weak_plantarflexors,
+        known="measured (45 min, penalty 0.1): 50 % walk, ankle RMSE 1.02x unassisted; the strength-restoring base "
+        "alone: 88 %, 1.28x (benchmarks/RESULTS.md section 10); the unassisted RMSE is over 1.6 s of falling gait",
     ),
     Check(
         "time_to_first_chunk.json",

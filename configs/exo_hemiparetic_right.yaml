@@ -38,7 +38,7 @@ agent:
   base_controller: reflex     # with env.exo: the reflex drives the muscles, the policy the exoskeleton
   base_params: params_2D_pace
   base_mode: 2d
-  residual_penalty: 0.1       # the actor's pull towards no torque (TD3+BC's form)
+  residual_penalty: 0.4       # the actor's pull towards the base assistance (TD3+BC's form)
   actor_warmup_updates: 5000  # the critics learn the unassisted gait's values before the actor moves
 train:
   num_envs: 32

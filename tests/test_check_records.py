@@ -47,6 +47,11 @@ def _records(root: Path, sd3_vs_torch: float = 2.5) -> Path:
         (root / run).mkdir(parents=True)
         metrics = {"both": {j: {"rmse_sd": rmse} for j in joints}}
         files[f"{run}/gait_metrics.json"] = {"basics": basics, "metrics": metrics}
+    for run, falls, ankle in (("patients/exo_weak_plantarflexors_penalty0.1", 1, 0.6),
+                              ("patients/unassisted_weak_plantarflexors", 16, 1.5)):  # fmt: skip
+        (root / run).mkdir(parents=True)
+        metrics = {"both": {j: {"rmse_sd": ankle} for j in joints}}
+        files[f"{run}/gait_metrics.json"] = {"basics": {**basics, "falls": falls}, "metrics": metrics}
     for name, value in files.items():
         (root / name).write_text(json.dumps(value))
     for stem in ("train_return_vs_episodes", "eval_return_vs_env_steps", "eval_return_vs_wall_s"):
@@ -69,7 +74,10 @@ def test_a_target_not_met_is_reported_with_its_reason_and_exit_0(tmp_path):
     lines = {line.split(" | ")[0].strip("| "): line for line in done.stdout.splitlines() if "issue" in line}
     sd3 = next(line for line in done.stdout.splitlines() if "5x the PyTorch peer" in line)
     assert "2.50x" in sd3 and "no (not met)" in sd3 and "matmul-bound" in sd3
-    assert lines["env_speed.json"].endswith("| yes |") and "5 of 8 targets met" in done.stdout
+    assert lines["env_speed.json"].endswith("| yes |") and "6 of 9 targets met" in done.stdout
+    exo = next(line for line in done.stdout.splitlines() if "issue 15" in line)
+    assert "94% of 16 walk 10 s (unassisted 0%), ankle RMSE 0.60 SD = 0.40x unassisted" in exo
+    assert exo.endswith("| yes |")
     start = next(line for line in done.stdout.splitlines() if "first progress line" in line)
     assert "warm 7.0 s, cold 95.0 s" in start and "no (not met)" in start
     policy = next(line for line in done.stdout.splitlines() if "load_policy and the start" in line)
