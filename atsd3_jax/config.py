@@ -85,6 +85,9 @@ class AgentConfig:
     base_mode: str = "2d"  # reflex controller mode: 2d (37 parameters) or 3d (46)
     base_fix_quirks: bool = False  # the fixed versions of osim-rl's two controller quirks
     residual_scale: float = 0.2  # largest correction per excitation
+    # with an exoskeleton under the reflex controller: the policy's largest exo command, as a
+    # fraction of each torque's peak (the commands add to env.exo.strength_assist_gain's base)
+    exo_command_scale: float = 1.0
     residual_zero_init: bool = True  # the actor's last layer starts at 0: the policy starts as the reflex gait
     # pull of the residual towards 0 (the reflex gait) in the actor loss, TD3+BC's form:
     # -Q / mean|Q| + residual_penalty * mean((a / residual_scale)^2); 0: the plain -Q
@@ -391,6 +394,7 @@ def validate(config: Config) -> None:
         ("agent.base_controller", a.base_controller in BASE_CONTROLLERS, f"one of {', '.join(BASE_CONTROLLERS)}"),
         ("agent.base_mode", a.base_mode in ("2d", "3d"), "'2d' or '3d'"),
         ("agent.residual_scale", 0 < a.residual_scale <= 1, "in (0, 1]"),
+        ("agent.exo_command_scale", 0 < a.exo_command_scale <= 1, "in (0, 1]"),
         ("agent.residual_penalty", a.residual_penalty >= 0, ">= 0"),
         ("agent.base_params", (a.base_controller == "none" and t.warmup_actions != "reflex")
          or _reflex_params_fit(a.base_params, a.base_mode),

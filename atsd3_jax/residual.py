@@ -55,15 +55,14 @@ class ReflexResidualWrapper(Wrapper):
 
 class ReflexExoWrapper(Wrapper):
     """One env where the reflex controller sends the 22 excitations and the policy's actions, in
-    [-1, 1], are the exoskeleton's torque commands (x each torque's peak)."""
+    [-scale, scale], are the exoskeleton's torque commands (x each torque's peak)."""
 
-    action_low, action_high = -1.0, 1.0
-
-    def __init__(self, env: MjxEnv, controller, params):
+    def __init__(self, env: MjxEnv, controller, params, scale: float = 1.0):
         super().__init__(env)
         controller.check_params(params)
         self.controller = controller
         self.params = np.asarray(params, np.float32)
+        self.action_low, self.action_high = -float(scale), float(scale)
 
     @property
     def action_size(self) -> int:
@@ -75,7 +74,7 @@ class ReflexExoWrapper(Wrapper):
 
     def step(self, state: State, action: jax.Array) -> State:
         reflex_state, excitation = self.controller.step(state.info["reflex"], state.obs)
-        command = (jnp.clip(action, -1.0, 1.0) + 1.0) / 2.0  # the env's [0, 1] exo commands
+        command = (jnp.clip(action, self.action_low, self.action_high) + 1.0) / 2.0  # the env's [0, 1] commands
         nxt = self.env.step(state, jnp.concatenate([excitation, command]))
         return nxt.replace(info={**nxt.info, "reflex": reflex_state})
 
@@ -129,7 +128,7 @@ def policy_env(config) -> MjxEnv:
     the reflex controller (which acts at every control step); with ``agent.action_repeat`` k > 1
     each of the policy's actions held for k control steps. Built once per setting in a process."""
     a = config.agent
-    base = (a.base_controller, a.base_params, a.base_mode, a.base_fix_quirks, a.residual_scale)
+    base = (a.base_controller, a.base_params, a.base_mode, a.base_fix_quirks, a.residual_scale, a.exo_command_scale)
     return _policy_env(config.env_name, config.env, base if a.base_controller != "none" else None, a.action_repeat)
 
 
@@ -143,9 +142,9 @@ def controls_exo_only(config) -> bool:
 def _policy_env(env_name: str, env_config, base, action_repeat: int) -> MjxEnv:
     env = envs.load(env_name, config=env_config)
     if base is not None:
-        _, params, mode, fix_quirks, scale = base
+        _, params, mode, fix_quirks, scale, exo_scale = base
         if getattr(env_config, "exo", None) is not None and env_config.exo.enabled:
-            env = ReflexExoWrapper(env, *_reflex(params, mode, fix_quirks))
+            env = ReflexExoWrapper(env, *_reflex(params, mode, fix_quirks), exo_scale)
         else:
             env = ReflexResidualWrapper(env, *_reflex(params, mode, fix_quirks), scale)
     return ActionRepeatWrapper(env, action_repeat) if action_repeat > 1 else env

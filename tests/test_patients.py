@@ -54,6 +54,17 @@ def test_muscle_selectors():
     assert s[9] == 0.3 and s[0] == 0.5 and s[11:].tolist() == [1.0] * 11  # later entries win
 
 
+def test_the_exo_command_scale_bounds_the_policy():
+    from atsd3_jax.residual import ReflexExoWrapper, policy_env
+
+    config = load_config(ROOT / "configs" / "exo_weak_plantarflexors.yaml", {"agent.exo_command_scale": 0.25})
+    env = policy_env(config)
+    assert isinstance(env, ReflexExoWrapper) and (env.action_low, env.action_high) == (-0.25, 0.25)
+    assert env.action_size == 2 and env.observation_size == 341
+    with pytest.raises(ValueError, match=r"agent\.exo_command_scale"):
+        make_config({"agent.exo_command_scale": 0})
+
+
 @pytest.mark.parametrize(
     "overrides, match",
     [
