@@ -143,7 +143,7 @@ def _gait_adjustment(r: Records) -> tuple[str, bool]:
 
 
 # the latest learned ankle assistance of the weak-plantarflexor patient, and the patient unassisted
-EXO_WEAK_LATEST = "patients/exo_weak_plantarflexors_penalty0.1"
+EXO_WEAK_LATEST = "patients/exo_weak_plantarflexors"
 EXO_WEAK_UNASSISTED = "patients/unassisted_weak_plantarflexors"
 
 
@@ -213,8 +213,9 @@ CHECKS = (
         "issue 15: weak_plantarflexors with AT_SD3-learned ankle assistance (2 h): >= 90 % of 16 episodes walk "
         "10 s, ankle RMSE (SD) <= 0.5x the unassisted patient's",
         _exo_weak_plantarflexors,
-        known="measured (45 min, penalty 0.1): 50 % walk, ankle RMSE 1.02x unassisted; the strength-restoring base "
-        "alone: 88 %, 1.28x (benchmarks/RESULTS.md section 10); the unassisted RMSE is over 1.6 s of falling gait",
+        known="measured (59 min of the 2 h): 88 % walk (the strength-restoring base alone: 88 %), ankle RMSE "
+        "1.16x unassisted (base 1.28x; benchmarks/RESULTS.md section 10); the unassisted RMSE is over 1.6 s of "
+        "falling gait",
     ),
     Check(
         "time_to_first_chunk.json",

@@ -47,7 +47,7 @@ def _records(root: Path, sd3_vs_torch: float = 2.5) -> Path:
         (root / run).mkdir(parents=True)
         metrics = {"both": {j: {"rmse_sd": rmse} for j in joints}}
         files[f"{run}/gait_metrics.json"] = {"basics": basics, "metrics": metrics}
-    for run, falls, ankle in (("patients/exo_weak_plantarflexors_penalty0.1", 1, 0.6),
+    for run, falls, ankle in (("patients/exo_weak_plantarflexors", 1, 0.6),
                               ("patients/unassisted_weak_plantarflexors", 16, 1.5)):  # fmt: skip
         (root / run).mkdir(parents=True)
         metrics = {"both": {j: {"rmse_sd": ankle} for j in joints}}
