@@ -18,6 +18,7 @@ import yaml
 
 import envs
 from envs.config_utils import field_docs, replace_fields
+from envs.patient_config import exo_enabled
 
 ALGORITHMS = ("sd3", "td3", "ddpg", "ppo", "cmaes")
 OFF_POLICY = ("sd3", "td3", "ddpg")
@@ -312,11 +313,6 @@ RESUME_KEYS = (
 )  # fmt: skip
 
 
-def _has_exo(config: Config) -> bool:
-    exo = getattr(config.env, "exo", None)
-    return exo is not None and exo.enabled
-
-
 def make_config(overrides: dict[str, Any] | None = None, base: Config | None = None) -> Config:
     """``base`` (default ``Config()``) with dotted overrides applied, validated."""
     overrides = dict(overrides or {})
@@ -418,7 +414,7 @@ def validate(config: Config) -> None:
          and a.base_controller == "none" and a.action_repeat == 1),
          "'reflex' only on env_name l2m2019, with agent.base_controller none and agent.action_repeat 1 "
          "(the reflex walker's excitations are the actions)"),
-        ("train.warmup_actions", t.warmup_actions != "reflex" or not _has_exo(config),
+        ("train.warmup_actions", t.warmup_actions != "reflex" or not exo_enabled(config.env),
          "not 'reflex' with an exoskeleton (env.exo): the reflex walker commands no exo torques"),
         ("train.warmup_noise", t.warmup_noise >= 0, ">= 0"),
         ("agent.bc_warmup_updates", a.bc_warmup_updates >= 0, ">= 0"),

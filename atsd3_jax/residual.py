@@ -26,6 +26,7 @@ import numpy as np
 
 import envs
 from envs.mjx_env import MjxEnv, State
+from envs.patient_config import exo_enabled
 from envs.wrappers import ActionRepeatWrapper, Wrapper
 
 
@@ -132,18 +133,12 @@ def policy_env(config) -> MjxEnv:
     return _policy_env(config.env_name, config.env, base if a.base_controller != "none" else None, a.action_repeat)
 
 
-def controls_exo_only(config) -> bool:
-    """The policy commands the exoskeleton alone (the reflex controller drives the muscles)."""
-    exo = getattr(config.env, "exo", None)
-    return config.agent.base_controller == "reflex" and exo is not None and exo.enabled
-
-
 @functools.cache
 def _policy_env(env_name: str, env_config, base, action_repeat: int) -> MjxEnv:
     env = envs.load(env_name, config=env_config)
     if base is not None:
         _, params, mode, fix_quirks, scale, exo_scale = base
-        if getattr(env_config, "exo", None) is not None and env_config.exo.enabled:
+        if exo_enabled(env_config):
             env = ReflexExoWrapper(env, *_reflex(params, mode, fix_quirks), exo_scale)
         else:
             env = ReflexResidualWrapper(env, *_reflex(params, mode, fix_quirks), scale)

@@ -55,10 +55,11 @@ def main() -> None:
             def body(carry, _):
                 state, alive = carry
                 state = env.step(state, zero)
-                alive = alive & (state.data.qpos[1] >= env.unwrapped.config.termination_height)
-                return (state, alive), (alive, jnp.abs(state.info["exo_torque"]), state.data.qpos[0])
+                record = env.unwrapped.gait_record(state)
+                alive = alive & ~record["fallen"]
+                return (state, alive), (alive, jnp.abs(state.info["exo_torque"]), record["pelvis_xy"][0])
 
-            x0 = state.data.qpos[0]
+            x0 = env.unwrapped.gait_record(state)["pelvis_xy"][0]
             _, (alive, torque, x) = jax.lax.scan(body, (state, jnp.ones((), bool)), None, length=steps)
             n = alive.sum()
             travel = x[jnp.maximum(n - 1, 0)] - x0  # pelvis travel up to the last step alive

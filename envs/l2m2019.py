@@ -202,18 +202,20 @@ class L2M2019Env(MjxEnv):
         height = leg.data.qpos[self._qadr["pelvis_ty"]]
         metrics.update({"footsteps": zero, "targets_reached": zero, "pelvis_height": height,
                         "gait_phase_r": zero, "gait_phase_l": zero,
-                        "metabolic": jnp.sum(self._volume * leg.muscle.activation**2)})  # fmt: skip
-        metrics.update(self._exo_metrics(info, leg.data.qvel))
+                        "metabolic": self._metabolic(leg.muscle.activation)})  # fmt: skip
+        if self.exo is not None:
+            torque = info["exo_torque"]
+            metrics.update(self._exo_metrics(torque, exoskeleton.power(self.exo, torque, leg.data.qvel)))
         return State(leg.data, obs, zero, zero, metrics, info)
 
     reward_terms = ("alive", "footstep", "velocity", "effort", "target", "time_limit", "gait_F", "gait_G",
                     "metabolic", "exo_torque", "exo_power")  # fmt: skip
 
-    def _exo_metrics(self, info: dict, qvel: jax.Array) -> dict[str, jax.Array]:
-        if self.exo is None:
-            return {}
-        torque = info["exo_torque"]
-        power = exoskeleton.power(self.exo, torque, qvel)
+    def _metabolic(self, activation: jax.Array) -> jax.Array:
+        """The metabolic cost proxy (``L2M2019Config.w_metabolic``) of activations in actuator order."""
+        return jnp.sum(self._volume * activation**2)
+
+    def _exo_metrics(self, torque: jax.Array, power: jax.Array) -> dict[str, jax.Array]:
         out = {f"exo/torque_{n}": torque[k] for k, n in enumerate(self.exo.names)}
         out.update({f"exo/power_{n}": power[k] for k, n in enumerate(self.exo.names)})
         return out
@@ -295,14 +297,16 @@ class L2M2019Env(MjxEnv):
             )
         else:
             terms["gait_F"] = terms["gait_G"] = jnp.zeros(())
-        metabolic = jnp.sum(self._volume * leg.muscle.activation**2)
+        metabolic = self._metabolic(leg.muscle.activation)
         terms["metabolic"] = -c.w_metabolic * metabolic
         terms["exo_torque"] = terms["exo_power"] = jnp.zeros(())
+        exo_metrics = {}
         if self.exo is not None:
             torque = moved["exo_torque"]
+            power = exoskeleton.power(self.exo, torque, d.qvel)
             terms["exo_torque"] = -c.w_exo_torque * jnp.mean((torque / self.exo.peak) ** 2)
-            exo_power = jnp.sum(jnp.abs(exoskeleton.power(self.exo, torque, d.qvel)))
-            terms["exo_power"] = -c.w_exo_power * exo_power / self.human_mass
+            terms["exo_power"] = -c.w_exo_power * jnp.sum(jnp.abs(power)) / self.human_mass
+            exo_metrics = self._exo_metrics(torque, power)
         reward = sum(terms.values())
         k_field, k_next = jax.random.split(info["rng"])
         field = target_field.update_field(field, k_field, xy, dt, c.difficulty, self._field)
@@ -333,7 +337,7 @@ class L2M2019Env(MjxEnv):
                 "gait_phase_r": phase_pct[0],
                 "gait_phase_l": phase_pct[1],
                 "metabolic": metabolic,
-                **self._exo_metrics(new_info, d.qvel),
+                **exo_metrics,
             }
         )
         done = (terminated | at_limit).astype(jnp.float32)
@@ -411,7 +415,7 @@ class L2M2019Env(MjxEnv):
             "pelvis_height": q[a["pelvis_ty"]],
             "fallen": q[a["pelvis_ty"]] < c.termination_height,
             "qpos": d.qpos,
-            "metabolic": jnp.sum(self._volume * state.info["muscle"].activation ** 2),
+            "metabolic": self._metabolic(state.info["muscle"].activation),
             "exo_torque": exo_torque,
             "exo_power": exo_power,
         }

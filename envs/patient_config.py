@@ -224,6 +224,12 @@ EXO_PRESETS = {
 }
 
 
+def exo_enabled(env_config) -> bool:
+    """Whether an env config (any env's) puts an exoskeleton on the leg."""
+    exo = getattr(env_config, "exo", None)
+    return exo is not None and exo.enabled
+
+
 def _preset(presets: dict, name: str, key: str):
     if name not in presets:
         raise ValueError(f"config key 'env.{key}': unknown preset {name!r}; presets: {', '.join(presets)}")
