@@ -14,6 +14,7 @@ checkpoints intact; only the last ``keep`` are kept.
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -62,20 +63,25 @@ class Checkpoints:
                 f"({type(error).__name__}: {error}).{self._hint(step)}"
             ) from None
 
-    def restore(self, step: int, targets: dict[str, Any]) -> dict[str, Any]:
+    def restore(self, step: int, targets: dict[str, Any],
+                fillable: Callable[[str], bool] | None = None) -> dict[str, Any]:  # fmt: skip
         """The items named in ``targets`` of checkpoint ``step``; targets are abstract pytrees
-        (``jax.ShapeDtypeStruct`` leaves with shardings)."""
+        (``jax.ShapeDtypeStruct`` leaves with shardings). Target leaves that the checkpoint lacks
+        are zeros where ``fillable(key path)`` allows it (values the next step overwrites, such as
+        an env's per-step metrics added by a later version); any other difference is an error."""
         meta = self.meta(step)
         missing = sorted(set(targets) - set(meta.get("items", [])))
         if missing:
             raise CheckpointError(f"checkpoint {self._where(step)} has no {', '.join(missing)} item")
+        stored = {}  # per item: target leaf index -> the checkpoint's leaf index, None where zero-filled
         for name, target in targets.items():
-            if meta.get("layout", {}).get(name) != _paths(target):
+            stored[name] = _match_layout(meta.get("layout", {}).get(name), _paths(target), fillable)
+            if stored[name] is None:
                 raise CheckpointError(
                     f"checkpoint {self._where(step)}: item {name!r} has another structure than this config's "
                     "(written by another version or config)"
                 )
-        args = {k: ocp.args.StandardRestore(_flat(v)) for k, v in targets.items()}
+        args = {k: ocp.args.StandardRestore(_flat(v, stored[k])) for k, v in targets.items()}
         try:
             restored = self._manager.restore(step, args=ocp.args.Composite(**args))
         except Exception as error:  # orbax raises many kinds (ValueError, FileNotFoundError, tensorstore errors)
@@ -84,7 +90,7 @@ class Checkpoints:
                 f"checkpoint {self._where(step)} could not be restored ({type(error).__name__}: {first}). "
                 f"It is corrupt, or it was written for different shapes.{self._hint(step)}"
             ) from None
-        out = {k: _unflat(targets[k], restored[k]) for k in targets}
+        out = {k: _unflat(targets[k], restored[k], stored[k]) for k in targets}
         for name, target in targets.items():
             want = [(x.shape, x.dtype) for x in jax.tree.leaves(target)]
             got = [(x.shape, x.dtype) for x in jax.tree.leaves(out[name])]
@@ -115,18 +121,38 @@ def _paths(tree: Any) -> list[str]:
     return [jax.tree_util.keystr(path) for path, _ in jax.tree_util.tree_flatten_with_path(tree)[0]]
 
 
-def _flat(tree: Any) -> dict[str, Any]:
-    """``{leaf_00000: leaf, ...}`` of the leaves with at least one element."""
-    return {f"leaf_{i:05d}": x for i, x in enumerate(jax.tree.leaves(tree)) if x.size > 0}
+def _match_layout(stored: list[str] | None, wanted: list[str],
+                  fillable: Callable[[str], bool] | None) -> list[int | None] | None:  # fmt: skip
+    """For each wanted key path, the index of the stored leaf with that path (None: fill with zeros),
+    or None when the layouts differ in a way that ``fillable`` does not allow."""
+    if stored is None:
+        return None
+    if stored == wanted:
+        return list(range(len(wanted)))
+    index = {path: i for i, path in enumerate(stored)}
+    lacking = [path for path in wanted if path not in index]
+    if len(index) != len(stored) or set(stored) - set(wanted) or not all(fillable and fillable(p) for p in lacking):
+        return None
+    return [index.get(path) for path in wanted]
 
 
-def _unflat(target: Any, flat: dict[str, Any]) -> Any:
-    """``target``'s tree with the restored leaves; zero-size leaves are created empty, placed as the target says."""
+def _flat(tree: Any, stored: list[int | None] | None = None) -> dict[str, Any]:
+    """``{leaf_00000: leaf, ...}`` of the leaves with at least one element, numbered by ``stored``
+    (each leaf's index in the checkpoint, None for leaves it lacks) or in order."""
+    leaves = jax.tree.leaves(tree)
+    stored = list(range(len(leaves))) if stored is None else stored
+    return {f"leaf_{j:05d}": x for x, j in zip(leaves, stored, strict=True) if j is not None and x.size > 0}
+
+
+def _unflat(target: Any, flat: dict[str, Any], stored: list[int | None] | None = None) -> Any:
+    """``target``'s tree with the restored leaves; zero-size leaves, and those the checkpoint
+    lacks (``stored``), are created as zeros, placed as the target says."""
     leaves, treedef = jax.tree.flatten(target)
+    stored = list(range(len(leaves))) if stored is None else stored
 
     def leaf(i, x):
-        if x.size > 0:
-            return flat[f"leaf_{i:05d}"]
+        if x.size > 0 and stored[i] is not None:
+            return flat[f"leaf_{stored[i]:05d}"]
         sharding = getattr(x, "sharding", None)
         return (
             jax.device_put(jax.numpy.zeros(x.shape, x.dtype), sharding)

@@ -63,6 +63,12 @@ def _pool_sampler(capacity: int):
     return jax.jit(jax.vmap(one))
 
 
+def _env_metric(path: str) -> bool:
+    """Whether a training state's leaf is one of the env's per-step metrics, which every step
+    overwrites: a checkpoint from before a metric was added restores with it zero."""
+    return ".env_state.metrics[" in path
+
+
 def _abstract_items(trainer, with_buffer: bool) -> dict[str, Any]:
     full = trainer.abstract_state()
     shardings = trainer.state_shardings()
@@ -84,7 +90,7 @@ def _train_off_policy(config: Config, run: RunDir, resume_step: int | None, stop
         meta = checkpoints.meta(resume_step)
         check_same_config(checkpoints, resume_step, meta, config)
         with_buffer = "buffer" in meta["items"]
-        restored = checkpoints.restore(resume_step, _abstract_items(trainer, with_buffer))
+        restored = checkpoints.restore(resume_step, _abstract_items(trainer, with_buffer), fillable=_env_metric)
         buffer = restored["buffer"] if with_buffer else trainer.empty_buffer()
         position = Position(**meta["position"])
         if not with_buffer:  # refill before updating again
@@ -224,7 +230,7 @@ def _load_off_policy(config: Config, checkpoints: Checkpoints, step: int, seed: 
         pool = jax.eval_shape(lambda b: _policy_pool(trainer, b), abstract_buffer)
         rep = sharding.replicated(trainer.mesh)
         targets["policy_pool"] = jax.tree.map(lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=rep), pool)
-    restored = checkpoints.restore(step, targets)
+    restored = checkpoints.restore(step, targets, fillable=_env_metric)
     learner_state = jax.tree.map(lambda x: np.asarray(x)[seed], restored["state"].learner)
     learner = trainer.learner
     pool, sampler = None, None

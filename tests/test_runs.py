@@ -365,3 +365,30 @@ def test_ppo_preset_runs_on_the_leg(tmp_path):
     assert len(records) == 2 and all(np.isfinite(r["eval/episode_return"]) for r in records)
     action = runs.load_policy(path)(np.zeros(339, np.float32))
     assert action.shape == (22,) and np.all((action >= 0) & (action <= 1))
+
+
+def test_a_checkpoint_lacking_leaves_restores_them_as_zeros_only_where_allowed(tmp_path):
+    """``Checkpoints.restore(fillable=...)``: leaves the checkpoint lacks (an env metric added by a
+    later version) are zeros where allowed; another missing leaf, or an extra one, is an error."""
+    import jax.numpy as jnp
+
+    def abstract(tree):
+        return jax.tree.map(lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=x.sharding), tree)
+
+    old = {"metrics": {"b": jnp.arange(3.0)}, "w": jnp.ones((2, 2)), "z": jnp.zeros((0,))}
+    checkpoints = Checkpoints(tmp_path / "checkpoints")
+    checkpoints.save(1, {"state": old}, {"position": {}})
+    new = {"metrics": {"a": jnp.ones(4), "b": jnp.zeros(3), "c": jnp.ones(())}, "w": jnp.zeros((2, 2)),
+           "z": jnp.zeros((0,))}  # fmt: skip
+    with pytest.raises(CheckpointError, match="item 'state' has another structure"):
+        checkpoints.restore(1, {"state": abstract(new)})
+    restored = checkpoints.restore(1, {"state": abstract(new)}, fillable=lambda p: "['metrics']" in p)["state"]
+    np.testing.assert_array_equal(restored["metrics"]["a"], np.zeros(4))
+    np.testing.assert_array_equal(restored["metrics"]["b"], np.arange(3.0))
+    assert float(restored["metrics"]["c"]) == 0.0
+    np.testing.assert_array_equal(restored["w"], np.ones((2, 2)))
+    assert restored["z"].shape == (0,)
+    for other in ({**new, "v": jnp.ones(2)}, {"metrics": {}, "w": jnp.ones((2, 2)), "z": jnp.zeros((0,))}):
+        with pytest.raises(CheckpointError, match="another structure"):
+            checkpoints.restore(1, {"state": abstract(other)}, fillable=lambda p: "['metrics']" in p)
+    checkpoints.close()

@@ -1,0 +1,60 @@
+"""The learned policies shipped in ``benchmarks/results`` evaluated afresh against their issues'
+targets (16 episodes x 10 s, seed 0, as ``atsd3 evaluate`` runs them). Missed targets are strict
+xfails whose reasons give the measured figures; a policy that reaches its target turns the xfail
+into a failure, and the test's mark is then removed."""
+
+import json
+import shutil
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "benchmarks" / "results"
+GAIT_JOINTS = ("hip_adduction", "hip_flexion", "knee_flexion", "ankle_dorsiflexion")
+
+
+def _evaluate_shipped(record: Path, tmp_path: Path) -> dict:
+    """``evaluate_run`` on a copy of a committed run record (it writes ``eval/`` into the run)."""
+    from atsd3_jax.evaluation import evaluate_run
+
+    run = tmp_path / record.name
+    shutil.copytree(record, run)
+    return evaluate_run(run, episodes=16, seconds=10.0, log=lambda *_: None)
+
+
+def _rmse_sd(result: dict, joint: str) -> float:
+    return result["metrics"]["both"][joint]["rmse_sd"]
+
+
+def _walked(result: dict) -> float:
+    basics = result["basics"]
+    return (basics["episodes"] - basics["falls"]) / basics["episodes"]
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason=(
+    "issue 14, measured (v3, 67 min of the 2 h): 100 % walk 10 s at 1.39 m/s, RMSE / the reflex walker's "
+    "0.96-1.00 on the four joints; target: >= 90 % walk, speed within 0.2 m/s, RMSE <= 0.5x on all four"))  # fmt: skip
+def test_gait_adjustment_halves_the_reflex_walkers_rmse(tmp_path):
+    """Issue 14's gait-adjustment target for AT_SD3 over the planar reflex walker (params_2D_pace)."""
+    result = _evaluate_shipped(RESULTS / "gait_adjust" / "v3", tmp_path)
+    alone = json.loads((RESULTS / "reflex" / "planar_pace" / "gait_metrics.json").read_text())
+    basics = result["basics"]
+    assert _walked(result) >= 0.9, basics
+    assert abs(basics["walking_speed_mps"] - basics["target_speed_mps"]) <= 0.2, basics
+    ratios = {j: _rmse_sd(result, j) / _rmse_sd(alone, j) for j in GAIT_JOINTS}
+    assert all(x <= 0.5 for x in ratios.values()), ratios
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason=(
+    "issue 15, measured (59 min of the 2 h): 14 of 16 walk 10 s, ankle RMSE 1.68 SD = 1.16x the unassisted "
+    "patient's 1.45; target: >= 90 % walk, ankle RMSE <= 0.5x unassisted"))  # fmt: skip
+def test_learned_ankle_assistance_carries_the_weak_plantarflexor_patient(tmp_path):
+    """Issue 15's target for AT_SD3-learned ankle assistance of the ``weak_plantarflexors`` patient."""
+    result = _evaluate_shipped(RESULTS / "patients" / "exo_weak_plantarflexors", tmp_path)
+    alone = json.loads((RESULTS / "patients" / "unassisted_weak_plantarflexors" / "gait_metrics.json").read_text())
+    assert _walked(result) >= 0.9, result["basics"]
+    ankle, unassisted = _rmse_sd(result, "ankle_dorsiflexion"), _rmse_sd(alone, "ankle_dorsiflexion")
+    assert ankle <= 0.5 * unassisted, (ankle, unassisted)
