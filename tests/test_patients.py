@@ -357,3 +357,40 @@ def test_compare_gait_sets_patients_side_by_side(tmp_path, capsys):
     assert len(json.loads(out.read_text())) == 3
     with pytest.raises(FileNotFoundError, match="run `atsd3 evaluate"):
         compare_gait([tmp_path / "nothing"])
+
+
+@pytest.mark.slow
+def test_the_3d_leg_takes_a_patient_and_a_bilateral_exoskeleton():
+    """The 3-D leg (hip adduction and rotation free) with ``hemiparetic_right`` and a bilateral
+    hip-knee-ankle exoskeleton: six torques at the flexion axes, rate-limited, with their power,
+    masses on both legs, and the right side's weaker muscles."""
+    healthy = L2M2019Env(L2M2019Config())
+    env = L2M2019Env(L2M2019Config().replace(patient="hemiparetic_right", exo="hip_knee_ankle"))
+    names = env.exo.names
+    assert sorted(names) == sorted(f"{j}_{s}" for s in "rl" for j in ("hip", "knee", "ankle"))
+    assert env.action_size == N_MUSCLES + 6 and env.observation_size == 339 + 6
+    for name, added in (("pelvis", 3.5), ("femur_r", 2.5), ("femur_l", 2.5), ("tibia_l", 2.0), ("calcn_r", 0.5)):
+        assert env.mj_model.body(name).mass[0] - healthy.mj_model.body(name).mass[0] == pytest.approx(added)
+    strength = np.asarray(
+        env.physics.params.muscle.max_isometric_force / healthy.physics.params.muscle.max_isometric_force
+    )
+    right = np.array([env.mj_model.actuator(i).name.endswith("_r") for i in range(N_MUSCLES)])
+    np.testing.assert_allclose(strength[right], 0.5, rtol=1e-6)
+    np.testing.assert_allclose(strength[~right], 1.0, rtol=1e-6)
+    reset, step = jax.jit(env.reset), jax.jit(env.step)
+    state = reset(jax.random.PRNGKey(0))
+    wanted = {"hip_r": 50.0, "hip_l": 50.0, "ankle_l": -50.0}  # 1000 N m/s for 5 x 10 ms, clinical signs
+    command = np.array([0.5 + 0.5 * np.sign(wanted.get(n, 0.0)) for n in names])  # 0.5: no torque
+    action = jnp.concatenate([jnp.full(N_MUSCLES, 0.05), jnp.asarray(command, jnp.float32)])
+    for _ in range(5):
+        state = step(state, action)
+    torque = np.asarray(state.info["exo_torque"])
+    np.testing.assert_allclose(torque, [wanted.get(n, 0.0) for n in names], atol=1e-4)
+    qvel = state.data.qvel
+    for side in ("r", "l"):
+        rate = qvel[env.mj_model.joint(f"hip_flexion_{side}").dofadr[0]]
+        assert float(state.metrics[f"exo/power_hip_{side}"]) == pytest.approx(50.0 * float(rate), rel=1e-4)
+    record = env.gait_record(state)  # [legs (r, l), joints (hip, knee, ankle)]
+    expected = [[wanted.get(f"{j}_{s}", 0.0) for j in ("hip", "knee", "ankle")] for s in "rl"]
+    np.testing.assert_allclose(record["exo_torque"], expected, atol=1e-4)
+    assert np.isfinite(float(state.reward)) and float(state.metrics["metabolic"]) > 0
