@@ -4,7 +4,9 @@ the reflex walker with the exoskeleton's torque = gain x the moment the lost str
 
 An exo config (``configs/exo_*.yaml``) gives the patient, the exoskeleton and the reflex walker;
 every episode runs the deterministic closed loop (its reset noise, fixed seeds). Gain 0 is the
-patient wearing the exoskeleton unpowered. Prints a table and writes JSON.
+patient wearing the exoskeleton unpowered. Reports the metabolic proxy per control step (mean over
+the steps alive) too: ``--config configs/exo_hip_healthy.yaml --gains 0`` is the healthy walker
+in the unpowered hip exoskeleton. Prints a table and writes JSON.
 
     python benchmarks/exo_assist_sweep.py --json benchmarks/results/patients/assist_sweep_weak_plantarflexors.json
     python benchmarks/exo_assist_sweep.py --config configs/exo_hemiparetic_right.yaml --gains 0 0.8
@@ -41,7 +43,10 @@ def main() -> None:
     shown = Path(args.config).resolve()
     shown = shown.relative_to(ROOT) if shown.is_relative_to(ROOT) else shown
     print(f"{shown}: {args.episodes} episodes x {args.seconds:g} s per gain")
-    print(f"{'gain':>6} {'survival (s)':>13} {'min':>6} {'walk 10 s':>10} {'speed (m/s)':>12}  mean |torque| (N m)")
+    print(
+        f"{'gain':>6} {'survival (s)':>13} {'min':>6} {'walk 10 s':>10} {'speed (m/s)':>12} {'metabolic':>10}  "
+        "mean |torque| (N m)"
+    )
     for gain in args.gains:
         config = load_config(args.config, {"env.exo.strength_assist_gain": gain})
         env = policy_env(config)
@@ -57,29 +62,33 @@ def main() -> None:
                 state = env.step(state, zero)
                 record = env.unwrapped.gait_record(state)
                 alive = alive & ~record["fallen"]
-                return (state, alive), (alive, jnp.abs(state.info["exo_torque"]), record["pelvis_xy"][0])
+                out = (alive, jnp.abs(state.info["exo_torque"]), record["pelvis_xy"][0], record["metabolic"])
+                return (state, alive), out
 
             x0 = env.unwrapped.gait_record(state)["pelvis_xy"][0]
-            _, (alive, torque, x) = jax.lax.scan(body, (state, jnp.ones((), bool)), None, length=steps)
+            _, (alive, torque, x, metabolic) = jax.lax.scan(body, (state, jnp.ones((), bool)), None, length=steps)
             n = alive.sum()
             travel = x[jnp.maximum(n - 1, 0)] - x0  # pelvis travel up to the last step alive
-            return n, (torque * alive[:, None]).sum(0) / jnp.maximum(n, 1), travel
+            per_step = jnp.maximum(n, 1)
+            return n, (torque * alive[:, None]).sum(0) / per_step, travel, (metabolic * alive).sum() / per_step
 
         start = time.perf_counter()
-        alive, torque, x = jax.jit(jax.vmap(episode))(jax.random.split(jax.random.PRNGKey(0), args.episodes))
-        alive, torque, x = np.asarray(alive), np.asarray(torque), np.asarray(x)
+        keys = jax.random.split(jax.random.PRNGKey(0), args.episodes)
+        alive, torque, x, metabolic = (np.asarray(v) for v in jax.jit(jax.vmap(episode))(keys))
         survival = alive * dt
         names = env.unwrapped.exo.names
         row = {
             "gain": gain, "survival_s_mean": float(survival.mean()), "survival_s_min": float(survival.min()),
             "walk_full": int((alive == steps).sum()), "episodes": args.episodes,
             "speed_mps": float(x.sum() / max(survival.sum(), dt)),
+            "metabolic_per_step": float((metabolic * alive).sum() / max(alive.sum(), 1)),
             "torque_abs_mean_nm": {n: round(float(v), 2) for n, v in zip(names, torque.mean(0), strict=True)},
             "wall_s": time.perf_counter() - start,
         }  # fmt: skip
         rows.append(row)
         print(f"{gain:6.2f} {row['survival_s_mean']:13.2f} {row['survival_s_min']:6.2f} {row['walk_full']:>5} / "
-              f"{args.episodes:<3} {row['speed_mps']:12.2f}  {row['torque_abs_mean_nm']}")  # fmt: skip
+              f"{args.episodes:<3} {row['speed_mps']:12.2f} {row['metabolic_per_step']:10.4f}  "
+              f"{row['torque_abs_mean_nm']}")  # fmt: skip
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         out = {"config": str(shown), "seconds": args.seconds, "episodes": args.episodes, "rows": rows}
