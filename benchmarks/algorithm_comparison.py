@@ -12,6 +12,13 @@ complete are skipped, so the script can be restarted after an interruption.
         --json benchmarks/results/comparison/gait_summary.json                  # gait of every seed
     atsd3 compare runs/comparison/*/ --out benchmarks/results/comparison      # Fig. 8
 
+``--setup gait_adjust`` runs the same six on the set-up that walks (issue 14): each policy a
+residual over the planar reflex walker ``params_2D_pace`` with ``configs/gait_adjust_planar.yaml``'s
+env, base controller and residual settings (``setup_overrides``), each algorithm keeping its own
+learner settings:
+
+    python benchmarks/algorithm_comparison.py --setup gait_adjust --out runs/comparison_gait_adjust
+
 brax PPO trains in iterations of ppo.batch_size * ppo.num_minibatches * ppo.unroll_length =
 10,240 transitions and rounds its run up to whole iterations per evaluation epoch; with
 ``ppo.num_evals=3`` it takes 81,920 transitions for a budget of 64,000 (the log says so).
@@ -45,15 +52,45 @@ def common_overrides(budget: int) -> list[str]:
     ]
 
 
-def planned_runs(budget: int, seeds: int) -> list[tuple[str, list[str]]]:
+GAIT_ADJUST = ROOT / "configs" / "gait_adjust_planar.yaml"
+# what --setup gait_adjust takes from configs/gait_adjust_planar.yaml: the env, the reflex walker
+# under a residual, and (off-policy only) the residual's pull, the critics-first actor warm-up and
+# warm-up actions from the policy; each algorithm keeps its own learner settings, except AT_SD3's
+# parameter noise (Table 2's sigma 1.55 saturates every correction and topples the walker)
+GAIT_ADJUST_AGENT = ("base_controller", "base_params", "base_mode", "residual_scale")
+GAIT_ADJUST_OFF_POLICY = ("residual_penalty", "actor_warmup_updates")
+
+
+def setup_overrides(setup: str, preset: str) -> list[str]:
+    """Dotted overrides that put a preset on ``setup``: "paper" (the default env, excitations
+    directly) or "gait_adjust" (each algorithm's policy a residual over the planar reflex walker)."""
+    if setup == "paper":
+        return []
+    import yaml
+
+    adjust = yaml.safe_load(GAIT_ADJUST.read_text())
+    agent, train = adjust["agent"], adjust["train"]
+    out = [f"env.{k}={json.dumps(v)}" for k, v in adjust["env"].items()]
+    out += [f"agent.{k}={agent[k]}" for k in GAIT_ADJUST_AGENT]
+    if preset != "ppo":
+        out += [f"agent.{k}={agent[k]}" for k in GAIT_ADJUST_OFF_POLICY]
+        out += [
+            f"train.warmup_actions={train['warmup_actions']}",
+            f"train.warmup_transitions={train['warmup_transitions']}",
+        ]
+    if preset == "at_sd3":
+        out.append(f"agent.param_noise_sigma={agent['param_noise_sigma']}")
+    return out
+
+
+def planned_runs(budget: int, seeds: int, setup: str = "paper") -> list[tuple[str, list[str]]]:
     runs = []
     for preset in OFF_POLICY_PRESETS:
-        runs.append(
-            (preset, ["--config", f"configs/{preset}.yaml", *common_overrides(budget), f"train.num_seeds={seeds}"])
-        )
+        argv = ["--config", f"configs/{preset}.yaml", *common_overrides(budget), f"train.num_seeds={seeds}"]
+        runs.append((preset, argv + setup_overrides(setup, preset)))
     for seed in range(seeds):
         argv = ["--config", "configs/ppo.yaml", *common_overrides(budget), f"train.seed={seed}", "ppo.num_evals=3"]
-        runs.append((f"ppo-seed{seed}", argv))
+        runs.append((f"ppo-seed{seed}", argv + setup_overrides(setup, "ppo")))
     return runs
 
 
@@ -110,6 +147,9 @@ def main() -> int:
     parser.add_argument("--out", type=Path, default=Path("runs/comparison"), help="parent of the run directories")
     parser.add_argument("--budget", type=int, default=64_000, help="transitions per seed")
     parser.add_argument("--seeds", type=int, default=3)
+    parser.add_argument("--setup", choices=("paper", "gait_adjust"), default="paper",
+                        help="paper: the default env, excitations directly; gait_adjust: a residual over the "
+                             "planar reflex walker (configs/gait_adjust_planar.yaml)")  # fmt: skip
     parser.add_argument("--only", nargs="*", default=None, help="run names to run (default: all)")
     parser.add_argument("--evaluate", action="store_true", help="evaluate the finished runs' gait instead")
     parser.add_argument("--episodes", type=int, default=8, help="with --evaluate: episodes per seed")
@@ -126,7 +166,7 @@ def main() -> int:
         return 0
     args.out.mkdir(parents=True, exist_ok=True)
     summary = []
-    for name, argv in planned_runs(args.budget, args.seeds):
+    for name, argv in planned_runs(args.budget, args.seeds, args.setup):
         if args.only and name not in args.only:
             continue
         run_dir = args.out / name

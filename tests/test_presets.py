@@ -132,3 +132,40 @@ def test_configs_saved_before_the_replay_ratio_read_as_the_runs_they_were():
     assert not config.agent.normalize_observations and config.agent.noise_scale == "absolute"
     with pytest.raises(ValueError, match="attention_stop_gradient"):
         from_dict({**saved, "agent": {**saved["agent"], "attention_stop_gradient": False}})
+
+
+@pytest.mark.parametrize("setup", ["paper", "gait_adjust"])
+def test_the_fig8_runs_share_one_set_up_and_budget(setup):
+    """``benchmarks/algorithm_comparison.py``: the six algorithms' runs load, at one budget and on
+    one env; with ``--setup gait_adjust`` every policy is a residual over the planar reflex walker."""
+    import importlib.util
+
+    from atsd3_jax.cli import parse_overrides
+
+    path = CONFIGS.parent / "benchmarks" / "algorithm_comparison.py"
+    spec = importlib.util.spec_from_file_location("algorithm_comparison", path)
+    comparison = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(comparison)
+    runs = comparison.planned_runs(64_000, 3, setup)
+    configs = {name: load_config(argv[1], parse_overrides(argv[2:])) for name, argv in runs}
+    assert {c.agent.variant.split("+")[0] for c in configs.values()} == {
+        "AT_SD3",
+        "SD3_AE",
+        "SD3",
+        "TD3",
+        "DDPG",
+        "PPO",
+    }
+    assert {c.train.total_env_steps for c in configs.values()} == {64_000}
+    assert len({c.env for c in configs.values()}) == 1
+    adjust = load_config(CONFIGS / "gait_adjust_planar.yaml")
+    for config in configs.values():
+        if setup == "paper":
+            assert config.agent.base_controller == "none" and config.env == make_config({}).env
+        else:
+            assert config.env == adjust.env and config.agent.base_controller == "reflex"
+            assert config.agent.base_params == adjust.agent.base_params
+            if config.agent.algorithm != "ppo":
+                assert config.agent.residual_penalty == adjust.agent.residual_penalty
+    if setup == "gait_adjust":
+        assert configs["at_sd3"].agent.param_noise_sigma == adjust.agent.param_noise_sigma
