@@ -161,6 +161,27 @@ def _exo_weak_plantarflexors(r: Records) -> tuple[str, bool]:
     return figure, walked >= 0.9 and ratio <= 0.5
 
 
+# the latest learned hip assistance of the healthy leg, and the leg without the device
+EXO_HIP_LATEST = "patients/exo_hip_healthy"
+EXO_HIP_UNASSISTED = "patients/unassisted_healthy"
+
+
+def _exo_hip_healthy(r: Records) -> tuple[str, bool]:
+    """Issue 15: the hip exo cuts the metabolic proxy >= 15 % at the same speed (+/-0.1 m/s), RMSE no worse."""
+    run = r.json(f"{EXO_HIP_LATEST}/gait_metrics.json")
+    alone = r.json(f"{EXO_HIP_UNASSISTED}/gait_metrics.json")
+    b, u = run["basics"], alone["basics"]
+    saving = 1.0 - b["metabolic_proxy"] / u["metabolic_proxy"]
+    speed = b["walking_speed_mps"] - u["walking_speed_mps"]
+    ratios = {j: run["metrics"]["both"][j]["rmse_sd"] / alone["metrics"]["both"][j]["rmse_sd"] for j in GAIT_JOINTS}
+    figure = (
+        f"metabolic proxy {b['metabolic_proxy']:.4f} per step ({-saving:+.1%} against unassisted), "
+        f"speed {speed:+.2f} m/s, RMSE / unassisted {min(ratios.values()):.2f}-{max(ratios.values()):.2f}, "
+        f"{b['falls']} of {b['episodes']} fall"
+    )
+    return figure, saving >= 0.15 and abs(speed) <= 0.1 and all(x <= 1.0 for x in ratios.values())
+
+
 def _warm_start(r: Records) -> tuple[str, bool]:
     record = r.json("time_to_first_chunk.json")
     warm, cold = record["warm"]["time_to_first_chunk_s"], record["cold"]["time_to_first_chunk_s"]
@@ -216,6 +237,15 @@ CHECKS = (
         known="measured (59 min of the 2 h): 88 % walk (the strength-restoring base alone: 88 %), ankle RMSE "
         "1.16x unassisted (base 1.28x; benchmarks/RESULTS.md section 10); the unassisted RMSE is over 1.6 s of "
         "falling gait",
+    ),
+    Check(
+        "patients/*",
+        "issue 15: healthy with a bilateral hip exoskeleton, AT_SD3-learned (2 h): metabolic proxy >= 15 % below "
+        "the leg without the device, at its speed +/-0.1 m/s, joint RMSE no worse",
+        _exo_hip_healthy,
+        known="measured (68 min of the 2 h): 0.1 % above unassisted, speed -0.05 m/s, RMSE 0.94-1.00x, 1 of 16 "
+        "falls (benchmarks/RESULTS.md section 10); the reflex walker drives the muscles unchanged, so assistance "
+        "saves only what the walker's feedback gives back",
     ),
     Check(
         "time_to_first_chunk.json",

@@ -58,3 +58,21 @@ def test_learned_ankle_assistance_carries_the_weak_plantarflexor_patient(tmp_pat
     assert _walked(result) >= 0.9, result["basics"]
     ankle, unassisted = _rmse_sd(result, "ankle_dorsiflexion"), _rmse_sd(alone, "ankle_dorsiflexion")
     assert ankle <= 0.5 * unassisted, (ankle, unassisted)
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason=(
+    "issue 15, measured (68 min of the 2 h): metabolic proxy 0.0777 per step against 0.0776 without the device "
+    "(+0.1 %), speed -0.05 m/s, RMSE 0.94-1.00x, 1 of 16 falls; target: >= 15 % lower at +/-0.1 m/s, RMSE "
+    "no worse"))  # fmt: skip
+def test_learned_hip_assistance_cuts_the_metabolic_proxy_by_15_percent(tmp_path):
+    """Issue 15's target for AT_SD3-learned bilateral hip assistance of the healthy leg, against the
+    reflex walker without the device (the walkers that fall are counted against it too)."""
+    result = _evaluate_shipped(RESULTS / "patients" / "exo_hip_healthy", tmp_path)
+    alone = json.loads((RESULTS / "patients" / "unassisted_healthy" / "gait_metrics.json").read_text())
+    assisted, unassisted = result["basics"], alone["basics"]
+    assert _walked(result) >= 0.9, assisted
+    assert abs(assisted["walking_speed_mps"] - unassisted["walking_speed_mps"]) <= 0.1, assisted
+    ratios = {j: _rmse_sd(result, j) / _rmse_sd(alone, j) for j in GAIT_JOINTS}
+    assert all(x <= 1.0 for x in ratios.values()), ratios
+    assert assisted["metabolic_proxy"] <= 0.85 * unassisted["metabolic_proxy"], (assisted, unassisted)
