@@ -208,6 +208,9 @@ class ESConfig:
     # start mean: a shipped set (params_2D, params_3D_init, ...) or a file; 37 values pad to 46 with 1.0
     init_params: str = "params_3D_init"
     optimise: str = "all"  # which parameters move: all, or frontal (the 9 frontal-plane ones; the rest stay)
+    # one parameter set per leg (right, then left; 2x the count), both starting from init_params (or
+    # a file of 2x the count): an asymmetric controller, for a patient whose legs differ
+    per_leg: bool = False
     population: int = 16  # candidates per generation
     sigma: float = 0.05  # initial CMA-ES step size, in parameter units
     generations: int = 100  # run length (raise it on --resume to continue); 0 records init_params as the policy

@@ -55,22 +55,28 @@ class ESState:
 
 def initial_params(config: Config) -> np.ndarray:
     """The start mean as full controller parameters: ``es.init_params`` (37 values pad to 46 with 1.0,
-    osim-rl's params_3D_init)."""
+    osim-rl's params_3D_init); with ``es.per_leg`` one set per leg, right then left (a single set
+    is used for both)."""
     es = config.es
     n = reflex.NUM_PARAMS[es.controller]
     values = reflex.load_params(es.init_params)
-    if len(values) == reflex.NUM_PARAMS["2d"] and n == reflex.NUM_PARAMS["3d"]:
-        values = np.concatenate([values, np.ones(n - len(values))])
-    if len(values) != n:
+    legs = 2 if es.per_leg and len(values) in (2 * reflex.NUM_PARAMS["2d"], 2 * n) else 1
+    sets = values.reshape(legs, -1)
+    if sets.shape[1] == reflex.NUM_PARAMS["2d"] and n == reflex.NUM_PARAMS["3d"]:
+        sets = np.concatenate([sets, np.ones((legs, n - sets.shape[1]))], axis=1)
+    if sets.shape[1] != n:
+        counts = f"{n} (or {2 * n}, one set per leg, with es.per_leg)"
         raise ValueError(f"config key 'es.init_params': {es.init_params!r} holds {len(values)} values, "
-                         f"the {es.controller} controller takes {n}")  # fmt: skip
-    return values
+                         f"the {es.controller} controller takes {counts}")  # fmt: skip
+    return np.tile(sets.reshape(-1), 2 // legs) if es.per_leg else sets.reshape(-1)
 
 
 def optimised_indices(config: Config) -> np.ndarray:
-    """Which controller parameters CMA-ES moves (``es.optimise``); the others stay at the start."""
+    """Which controller parameters CMA-ES moves (``es.optimise``), on both legs' sets with
+    ``es.per_leg``; the others stay at the start."""
     n = reflex.NUM_PARAMS[config.es.controller]
-    return np.array(FRONTAL if config.es.optimise == "frontal" else range(n))
+    one = np.array(FRONTAL if config.es.optimise == "frontal" else range(n))
+    return np.concatenate([one, one + n]) if config.es.per_leg else one
 
 
 def make_controller(config: Config) -> reflex.ReflexController:

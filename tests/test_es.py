@@ -211,6 +211,26 @@ def test_init_params_of_the_wrong_size_are_refused(tmp_path):
     np.testing.assert_array_equal(initial_params(three_d), reflex.load_params("params_3D_init"))
 
 
+def test_per_leg_parameter_sets_start_equal_and_move_on_both_legs(tmp_path):
+    """``es.per_leg``: one set per leg (right, then left) from a single set or a file of two; with
+    ``es.optimise: frontal`` the frontal parameters of both legs move."""
+    from atsd3_jax.es import initial_params, optimised_indices
+
+    pace = reflex.load_params("params_2D_pace")
+    config = load_config(PLANAR, {"es.init_params": "params_2D_pace", "es.per_leg": True})
+    np.testing.assert_array_equal(initial_params(config), np.concatenate([pace, pace]))
+    np.testing.assert_array_equal(optimised_indices(config), np.arange(74))
+    two = tmp_path / "two.txt"
+    reflex.save_params(two, np.concatenate([pace, pace + 0.5]))
+    np.testing.assert_allclose(initial_params(load_config(PLANAR, {"es.init_params": str(two), "es.per_leg": True})),
+                               np.concatenate([pace, pace + 0.5]), rtol=1e-6)  # fmt: skip
+    with pytest.raises(ValueError, match=r"holds 74 values.*with es\.per_leg"):
+        initial_params(load_config(PLANAR, {"es.init_params": str(two)}))
+    three_d = load_config(ROOT / "configs" / "reflex_3d.yaml", {"es.per_leg": True, "es.optimise": "frontal"})
+    assert len(initial_params(three_d)) == 92
+    np.testing.assert_array_equal(optimised_indices(three_d), [*range(37, 46), *range(83, 92)])
+
+
 def test_reflex_presets_load():
     planar = load_config(PLANAR)
     assert (planar.env.model, planar.es.controller, planar.es.init_params) == ("planar", "2d", "params_2D")
