@@ -131,7 +131,7 @@ def _match_layout(stored: list[str] | None, wanted: list[str],
         return list(range(len(wanted)))
     index = {path: i for i, path in enumerate(stored)}
     lacking = [path for path in wanted if path not in index]
-    if len(index) != len(stored) or set(stored) - set(wanted) or not all(fillable and fillable(p) for p in lacking):
+    if set(stored) - set(wanted) or not all(fillable and fillable(p) for p in lacking):
         return None
     return [index.get(path) for path in wanted]
 

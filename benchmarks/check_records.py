@@ -123,16 +123,29 @@ GAIT_ADJUST_LATEST = "gait_adjust/v3"
 GAIT_ADJUST_BASE = "reflex/planar_pace"
 
 
+def _gait_records(r: Records, run: str, reference: str) -> tuple[dict, dict]:
+    """The gait tables (``gait_metrics.json``) of a run and of the reference it is measured against."""
+    return r.json(f"{run}/gait_metrics.json"), r.json(f"{reference}/gait_metrics.json")
+
+
+def _walked(basics: dict) -> float:
+    return (basics["episodes"] - basics["falls"]) / basics["episodes"]
+
+
+def _rmse_ratios(run: dict, reference: dict, joints=GAIT_JOINTS) -> dict[str, float]:
+    """Per joint: the run's RMSE (SD, both legs) / the reference's (nan where the run has no cycles)."""
+    mean = run["metrics"].get("both") or {}
+    return {j: mean.get(j, {}).get("rmse_sd", float("nan")) / reference["metrics"]["both"][j]["rmse_sd"]
+            for j in joints}  # fmt: skip
+
+
 def _gait_adjustment(r: Records) -> tuple[str, bool]:
     """Issue 14: survival, speed and joint RMSE against the reflex walker alone (16 x 10 s)."""
-    run = r.json(f"{GAIT_ADJUST_LATEST}/gait_metrics.json")
-    alone = r.json(f"{GAIT_ADJUST_BASE}/gait_metrics.json")
+    run, alone = _gait_records(r, GAIT_ADJUST_LATEST, GAIT_ADJUST_BASE)
     basics = run["basics"]
-    walked = (basics["episodes"] - basics["falls"]) / basics["episodes"]
+    walked = _walked(basics)
     speed_error = abs(basics["walking_speed_mps"] - basics["target_speed_mps"])
-    mean = run["metrics"].get("both", {})
-    ratios = {j: mean.get(j, {}).get("rmse_sd", float("nan")) / alone["metrics"]["both"][j]["rmse_sd"]
-              for j in GAIT_JOINTS}  # fmt: skip
+    ratios = _rmse_ratios(run, alone)
     ok = walked >= 0.9 and speed_error <= 0.2 and all(x <= 0.5 for x in ratios.values())
     figure = (
         f"{walked:.0%} of {basics['episodes']} episodes walk 10 s (survival {basics['survival_s_mean']:.2f} s), "
@@ -149,15 +162,13 @@ EXO_WEAK_UNASSISTED = "patients/unassisted_weak_plantarflexors"
 
 def _exo_weak_plantarflexors(r: Records) -> tuple[str, bool]:
     """Issue 15: the assisted patient walks 10 s in >= 90 % of 16 episodes, ankle RMSE <= 0.5x unassisted."""
-    run = r.json(f"{EXO_WEAK_LATEST}/gait_metrics.json")
-    alone = r.json(f"{EXO_WEAK_UNASSISTED}/gait_metrics.json")
-    b, u = run["basics"], alone["basics"]
-    walked = (b["episodes"] - b["falls"]) / b["episodes"]
+    run, alone = _gait_records(r, EXO_WEAK_LATEST, EXO_WEAK_UNASSISTED)
+    b = run["basics"]
+    walked = _walked(b)
     ankle = run["metrics"]["both"]["ankle_dorsiflexion"]["rmse_sd"]
-    ratio = ankle / alone["metrics"]["both"]["ankle_dorsiflexion"]["rmse_sd"]
-    unassisted = (u["episodes"] - u["falls"]) / u["episodes"]
-    figure = f"{walked:.0%} of {b['episodes']} walk 10 s (unassisted {unassisted:.0%}), ankle RMSE {ankle:.2f} SD = "
-    figure += f"{ratio:.2f}x unassisted"
+    ratio = _rmse_ratios(run, alone, ["ankle_dorsiflexion"])["ankle_dorsiflexion"]
+    figure = f"{walked:.0%} of {b['episodes']} walk 10 s (unassisted {_walked(alone['basics']):.0%}), ankle RMSE "
+    figure += f"{ankle:.2f} SD = {ratio:.2f}x unassisted"
     return figure, walked >= 0.9 and ratio <= 0.5
 
 
@@ -168,12 +179,11 @@ EXO_HIP_UNASSISTED = "patients/unassisted_healthy"
 
 def _exo_hip_healthy(r: Records) -> tuple[str, bool]:
     """Issue 15: the hip exo cuts the metabolic proxy >= 15 % at the same speed (+/-0.1 m/s), RMSE no worse."""
-    run = r.json(f"{EXO_HIP_LATEST}/gait_metrics.json")
-    alone = r.json(f"{EXO_HIP_UNASSISTED}/gait_metrics.json")
+    run, alone = _gait_records(r, EXO_HIP_LATEST, EXO_HIP_UNASSISTED)
     b, u = run["basics"], alone["basics"]
     saving = 1.0 - b["metabolic_proxy"] / u["metabolic_proxy"]
     speed = b["walking_speed_mps"] - u["walking_speed_mps"]
-    ratios = {j: run["metrics"]["both"][j]["rmse_sd"] / alone["metrics"]["both"][j]["rmse_sd"] for j in GAIT_JOINTS}
+    ratios = _rmse_ratios(run, alone)
     figure = (
         f"metabolic proxy {b['metabolic_proxy']:.4f} per step ({-saving:+.1%} against unassisted), "
         f"speed {speed:+.2f} m/s, RMSE / unassisted {min(ratios.values()):.2f}-{max(ratios.values()):.2f}, "

@@ -9,18 +9,21 @@ from pathlib import Path
 
 import pytest
 
+from envs.gait_reward import JOINTS as GAIT_JOINTS
+
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results"
-GAIT_JOINTS = ("hip_adduction", "hip_flexion", "knee_flexion", "ankle_dorsiflexion")
 
 
-def _evaluate_shipped(record: Path, tmp_path: Path) -> dict:
-    """``evaluate_run`` on a copy of a committed run record (it writes ``eval/`` into the run)."""
+def _evaluate_shipped(record: str, reference: str, tmp_path: Path) -> tuple[dict, dict]:
+    """``evaluate_run`` on a copy of a committed run record (it writes ``eval/`` into the run), and
+    the committed gait table of the reference it is measured against."""
     from atsd3_jax.evaluation import evaluate_run
 
-    run = tmp_path / record.name
-    shutil.copytree(record, run)
-    return evaluate_run(run, episodes=16, seconds=10.0, log=lambda *_: None)
+    run = tmp_path / Path(record).name
+    shutil.copytree(RESULTS / record, run)
+    result = evaluate_run(run, episodes=16, seconds=10.0, log=lambda *_: None)
+    return result, json.loads((RESULTS / reference / "gait_metrics.json").read_text())
 
 
 def _rmse_sd(result: dict, joint: str) -> float:
@@ -38,8 +41,7 @@ def _walked(result: dict) -> float:
     "0.96-1.00 on the four joints; target: >= 90 % walk, speed within 0.2 m/s, RMSE <= 0.5x on all four"))  # fmt: skip
 def test_gait_adjustment_halves_the_reflex_walkers_rmse(tmp_path):
     """Issue 14's gait-adjustment target for AT_SD3 over the planar reflex walker (params_2D_pace)."""
-    result = _evaluate_shipped(RESULTS / "gait_adjust" / "v3", tmp_path)
-    alone = json.loads((RESULTS / "reflex" / "planar_pace" / "gait_metrics.json").read_text())
+    result, alone = _evaluate_shipped("gait_adjust/v3", "reflex/planar_pace", tmp_path)
     basics = result["basics"]
     assert _walked(result) >= 0.9, basics
     assert abs(basics["walking_speed_mps"] - basics["target_speed_mps"]) <= 0.2, basics
@@ -53,8 +55,8 @@ def test_gait_adjustment_halves_the_reflex_walkers_rmse(tmp_path):
     "patient's 1.45; target: >= 90 % walk, ankle RMSE <= 0.5x unassisted"))  # fmt: skip
 def test_learned_ankle_assistance_carries_the_weak_plantarflexor_patient(tmp_path):
     """Issue 15's target for AT_SD3-learned ankle assistance of the ``weak_plantarflexors`` patient."""
-    result = _evaluate_shipped(RESULTS / "patients" / "exo_weak_plantarflexors", tmp_path)
-    alone = json.loads((RESULTS / "patients" / "unassisted_weak_plantarflexors" / "gait_metrics.json").read_text())
+    result, alone = _evaluate_shipped("patients/exo_weak_plantarflexors", "patients/unassisted_weak_plantarflexors",
+                                      tmp_path)  # fmt: skip
     assert _walked(result) >= 0.9, result["basics"]
     ankle, unassisted = _rmse_sd(result, "ankle_dorsiflexion"), _rmse_sd(alone, "ankle_dorsiflexion")
     assert ankle <= 0.5 * unassisted, (ankle, unassisted)
@@ -68,8 +70,7 @@ def test_learned_ankle_assistance_carries_the_weak_plantarflexor_patient(tmp_pat
 def test_learned_hip_assistance_cuts_the_metabolic_proxy_by_15_percent(tmp_path):
     """Issue 15's target for AT_SD3-learned bilateral hip assistance of the healthy leg, against the
     reflex walker without the device (the walkers that fall are counted against it too)."""
-    result = _evaluate_shipped(RESULTS / "patients" / "exo_hip_healthy", tmp_path)
-    alone = json.loads((RESULTS / "patients" / "unassisted_healthy" / "gait_metrics.json").read_text())
+    result, alone = _evaluate_shipped("patients/exo_hip_healthy", "patients/unassisted_healthy", tmp_path)
     assisted, unassisted = result["basics"], alone["basics"]
     assert _walked(result) >= 0.9, assisted
     assert abs(assisted["walking_speed_mps"] - unassisted["walking_speed_mps"]) <= 0.1, assisted
