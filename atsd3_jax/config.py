@@ -89,6 +89,10 @@ class AgentConfig:
     # with an exoskeleton under the reflex controller: the policy's largest exo command, as a
     # fraction of each torque's peak (the commands add to env.exo.strength_assist_gain's base)
     exo_command_scale: float = 1.0
+    # with an exoskeleton under the reflex controller: the policy also corrects the 22 reflex
+    # excitations (x residual_scale) ahead of its exo commands, the human adapting to the device
+    # (Luo et al. 2024 co-train both); the actions are then in [-1, 1], the exo part x exo_command_scale
+    exo_human_residual: bool = False
     residual_zero_init: bool = True  # the actor's last layer starts at 0: the policy starts as the reflex gait
     # pull of the residual towards 0 (the reflex gait) in the actor loss, TD3+BC's form:
     # -Q / mean|Q| + residual_penalty * mean((a / residual_scale)^2); 0: the plain -Q
@@ -419,6 +423,8 @@ def validate(config: Config) -> None:
          "(the reflex walker's excitations are the actions)"),
         ("train.warmup_actions", t.warmup_actions != "reflex" or not exo_enabled(config.env),
          "not 'reflex' with an exoskeleton (env.exo): the reflex walker commands no exo torques"),
+        ("agent.exo_human_residual", not a.exo_human_residual or (a.base_controller == "reflex"
+         and exo_enabled(config.env)), "false unless agent.base_controller is reflex and env.exo has actuators"),
         ("train.warmup_noise", t.warmup_noise >= 0, ">= 0"),
         ("agent.bc_warmup_updates", a.bc_warmup_updates >= 0, ">= 0"),
         ("agent.bc_weight", a.bc_weight >= 0, ">= 0"),

@@ -13,7 +13,10 @@ adjustment towards the normative curves (Table 4).
 
 With an exoskeleton on the env (``env.exo``) and ``agent.base_controller: reflex``, the reflex
 controller drives the (patient's) muscles alone and the policy commands the exoskeleton only
-(``ReflexExoWrapper``): the human-in-the-loop set-up of learned assistance.
+(``ReflexExoWrapper``): the human-in-the-loop set-up of learned assistance. With
+``agent.exo_human_residual`` the policy also corrects the reflex excitations (a residual, as
+without an exoskeleton): the human adapts to the device while the device's controller learns, as
+Luo et al. 2024 train the human's and the exoskeleton's controllers together.
 """
 
 from __future__ import annotations
@@ -25,6 +28,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import envs
+from envs.l2m2019 import N_MUSCLES
 from envs.mjx_env import MjxEnv, State
 from envs.patient_config import exo_enabled
 from envs.wrappers import ActionRepeatWrapper, Wrapper
@@ -56,27 +60,43 @@ class ReflexResidualWrapper(Wrapper):
 
 class ReflexExoWrapper(Wrapper):
     """One env where the reflex controller sends the 22 excitations and the policy's actions, in
-    [-scale, scale], are the exoskeleton's torque commands (x each torque's peak)."""
+    [-scale, scale], are the exoskeleton's torque commands (x each torque's peak).
 
-    def __init__(self, env: MjxEnv, controller, params, scale: float = 1.0):
+    With ``residual_scale`` > 0 the human adapts too: the actions, in [-1, 1], are 22 corrections
+    to the reflex excitations (x ``residual_scale``, the sums clipped to [0, 1]) and then the exo
+    commands (x ``scale``)."""
+
+    def __init__(self, env: MjxEnv, controller, params, scale: float = 1.0, residual_scale: float = 0.0):
         super().__init__(env)
         controller.check_params(params)
         self.controller = controller
         self.params = np.asarray(params, np.float32)
-        self.action_low, self.action_high = -float(scale), float(scale)
+        self.scale, self.residual_scale = float(scale), float(residual_scale)
+        bound = 1.0 if self.residual_scale > 0 else self.scale
+        self.action_low, self.action_high = -bound, bound
 
     @property
     def action_size(self) -> int:
-        return self.env.exo_size
+        return self.env.exo_size + (N_MUSCLES if self.residual_scale > 0 else 0)
 
     def reset(self, rng: jax.Array) -> State:
         state = self.env.reset(rng)
+        if self.residual_scale > 0:
+            state = state.replace(metrics={**state.metrics, "residual/abs_mean": jnp.zeros(())})
         return state.replace(info={**state.info, "reflex": self.controller.init(self.params)})
 
     def step(self, state: State, action: jax.Array) -> State:
         reflex_state, excitation = self.controller.step(state.info["reflex"], state.obs)
-        command = (jnp.clip(action, self.action_low, self.action_high) + 1.0) / 2.0  # the env's [0, 1] commands
+        action = jnp.clip(action, self.action_low, self.action_high)
+        exo = action[-self.env.exo_size :]
+        if self.residual_scale > 0:
+            residual = self.residual_scale * action[: -self.env.exo_size]
+            excitation = jnp.clip(excitation + residual, 0.0, 1.0)
+            exo = self.scale * exo
+        command = (exo + 1.0) / 2.0  # the env's [0, 1] commands
         nxt = self.env.step(state, jnp.concatenate([excitation, command]))
+        if self.residual_scale > 0:
+            nxt = nxt.replace(metrics={**nxt.metrics, "residual/abs_mean": jnp.mean(jnp.abs(residual))})
         return nxt.replace(info={**nxt.info, "reflex": reflex_state})
 
 
@@ -129,7 +149,8 @@ def policy_env(config) -> MjxEnv:
     the reflex controller (which acts at every control step); with ``agent.action_repeat`` k > 1
     each of the policy's actions held for k control steps. Built once per setting in a process."""
     a = config.agent
-    base = (a.base_controller, a.base_params, a.base_mode, a.base_fix_quirks, a.residual_scale, a.exo_command_scale)
+    base = (a.base_controller, a.base_params, a.base_mode, a.base_fix_quirks, a.residual_scale, a.exo_command_scale,
+            a.exo_human_residual)  # fmt: skip
     return _policy_env(config.env_name, config.env, base if a.base_controller != "none" else None, a.action_repeat)
 
 
@@ -137,9 +158,9 @@ def policy_env(config) -> MjxEnv:
 def _policy_env(env_name: str, env_config, base, action_repeat: int) -> MjxEnv:
     env = envs.load(env_name, config=env_config)
     if base is not None:
-        _, params, mode, fix_quirks, scale, exo_scale = base
+        _, params, mode, fix_quirks, scale, exo_scale, human_residual = base
         if exo_enabled(env_config):
-            env = ReflexExoWrapper(env, *_reflex(params, mode, fix_quirks), exo_scale)
+            env = ReflexExoWrapper(env, *_reflex(params, mode, fix_quirks), exo_scale, scale if human_residual else 0.0)
         else:
             env = ReflexResidualWrapper(env, *_reflex(params, mode, fix_quirks), scale)
     return ActionRepeatWrapper(env, action_repeat) if action_repeat > 1 else env

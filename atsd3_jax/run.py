@@ -30,7 +30,16 @@ from atsd3_jax.config import Config
 from atsd3_jax.policy import Policy
 from atsd3_jax.run_dir import CHECKPOINT_FORMAT, RunDir, RunError, StopRequest, check_same_config, resume_config
 
-__all__ = ["Policy", "RunDir", "RunError", "load_policy", "resume_config", "resume_run", "start_run"]
+__all__ = [
+    "Policy",
+    "RunDir",
+    "RunError",
+    "load_policy",
+    "restore_policy_items",
+    "resume_config",
+    "resume_run",
+    "start_run",
+]
 
 POLICY_POOL = 1024  # transitions per seed kept with each checkpoint for acting with attention
 
@@ -220,17 +229,26 @@ def load_policy(run_dir: str | Path, seed: int = 0, checkpoint: int | None = Non
         checkpoints.close()
 
 
-def _load_off_policy(config: Config, checkpoints: Checkpoints, step: int, seed: int) -> Policy:
+def restore_policy_items(config: Config, checkpoints: Checkpoints, step: int, trainer=None) -> dict[str, Any]:
+    """An off-policy checkpoint's items less the replay buffer: the training state and, with
+    attention, the policy pool (what a policy needs, and what ``--resume`` continues from)."""
     from atsd3_jax.train import Trainer
 
-    trainer = Trainer(config)
+    trainer = Trainer(config) if trainer is None else trainer
     targets = _abstract_items(trainer, with_buffer=False)
     if config.agent.attention:
         abstract_buffer = trainer.abstract_state().buffer
         pool = jax.eval_shape(lambda b: _policy_pool(trainer, b), abstract_buffer)
         rep = sharding.replicated(trainer.mesh)
         targets["policy_pool"] = jax.tree.map(lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=rep), pool)
-    restored = checkpoints.restore(step, targets, fillable=_env_metric)
+    return checkpoints.restore(step, targets, fillable=_env_metric)
+
+
+def _load_off_policy(config: Config, checkpoints: Checkpoints, step: int, seed: int) -> Policy:
+    from atsd3_jax.train import Trainer
+
+    trainer = Trainer(config)
+    restored = restore_policy_items(config, checkpoints, step, trainer)
     learner_state = jax.tree.map(lambda x: np.asarray(x)[seed], restored["state"].learner)
     learner = trainer.learner
     pool, sampler = None, None

@@ -192,6 +192,23 @@ def _exo_hip_healthy(r: Records) -> tuple[str, bool]:
     return figure, saving >= 0.15 and abs(speed) <= 0.1 and all(x <= 1.0 for x in ratios.values())
 
 
+# the latest learned assistance of the hemiparetic patient, and the patient's own walker without the device
+EXO_HEMI_LATEST = "patients/exo_hemiparetic_right"
+EXO_HEMI_UNASSISTED = "reflex/hemiparetic_right"
+
+
+def _exo_hemiparetic_right(r: Records) -> tuple[str, bool]:
+    """Issue 15: the step-length symmetry index >= 50 % better than unassisted, falling no more often."""
+    run, alone = _gait_records(r, EXO_HEMI_LATEST, EXO_HEMI_UNASSISTED)
+    b, u = run["basics"], alone["basics"]
+    si, si_alone = b["step_length_symmetry_index"], u["step_length_symmetry_index"]
+    figure = (
+        f"step-length symmetry index {si:.1%} against {si_alone:.1%} unassisted ({si / si_alone:.2f}x), "
+        f"{_walked(b):.0%} of {b['episodes']} walk 10 s (unassisted {_walked(u):.0%})"
+    )
+    return figure, si <= 0.5 * si_alone and b["falls"] <= u["falls"]
+
+
 def _warm_start(r: Records) -> tuple[str, bool]:
     record = r.json("time_to_first_chunk.json")
     warm, cold = record["warm"]["time_to_first_chunk_s"], record["cold"]["time_to_first_chunk_s"]
@@ -256,6 +273,15 @@ CHECKS = (
         known="measured (68 min of the 2 h): 0.1 % above unassisted, speed -0.05 m/s, RMSE 0.94-1.00x, 1 of 16 "
         "falls (benchmarks/RESULTS.md section 10); the reflex walker drives the muscles unchanged, so assistance "
         "saves only what the walker's feedback gives back",
+    ),
+    Check(
+        "patients/*",
+        "issue 15: hemiparetic_right with AT_SD3-learned right-leg assistance (2 h): step-length symmetry index "
+        ">= 50 % lower than the patient's own walker without the device, no more falls",
+        _exo_hemiparetic_right,
+        known="measured (65 min of the 2 h): symmetry index 17.3 % against 1.5 % unassisted (11.7x), 3 of 16 "
+        "fall (unassisted 6, the device unpowered 8; benchmarks/RESULTS.md section 10); the patient's own per-leg "
+        "walker already steps symmetrically, so the target asks for <= 0.74 %",
     ),
     Check(
         "time_to_first_chunk.json",

@@ -6,7 +6,8 @@ An exo config (``configs/exo_*.yaml``) gives the patient, the exoskeleton and th
 every episode runs the deterministic closed loop (its reset noise, fixed seeds). Gain 0 is the
 patient wearing the exoskeleton unpowered. Reports the metabolic proxy per control step (mean over
 the steps alive) too: ``--config configs/exo_hip_healthy.yaml --gains 0`` is the healthy walker
-in the unpowered hip exoskeleton. Prints a table and writes JSON.
+in the unpowered hip exoskeleton, and the step-length symmetry index (``atsd3_jax.gait``'s
+analysis of the same rollout). Prints a table and writes JSON.
 
     python benchmarks/exo_assist_sweep.py --json benchmarks/results/patients/assist_sweep_weak_plantarflexors.json
     python benchmarks/exo_assist_sweep.py --config configs/exo_hemiparetic_right.yaml --gains 0 0.8
@@ -36,6 +37,7 @@ def main() -> None:
     args = parser.parse_args()
 
     from atsd3_jax.config import load_config
+    from atsd3_jax.evaluation import analyse_record
     from atsd3_jax.residual import policy_env
 
     steps = round(args.seconds / 0.01)
@@ -44,8 +46,8 @@ def main() -> None:
     shown = shown.relative_to(ROOT) if shown.is_relative_to(ROOT) else shown
     print(f"{shown}: {args.episodes} episodes x {args.seconds:g} s per gain")
     print(
-        f"{'gain':>6} {'survival (s)':>13} {'min':>6} {'walk 10 s':>10} {'speed (m/s)':>12} {'metabolic':>10}  "
-        "mean |torque| (N m)"
+        f"{'gain':>6} {'survival (s)':>13} {'min':>6} {'walk 10 s':>10} {'speed (m/s)':>12} {'metabolic':>10} "
+        f"{'step SI':>8}  mean |torque| (N m)"
     )
     for gain in args.gains:
         config = load_config(args.config, {"env.exo.strength_assist_gain": gain})
@@ -62,19 +64,22 @@ def main() -> None:
                 state = env.step(state, zero)
                 record = env.unwrapped.gait_record(state)
                 alive = alive & ~record["fallen"]
-                out = (alive, jnp.abs(state.info["exo_torque"]), record["pelvis_xy"][0], record["metabolic"])
-                return (state, alive), out
+                return (state, alive), (alive, jnp.abs(state.info["exo_torque"]), {**record, "alive": alive})
 
             x0 = env.unwrapped.gait_record(state)["pelvis_xy"][0]
-            _, (alive, torque, x, metabolic) = jax.lax.scan(body, (state, jnp.ones((), bool)), None, length=steps)
+            _, (alive, torque, record) = jax.lax.scan(body, (state, jnp.ones((), bool)), None, length=steps)
+            x, metabolic = record["pelvis_xy"][:, 0], record["metabolic"]
             n = alive.sum()
             travel = x[jnp.maximum(n - 1, 0)] - x0  # pelvis travel up to the last step alive
             per_step = jnp.maximum(n, 1)
-            return n, (torque * alive[:, None]).sum(0) / per_step, travel, (metabolic * alive).sum() / per_step
+            return n, (torque * alive[:, None]).sum(0) / per_step, travel, (metabolic * alive).sum() / per_step, record
 
         start = time.perf_counter()
         keys = jax.random.split(jax.random.PRNGKey(0), args.episodes)
-        alive, torque, x, metabolic = (np.asarray(v) for v in jax.jit(jax.vmap(episode))(keys))
+        alive, torque, x, metabolic, record = jax.device_get(jax.jit(jax.vmap(episode))(keys))
+        alive, torque, x, metabolic = (np.asarray(v) for v in (alive, torque, x, metabolic))
+        record = {k: np.swapaxes(np.asarray(v), 0, 1) for k, v in record.items()}  # [T, B, ...]
+        basics = analyse_record(record, dt, "free").basics
         survival = alive * dt
         names = env.unwrapped.exo.names
         row = {
@@ -82,12 +87,14 @@ def main() -> None:
             "walk_full": int((alive == steps).sum()), "episodes": args.episodes,
             "speed_mps": float(x.sum() / max(survival.sum(), dt)),
             "metabolic_per_step": float((metabolic * alive).sum() / max(alive.sum(), 1)),
+            "step_length_symmetry_index": basics["step_length_symmetry_index"],
             "torque_abs_mean_nm": {n: round(float(v), 2) for n, v in zip(names, torque.mean(0), strict=True)},
             "wall_s": time.perf_counter() - start,
         }  # fmt: skip
         rows.append(row)
+        si = "-" if basics["step_length_symmetry_index"] is None else f"{basics['step_length_symmetry_index']:.1%}"
         print(f"{gain:6.2f} {row['survival_s_mean']:13.2f} {row['survival_s_min']:6.2f} {row['walk_full']:>5} / "
-              f"{args.episodes:<3} {row['speed_mps']:12.2f} {row['metabolic_per_step']:10.4f}  "
+              f"{args.episodes:<3} {row['speed_mps']:12.2f} {row['metabolic_per_step']:10.4f} {si:>8}  "
               f"{row['torque_abs_mean_nm']}")  # fmt: skip
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)

@@ -1,16 +1,17 @@
 # Learned assistance of the paretic leg after a stroke (issue 15): the planar leg with the
 # hemiparetic_right patient (right leg at 50 % strength, 20 ms late, 1.5x slower activation, spastic
-# plantarflexors; envs/patient_config.py) walked by the reflex controller (params_2D_pace), with a
+# plantarflexors; envs/patient_config.py) walked by its own per-leg reflex walker
+# (params_2D_hemiparetic_right, CMA-ES with es.per_leg; atsd3_jax/data/README.md), with a
 # hip-knee-ankle exoskeleton on the right leg only (3.5 kg pelvis, 2.5 thigh, 2.0 shank, 0.5 foot).
-# Each torque starts from 0.8 x the moment the right leg's lost strength would add (its delay and
-# spasticity are not compensated: alone this base keeps the patient up 1.7 s instead of 0.7 s,
-# benchmarks/exo_assist_sweep.py). AT_SD3 commands the three right-leg exo torques on top,
-# starting at 0; R_g rewards both legs for the normative curves, so a symmetric gait.
+# No strength-restoring base: that walker's gains are tuned to the weak leg, and bases of 0.4 and
+# 0.8 topple it (benchmarks/exo_assist_sweep.py). AT_SD3 commands the three right-leg exo torques,
+# starting at 0; R_g rewards both legs for the normative curves and w_step_symmetry penalises
+# unequal steps (the target's measure).
 #   atsd3 train --config configs/exo_hemiparetic_right.yaml --run-dir runs/exo_hemiparetic_right
 #   atsd3 evaluate runs/exo_hemiparetic_right --episodes 16
-# The unassisted patient (the reflex walker alone, no exoskeleton):
-#   atsd3 train --config configs/reflex_planar.yaml es.init_params=params_2D_pace env.patient=hemiparetic_right env.init_qpos_noise=0.02 --run-dir runs/unassisted_hemiparetic_right
-#   atsd3 evaluate runs/unassisted_hemiparetic_right --episodes 16
+# The unassisted patient (its own walker, no exoskeleton; benchmarks/results/reflex/hemiparetic_right):
+#   atsd3 train --config configs/reflex_planar_robust.yaml --run-dir runs/reflex_hemiparetic_right env.patient=hemiparetic_right es.init_params=params_2D_pace es.per_leg=true es.fitness=pace es.episodes=8 es.noise_free_episodes=4 es.generations=300
+#   atsd3 evaluate runs/reflex_hemiparetic_right --episodes 16
 env_name: l2m2019
 env:
   model: planar
@@ -23,8 +24,9 @@ env:
   patient: hemiparetic_right
   exo: hip_knee_ankle
   exo.side: r
-  exo.strength_assist_gain: 0.8  # base torque: 0.8 x the moment the lost strength would add (envs.exoskeleton)
+  exo.strength_assist_gain: 0.0  # no base torque: the patient's own walker is tuned to its weak leg (0.4 and 0.8 topple it)
   w_exo_torque: 0.01          # a small price on torque: assistance only where it pays
+  w_step_symmetry: 10.0       # -10 x the step-length symmetry index at each heel strike (the target's measure)
 agent:
   algorithm: sd3
   attention: true
@@ -36,9 +38,10 @@ agent:
   param_noise_sigma: 0.02     # sigma adapts from here towards delta = 0.001
   param_noise_interval: 10
   base_controller: reflex     # with env.exo: the reflex drives the muscles, the policy the exoskeleton
-  base_params: params_2D_pace
+  base_params: params_2D_hemiparetic_right
   base_mode: 2d
-  residual_penalty: 0.4       # the actor's pull towards the base assistance (TD3+BC's form)
+  residual_penalty: 0.4       # the actor's pull towards no torque (TD3+BC's form)
+  exo_command_scale: 0.25     # commands up to 0.25 x peak (15, 15, 20 N m), as the hip run's stable setting
   actor_warmup_updates: 5000  # the critics learn the unassisted gait's values before the actor moves
 train:
   num_envs: 32

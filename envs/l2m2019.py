@@ -11,8 +11,10 @@ Reward J = R_b + R_g. R_b (L2M2019's): 0.1 alive per step; at each new footstep 
 v_tgt) dt| - sum a^2 dt; +500 per reached target at difficulty 3; L2M2019's bonus at the time
 limit. As in L2M2019, footstep and target events reach the reward one step late. R_g: the
 paper's gait reward against the Schwartz 2008 curves (``envs.gait_reward``), its out-of-band
-penalty G bounded by ``gait_G_max`` < the alive bonus, so alive + R_g > 0 on every step. Every term is
-logged in ``metrics`` as ``reward/<term>``. Termination: pelvis below 0.6 m; truncation at the step
+penalty G bounded by ``gait_G_max`` < the alive bonus, so alive + R_g > 0 on every step. Optional
+penalties (weights 0 by default): the metabolic proxy, exo torque and power, and the step-length
+symmetry index at each heel strike (``step_asymmetry``). Every term is logged in ``metrics`` as
+``reward/<term>``. Termination: pelvis below 0.6 m; truncation at the step
 limit (1000 steps at difficulty 0-2, 2500 at 3), reported in ``info["truncation"]``.
 
 Models (``model``): "3d", L2M2019's leg, or "planar", osim-rl's "2D" leg with pelvis_list,
@@ -196,6 +198,8 @@ class L2M2019Env(MjxEnv):
         if self.exo is not None:
             info["exo_torque"] = jnp.zeros(self.exo.size)
             info["exo_assist"] = self._exo_assist(leg, forces)
+        if c.w_step_symmetry > 0:
+            info["step_length"] = jnp.zeros(2)  # each leg's last step length (m; 0: none yet)
         obs = self._observation(leg, self._foot_force(forces), forces, field, info)
         zero = jnp.zeros(())
         metrics = {f"reward/{k}": zero for k in self.reward_terms}
@@ -209,7 +213,7 @@ class L2M2019Env(MjxEnv):
         return State(leg.data, obs, zero, zero, metrics, info)
 
     reward_terms = ("alive", "footstep", "velocity", "effort", "target", "time_limit", "gait_F", "gait_G",
-                    "metabolic", "exo_torque", "exo_power")  # fmt: skip
+                    "metabolic", "exo_torque", "exo_power", "step_symmetry")  # fmt: skip
 
     def _metabolic(self, activation: jax.Array) -> jax.Array:
         """The metabolic cost proxy (``L2M2019Config.w_metabolic``) of activations in actuator order."""
@@ -299,6 +303,11 @@ class L2M2019Env(MjxEnv):
             terms["gait_F"] = terms["gait_G"] = jnp.zeros(())
         metabolic = self._metabolic(leg.muscle.activation)
         terms["metabolic"] = -c.w_metabolic * metabolic
+        terms["step_symmetry"] = jnp.zeros(())
+        if c.w_step_symmetry > 0:
+            heels = d.xpos[self._heel_bodies, :2]
+            asymmetry, moved["step_length"] = step_asymmetry(info["step_length"], contact & ~info["contact"], heels)
+            terms["step_symmetry"] = -c.w_step_symmetry * asymmetry
         terms["exo_torque"] = terms["exo_power"] = jnp.zeros(())
         exo_metrics = {}
         if self.exo is not None:
@@ -514,6 +523,20 @@ def init_pose_coordinates(pose: Sequence[float]) -> tuple[np.ndarray, np.ndarray
 def new_footstep(previous_contact: jax.Array, contact: jax.Array) -> jax.Array:
     """L2M2019's footstep: a rising edge of contact on either foot."""
     return jnp.any(contact & ~previous_contact)
+
+
+def step_asymmetry(last_length: jax.Array, strikes: jax.Array, heels: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """The step-length symmetry index of this step's heel strikes, and each leg's last step length.
+
+    last_length [2]: each leg's last step length (0: none yet); strikes [2]: which feet touch down
+    now; heels [2 legs, 2]: the heels on the ground plane. A strike's step length is the distance
+    between the heels; the index, |L - L_other| / mean(L, L_other), counts where the other leg has
+    stepped, summed over the striking legs."""
+    length = jnp.where(strikes, jnp.linalg.norm(heels[0] - heels[1]), last_length)
+    other = length[::-1]
+    pair = 0.5 * (length + other)
+    index = jnp.abs(length - other) / jnp.maximum(pair, 1e-6)
+    return jnp.sum(jnp.where(strikes & (other > 0), index, 0.0)), length
 
 
 def basic_reward(c: L2M2019Config, info: dict, velocity_error, effort_rate, terminated, at_limit):

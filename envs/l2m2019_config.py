@@ -93,6 +93,11 @@ class L2M2019Config:
     w_metabolic: float = 0.0
     w_exo_torque: float = 0.0  # reward term exo_torque = -w x mean over exo torques of (torque / peak)^2
     w_exo_power: float = 0.0  # reward term exo_power = -w x sum of |exo mechanical power| / body mass (W/kg)
+    # step-length symmetry: at each heel strike (a foot's contact onset) the step length is the
+    # distance between the heels on the ground plane; the reward term step_symmetry = -w x the
+    # symmetry index |L - L_other| / mean(L, L_other) of it and the other leg's last step (as
+    # atsd3_jax.gait reports it; 0 until both legs have stepped)
+    w_step_symmetry: float = 0.0
     impl: str = "jax"  # MJX implementation (only jax: the force laws are JAX)
 
     def replace(self, **overrides: Any) -> L2M2019Config:
@@ -156,7 +161,7 @@ def validate_config(c) -> None:
             raise ValueError("init_pose and reset_from_gait both set the reset state: use one")
         validate_patient(c.patient)
         validate_exo(c.exo)
-        for name in ("w_metabolic", "w_exo_torque", "w_exo_power"):
+        for name in ("w_metabolic", "w_exo_torque", "w_exo_power", "w_step_symmetry"):
             if not getattr(c, name) >= 0:
                 raise ValueError(f"{name} must be >= 0 (a penalty's weight), got {getattr(c, name)}")
 

@@ -58,6 +58,10 @@ def _records(root: Path, sd3_vs_torch: float = 2.5) -> Path:
         metrics = {"both": {j: {"rmse_sd": rmse} for j in joints}}
         hip_basics = {**basics, "falls": 0, "metabolic_proxy": metabolic, "walking_speed_mps": speed}
         files[f"{run}/gait_metrics.json"] = {"basics": hip_basics, "metrics": metrics}
+    for run, falls, index in (("patients/exo_hemiparetic_right", 3, 0.04), ("reflex/hemiparetic_right", 6, 0.2)):
+        (root / run).mkdir(parents=True)
+        hemi_basics = {**basics, "falls": falls, "step_length_symmetry_index": index}
+        files[f"{run}/gait_metrics.json"] = {"basics": hemi_basics, "metrics": {}}
     for name, value in files.items():
         (root / name).write_text(json.dumps(value))
     for stem in ("train_return_vs_episodes", "eval_return_vs_env_steps", "eval_return_vs_wall_s"):
@@ -80,13 +84,16 @@ def test_a_target_not_met_is_reported_with_its_reason_and_exit_0(tmp_path):
     lines = {line.split(" | ")[0].strip("| "): line for line in done.stdout.splitlines() if "issue" in line}
     sd3 = next(line for line in done.stdout.splitlines() if "5x the PyTorch peer" in line)
     assert "2.50x" in sd3 and "no (not met)" in sd3 and "matmul-bound" in sd3
-    assert lines["env_speed.json"].endswith("| yes |") and "7 of 10 targets met" in done.stdout
+    assert lines["env_speed.json"].endswith("| yes |") and "8 of 11 targets met" in done.stdout
     exo = next(line for line in done.stdout.splitlines() if "issue 15" in line)
     assert "94% of 16 walk 10 s (unassisted 0%), ankle RMSE 0.60 SD = 0.40x unassisted" in exo
     assert exo.endswith("| yes |")
     hip = next(line for line in done.stdout.splitlines() if "hip exoskeleton" in line)
     assert "0.0600 per step (-25.0% against unassisted), speed -0.05 m/s, RMSE / unassisted 0.91-0.91" in hip
     assert hip.endswith("| yes |")
+    hemi = next(line for line in done.stdout.splitlines() if "hemiparetic_right with" in line)
+    assert "symmetry index 4.0% against 20.0% unassisted (0.20x), 81% of 16 walk 10 s (unassisted 62%)" in hemi
+    assert hemi.endswith("| yes |")
     start = next(line for line in done.stdout.splitlines() if "first progress line" in line)
     assert "warm 7.0 s, cold 95.0 s" in start and "no (not met)" in start
     policy = next(line for line in done.stdout.splitlines() if "load_policy and the start" in line)

@@ -5,7 +5,9 @@ import json
 import shutil
 import subprocess
 from html.parser import HTMLParser
+from pathlib import Path
 
+import jax
 import numpy as np
 import pytest
 
@@ -14,6 +16,7 @@ from atsd3_jax.config import make_config
 from atsd3_jax.run import Policy
 
 SECONDS = "0.3"
+ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture(scope="module")
@@ -39,6 +42,34 @@ def test_evaluate_writes_gait_metrics_and_the_recorded_rollout(evaluated_run, ca
     # starting upright from the all-zero pose: small angles, the pelvis near its 0.94 m reset height
     assert np.abs(record["angles"][0]).max() < 10 and abs(record["pelvis_height"][0, 0] - 0.94) < 0.05
     assert record["contact"][0, 0].all() and record["grf"][0, 0].sum() > 0.5  # both feet loaded at first
+
+
+def test_a_shipped_record_holds_the_evaluated_policy_without_the_buffer(evaluated_run, tmp_path):
+    """benchmarks/ship_record.py: config, metrics, gait table and a buffer-less checkpoint that
+    loads as the same policy; it refuses to overwrite a record."""
+    import importlib.util
+
+    from atsd3_jax.checkpoint import Checkpoints
+    from atsd3_jax.run import load_policy
+
+    spec = importlib.util.spec_from_file_location("ship_record", ROOT / "benchmarks" / "ship_record.py")
+    ship_record = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(ship_record)
+    dest = tmp_path / "record"
+    step = ship_record.ship(evaluated_run, dest)
+    assert {p.name for p in dest.iterdir()} == {"config.json", "config.yaml", "metrics.jsonl", "gait_metrics.json",
+                                                "checkpoints"}  # fmt: skip
+    shipped = Checkpoints(dest / "checkpoints", create=False)
+    try:
+        assert shipped.steps() == [step] and "buffer" not in shipped.meta(step)["items"]
+    finally:
+        shipped.close()
+    original, copy = load_policy(evaluated_run), load_policy(dest)
+    for a, b in zip(jax.tree.leaves((original.params, original.pool)), jax.tree.leaves((copy.params, copy.pool)),
+                    strict=True):  # fmt: skip
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    with pytest.raises(SystemExit, match="exists"):
+        ship_record.ship(evaluated_run, dest)
 
 
 class _Tables(HTMLParser):

@@ -65,6 +65,37 @@ def test_the_exo_command_scale_bounds_the_policy():
         make_config({"agent.exo_command_scale": 0})
 
 
+@pytest.mark.slow
+def test_the_adapting_human_corrects_the_reflex_excitations_beside_the_exo_commands(patient_env):
+    """agent.exo_human_residual: actions in [-1, 1] are 22 excitation corrections (x residual_scale)
+    then the exo commands (x exo_command_scale), the same step as the env given their sum."""
+    from atsd3_jax.reflex import ReflexController, load_params
+    from atsd3_jax.residual import ReflexExoWrapper, policy_env
+
+    config = load_config(ROOT / "configs" / "exo_weak_plantarflexors.yaml",
+                         {"agent.exo_human_residual": True, "agent.exo_command_scale": 0.25})  # fmt: skip
+    wrapped = policy_env(config)
+    assert wrapped.action_size == N_MUSCLES + 2 and (wrapped.action_low, wrapped.action_high) == (-1, 1)
+    with pytest.raises(ValueError, match=r"agent\.exo_human_residual"):
+        make_config({"agent.exo_human_residual": True})  # no exoskeleton
+    env, _, step = patient_env
+    controller, params = ReflexController("2d"), load_params("params_2D_pace")
+    human = ReflexExoWrapper(env, controller, params, scale=0.25, residual_scale=0.2)
+    state = jax.jit(human.reset)(jax.random.PRNGKey(3))
+    action = jnp.concatenate([jnp.linspace(-1.0, 1.0, N_MUSCLES), jnp.array([1.0, -1.0, 0.5])])
+    moved = jax.jit(human.step)(state, action)
+    _, base = controller.step(state.info["reflex"], state.obs)
+    excitation = jnp.clip(base + 0.2 * action[:N_MUSCLES], 0.0, 1.0)
+    plain = state.replace(info={k: v for k, v in state.info.items() if k != "reflex"},
+                          metrics={k: v for k, v in state.metrics.items() if k != "residual/abs_mean"})  # fmt: skip
+    direct = step(plain, jnp.concatenate([excitation, (0.25 * action[N_MUSCLES:] + 1.0) / 2.0]))
+    np.testing.assert_allclose(moved.data.qpos, direct.data.qpos, atol=1e-6)
+    np.testing.assert_allclose(moved.info["exo_torque"], direct.info["exo_torque"], atol=1e-5)
+    assert float(moved.info["exo_torque"][0]) > 0 > float(moved.info["exo_torque"][1])
+    mean_residual = 0.2 * float(jnp.mean(jnp.abs(action[:N_MUSCLES])))
+    assert float(moved.metrics["residual/abs_mean"]) == pytest.approx(mean_residual)
+
+
 @pytest.mark.parametrize(
     "overrides, match",
     [
@@ -126,7 +157,7 @@ def healthy_env():
 @pytest.fixture(scope="module")
 def patient_env():
     """The planar leg with MIXED_PATIENT and a right-leg hip-knee-ankle exoskeleton, jitted step."""
-    env = L2M2019Env(L2M2019Config().replace(**PLANAR, patient=MIXED_PATIENT, exo=RIGHT_EXO))
+    env = L2M2019Env(L2M2019Config().replace(**PLANAR, patient=MIXED_PATIENT, exo=RIGHT_EXO, w_step_symmetry=1.0))
     return env, jax.jit(env.reset), jax.jit(env.step)
 
 
@@ -221,6 +252,7 @@ def test_impaired_env_with_exoskeleton_steps(patient_env):
     assert float(state.metrics["exo/power_hip_r"]) == pytest.approx(60.0 * float(hip_rate), rel=1e-4)
     assert float(state.metrics["exo/torque_ankle_r"]) == pytest.approx(-80.0, rel=1e-5)
     assert float(state.metrics["metabolic"]) > 0 and np.isfinite(float(state.reward))
+    assert state.info["step_length"].shape == (2,) and float(state.metrics["reward/step_symmetry"]) <= 0
     record = env.gait_record(state)
     np.testing.assert_allclose(record["exo_torque"][0], torques[-1], rtol=1e-5)
     np.testing.assert_allclose(record["exo_torque"][1], 0.0)
@@ -232,6 +264,24 @@ def test_impaired_env_with_exoskeleton_steps(patient_env):
     hip = env.mj_model.joint("hip_flexion_r").qposadr[0]
     assert float(state.data.qpos[hip]) > float(free.data.qpos[hip]) + 0.01
     np.testing.assert_allclose(free.info["exo_torque"], 0.0)
+
+
+def test_the_step_symmetry_term_is_the_symmetry_index_at_each_heel_strike():
+    """A strike records the heel distance as that leg's step length; the index counts once the other
+    leg has stepped, as atsd3_jax.gait's |R - L| / mean(R, L); the weight must be >= 0."""
+    from atsd3_jax.gait import symmetry_index
+    from envs.l2m2019 import step_asymmetry
+
+    heels = jnp.array([[1.0, 0.0], [0.4, 0.0]])  # 0.6 m apart
+    none, both = jnp.array([False, False]), jnp.array([True, False])
+    index, length = step_asymmetry(jnp.zeros(2), both, heels)
+    assert float(index) == 0.0 and np.allclose(length, [0.6, 0.0])  # the left leg has not stepped
+    index, length = step_asymmetry(length, jnp.array([False, True]), jnp.array([[1.0, 0.0], [1.5, 0.0]]))
+    assert np.allclose(length, [0.6, 0.5]) and float(index) == pytest.approx(symmetry_index(0.6, 0.5))
+    index, same = step_asymmetry(length, none, heels)
+    assert float(index) == 0.0 and np.allclose(same, length)
+    with pytest.raises(ValueError, match="w_step_symmetry"):
+        L2M2019Config().replace(w_step_symmetry=-1.0)
 
 
 def test_the_exo_controller_trains_over_the_impaired_reflex_walker(tmp_path):

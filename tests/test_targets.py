@@ -1,7 +1,9 @@
 """The learned policies shipped in ``benchmarks/results`` evaluated afresh against their issues'
 targets (16 episodes x 10 s, seed 0, as ``atsd3 evaluate`` runs them). Missed targets are strict
 xfails whose reasons give the measured figures; a policy that reaches its target turns the xfail
-into a failure, and the test's mark is then removed."""
+into a failure, and the test's mark is then removed. Left out of the default suite (a 16 x 10 s
+rollout and its compile each; with these the suite ran 2079 s in CI): ``pytest -m extended
+tests/test_targets.py``."""
 
 import json
 import shutil
@@ -13,6 +15,7 @@ from envs.gait_reward import JOINTS as GAIT_JOINTS
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results"
+pytestmark = pytest.mark.extended
 
 
 def _evaluate_shipped(record: str, reference: str, tmp_path: Path) -> tuple[dict, dict]:
@@ -35,7 +38,6 @@ def _walked(result: dict) -> float:
     return (basics["episodes"] - basics["falls"]) / basics["episodes"]
 
 
-@pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason=(
     "issue 14, measured (v3, 67 min of the 2 h): 100 % walk 10 s at 1.39 m/s, RMSE / the reflex walker's "
     "0.96-1.00 on the four joints; target: >= 90 % walk, speed within 0.2 m/s, RMSE <= 0.5x on all four"))  # fmt: skip
@@ -49,7 +51,6 @@ def test_gait_adjustment_halves_the_reflex_walkers_rmse(tmp_path):
     assert all(x <= 0.5 for x in ratios.values()), ratios
 
 
-@pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason=(
     "issue 15, measured (59 min of the 2 h): 14 of 16 walk 10 s, ankle RMSE 1.68 SD = 1.16x the unassisted "
     "patient's 1.45; target: >= 90 % walk, ankle RMSE <= 0.5x unassisted"))  # fmt: skip
@@ -62,7 +63,6 @@ def test_learned_ankle_assistance_carries_the_weak_plantarflexor_patient(tmp_pat
     assert ankle <= 0.5 * unassisted, (ankle, unassisted)
 
 
-@pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason=(
     "issue 15, measured (68 min of the 2 h): metabolic proxy 0.0777 per step against 0.0776 without the device "
     "(+0.1 %), speed -0.05 m/s, RMSE 0.94-1.00x, 1 of 16 falls; target: >= 15 % lower at +/-0.1 m/s, RMSE "
@@ -77,3 +77,17 @@ def test_learned_hip_assistance_cuts_the_metabolic_proxy_by_15_percent(tmp_path)
     ratios = {j: _rmse_sd(result, j) / _rmse_sd(alone, j) for j in GAIT_JOINTS}
     assert all(x <= 1.0 for x in ratios.values()), ratios
     assert assisted["metabolic_proxy"] <= 0.85 * unassisted["metabolic_proxy"], (assisted, unassisted)
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "issue 15, measured (65 min of the 2 h): step-length symmetry index 17.3 % against the unassisted "
+    "patient's 1.5 %, 3 of 16 fall (unassisted 6); target: <= 0.74 %, no more falls"))  # fmt: skip
+def test_learned_assistance_halves_the_hemiparetic_step_asymmetry(tmp_path):
+    """Issue 15's target for AT_SD3-learned right-leg assistance of the ``hemiparetic_right`` patient,
+    against the patient's own per-leg reflex walker without the device (params_2D_hemiparetic_right):
+    the step-length symmetry index at least 50 % lower, with no more falls."""
+    result, alone = _evaluate_shipped("patients/exo_hemiparetic_right", "reflex/hemiparetic_right", tmp_path)
+    assisted, unassisted = result["basics"], alone["basics"]
+    assert assisted["falls"] <= unassisted["falls"], (assisted, unassisted)
+    si, si_alone = assisted["step_length_symmetry_index"], unassisted["step_length_symmetry_index"]
+    assert si <= 0.5 * si_alone, (si, si_alone)

@@ -1,0 +1,213 @@
+env_name: l2m2019
+env:
+  difficulty: 0
+  ctrl_dt: 0.01
+  model: planar
+  reset_pelvis_height: 0.94
+  init_pose:
+  - 1.7
+  - 0.0
+  - 0.9023245653983966
+  - 0.20123038812855829
+  - 0.0
+  - -0.6952390849304798
+  - -0.3231075259785814
+  - 0.1709011708233401
+  - 0.0
+  - -0.05282323914341899
+  - -0.8041966456860847
+  - -0.17453292519943295
+  time_limit: 0
+  termination_height: 0.6
+  init_activation: 0.05
+  init_qpos_noise: 0.02
+  clip_observation: false
+  footstep_threshold_bw: 0.05
+  sink_distance_min: 5.0
+  sink_distance_max: 7.0
+  target_speed_min: 0.8
+  target_speed_max: 1.8
+  slow_down_radius: 1.0
+  reach_radius: 0.3
+  reach_time_min: 2.0
+  reach_time_max: 4.0
+  constant_target_speed: 1.4
+  alive_reward: 0.1
+  footstep_weight: 10.0
+  effort_weight: 1.0
+  velocity_weight: -1.0
+  target_bonus: 500.0
+  time_limit_bonus: true
+  gait_reward: true
+  gait_speed: free
+  gait_phase: contact
+  gait_clock_period: 1.5
+  gait_default_stride: 1.1
+  w_hip_flexion: 0.125
+  w_hip_adduction: 0.125
+  w_knee: 0.125
+  w_ankle: 0.125
+  w_F: 1.0
+  w_G: 0.005
+  gait_G_max: 0.05
+  reset_from_gait: false
+  patient:
+    name: hemiparetic_right
+    strength:
+    - r=0.5
+    activation_time_scale:
+    - r=1.5
+    excitation_delay:
+    - r=2
+    spasticity_gain:
+    - plantarflexors_r=0.5
+    spasticity_threshold: 0.2
+  exo:
+    name: hip_knee_ankle
+    joints:
+    - hip
+    - knee
+    - ankle
+    side: r
+    peak_torque_hip: 60.0
+    peak_torque_knee: 60.0
+    peak_torque_ankle: 80.0
+    torque_rate_limit: 1000.0
+    strength_assist_gain: 0.0
+    mass_pelvis: 3.5
+    mass_thigh: 2.5
+    mass_shank: 2.0
+    mass_foot: 0.5
+  w_metabolic: 0.0
+  w_exo_torque: 0.01
+  w_exo_power: 0.0
+  w_step_symmetry: 10.0
+  impl: jax
+agent:
+  algorithm: sd3
+  actor_hidden:
+  - 256
+  - 128
+  - 64
+  critic_hidden:
+  - 256
+  - 128
+  - 64
+  actor_learning_rate: 0.0001
+  critic_learning_rate: 0.0001
+  batch_size: 256
+  gamma: 0.99
+  n_step: 1
+  tau: 0.005
+  noise_scale: range
+  exploration_noise: 0.1
+  policy_noise: 0.2
+  noise_clip: 0.5
+  num_noise_samples: 50
+  softmax_beta: 0.05
+  importance_sampling: false
+  policy_delay: 0
+  actor_warmup_updates: 5000
+  actor_layer_norm: true
+  critic_layer_norm: true
+  action_repeat: 1
+  attention: true
+  attention_pairs: 10
+  attention_temperature: 1.0
+  attention_shared_pairs: true
+  attention_critic: 0
+  normalize_observations: true
+  observation_clip: 10.0
+  autoencoder: true
+  ae_encoder_hidden:
+  - 256
+  - 128
+  - 64
+  - 32
+  - 16
+  ae_latent_size: 3
+  ae_decoder_hidden:
+  - 16
+  - 32
+  - 64
+  ae_learning_rate: 0.0001
+  ae_critic_gradient: true
+  ae_actor_gradient: false
+  ae_paper_features: false
+  ae_paper_feature_size: 100
+  base_controller: reflex
+  base_params: params_2D_hemiparetic_right
+  base_mode: 2d
+  base_fix_quirks: false
+  residual_scale: 0.2
+  exo_command_scale: 0.25
+  exo_human_residual: false
+  residual_zero_init: true
+  residual_penalty: 0.4
+  bc_warmup_updates: 0
+  bc_weight: 0.0
+  param_noise: true
+  param_noise_sigma: 0.02
+  param_noise_delta: 0.001
+  param_noise_alpha: 1.05
+  param_noise_interval: 10
+ppo:
+  learning_rate: 0.0003
+  entropy_cost: 0.01
+  discounting: 0.99
+  gae_lambda: 0.95
+  clipping_epsilon: 0.2
+  unroll_length: 20
+  batch_size: 64
+  num_minibatches: 8
+  num_updates_per_batch: 4
+  normalize_observations: true
+  reward_scaling: 1.0
+  max_grad_norm: 1.0
+  policy_hidden:
+  - 256
+  - 128
+  - 64
+  value_hidden:
+  - 256
+  - 128
+  - 64
+  num_evals: 20
+es:
+  controller: 3d
+  fix_quirks: false
+  init_params: params_3D_init
+  optimise: all
+  per_leg: false
+  population: 16
+  sigma: 0.05
+  generations: 100
+  episodes: 2
+  episode_seconds: 10.0
+  fitness: return
+  alive_weight: 1.0
+  effort_weight: 0.0
+  excitation_noise: 0.0
+  noise_free_episodes: 0
+train:
+  num_envs: 32
+  total_env_steps: 2000000
+  steps_per_chunk: 50
+  replay_ratio: 0.125
+  warmup_transitions: 10000
+  warmup_actions: policy
+  warmup_noise: 0.01
+  buffer_capacity: 1000000
+  buffer_obs_dtype: float16
+  num_seeds: 1
+  seed: 0
+  eval_every_chunks: 25
+  eval_envs: 4
+  eval_max_steps: 0
+  num_devices: 0
+  watchdog_s: 1800.0
+  time_budget_s: 3900.0
+  checkpoint_every_chunks: 25
+  keep_checkpoints: 2
+  checkpoint_buffer: true
+  tensorboard: false
