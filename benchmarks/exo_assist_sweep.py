@@ -64,11 +64,11 @@ def main() -> None:
                 state = env.step(state, zero)
                 record = env.unwrapped.gait_record(state)
                 alive = alive & ~record["fallen"]
-                return (state, alive), (alive, jnp.abs(state.info["exo_torque"]), {**record, "alive": alive})
+                return (state, alive), (jnp.abs(state.info["exo_torque"]), {**record, "alive": alive})
 
             x0 = env.unwrapped.gait_record(state)["pelvis_xy"][0]
-            _, (alive, torque, record) = jax.lax.scan(body, (state, jnp.ones((), bool)), None, length=steps)
-            x, metabolic = record["pelvis_xy"][:, 0], record["metabolic"]
+            _, (torque, record) = jax.lax.scan(body, (state, jnp.ones((), bool)), None, length=steps)
+            alive, x, metabolic = record["alive"], record["pelvis_xy"][:, 0], record["metabolic"]
             n = alive.sum()
             travel = x[jnp.maximum(n - 1, 0)] - x0  # pelvis travel up to the last step alive
             per_step = jnp.maximum(n, 1)
@@ -77,8 +77,7 @@ def main() -> None:
         start = time.perf_counter()
         keys = jax.random.split(jax.random.PRNGKey(0), args.episodes)
         alive, torque, x, metabolic, record = jax.device_get(jax.jit(jax.vmap(episode))(keys))
-        alive, torque, x, metabolic = (np.asarray(v) for v in (alive, torque, x, metabolic))
-        record = {k: np.swapaxes(np.asarray(v), 0, 1) for k, v in record.items()}  # [T, B, ...]
+        record = {k: np.swapaxes(v, 0, 1) for k, v in record.items()}  # [T, B, ...]
         basics = analyse_record(record, dt, "free").basics
         survival = alive * dt
         names = env.unwrapped.exo.names

@@ -288,7 +288,8 @@ class L2M2019Env(MjxEnv):
         foot = self._foot_force(forces)
         contact = foot[:, 1] > c.footstep_threshold_bw * self.body_weight
         new_step = new_footstep(info["contact"], contact)
-        phase = gait_reward.update_phase(info["phase"], contact & ~info["contact"], dt)
+        strikes = contact & ~info["contact"]  # each foot's touch-down
+        phase = gait_reward.update_phase(info["phase"], strikes, dt)
         if c.gait_phase == "contact":
             phase_pct = gait_reward.contact_phase_pct(phase)
         else:
@@ -306,7 +307,7 @@ class L2M2019Env(MjxEnv):
         terms["step_symmetry"] = jnp.zeros(())
         if c.w_step_symmetry > 0:
             heels = d.xpos[self._heel_bodies, :2]
-            asymmetry, moved["step_length"] = step_asymmetry(info["step_length"], contact & ~info["contact"], heels)
+            asymmetry, moved["step_length"] = step_asymmetry(info["step_length"], strikes, heels)
             terms["step_symmetry"] = -c.w_step_symmetry * asymmetry
         terms["exo_torque"] = terms["exo_power"] = jnp.zeros(())
         exo_metrics = {}
