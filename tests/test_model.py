@@ -107,17 +107,31 @@ def test_build_check_covers_both_models(tmp_path, capsys):
 
 
 def test_path_fit_reproduces():
-    """Re-running the fit gives the committed approximation (to the 6 decimals it stores)."""
+    """Re-running the fit reaches the committed approximation: the same cost, the same sites.
+
+    The vasti objective is flat to ~1e-5 of its cost along a direction in which a via site
+    moves ~0.07 mm, and the optimiser's path through it depends on the CPU's floating-point
+    kernels (an AVX2-only EPYC lands 0.067 mm from the committed site, at a cost 7.5e-6 higher).
+    So the sites must agree to 0.1 mm, far below the 2 mm moment-arm unit of the fit, and the
+    cost to 1e-4 of itself, with the committed fit no worse than the refit.
+    """
     osim = OsimModel()
     committed = json.loads(build_mjcf.PATH_FIT_JSON.read_text())
     assert fit_paths.fit_knee(osim) == committed["knee"]
     fresh = fit_paths.initial_paths(osim)
     for muscle in ("vasti", "gastroc"):
+        path_fit = {"knee": committed["knee"], "muscles": fresh}
         free = [k for k, el in enumerate(fresh[muscle]["path"]) if el.get("fit_site")]
-        refit = fit_paths.fit_muscle(muscle, {"knee": committed["knee"], "muscles": fresh}, osim, free)
+        refit = fit_paths.fit_muscle(muscle, path_fit, osim, free)
+        residuals = fit_paths.fit_residuals(muscle, path_fit, osim)
+        refit_cost = float(np.sum(residuals(refit) ** 2))
+        committed_cost = float(np.sum(residuals(committed["muscles"][muscle]) ** 2))
+        assert committed_cost <= refit_cost * (1 + 1e-4)
+        assert refit_cost == pytest.approx(committed_cost, rel=1e-4)
+        assert committed_cost < 0.5 * float(np.sum(residuals(fresh[muscle]) ** 2))  # the fit did work
         for a, b in zip(refit["path"], committed["muscles"][muscle]["path"], strict=True):
             assert a["body"] == b["body"]
-            assert a["pos"] == pytest.approx(b["pos"], abs=2e-5)
+            assert a["pos"] == pytest.approx(b["pos"], abs=1e-4)
 
 
 def test_loads_into_mjx_without_constraints(mj_model):

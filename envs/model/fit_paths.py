@@ -141,28 +141,23 @@ def tendon_jacobian(m: mujoco.MjModel, d: mujoco.MjData) -> np.ndarray:
     return dense
 
 
-def fit_muscle(muscle: str, path_fit: dict, osim: OsimModel, free_sites: list[int]) -> dict:
+def fit_residuals(muscle: str, path_fit: dict, osim: OsimModel):
+    """The fit's weighted residuals of a muscle's path in ``path_fit`` against OpenSim, as a function.
+
+    The returned function maps a candidate path spec of ``muscle`` to residuals over 160 sampled
+    poses: 1 unit per 1 % of MTU length and per 2 mm of moment arm, walking-range poses weighted 1,
+    the others 0.5.
+    """
     coords = MUSCLE_COORDS[muscle]
     poses = sample_poses(coords, 160, seed=zlib.crc32(muscle.encode()))
     dofs = [f"{c}_r" for c in coords]
     target_len = np.array([osim.mtu_length(f"{muscle}_r", p) for p in poses])
     target_arm = np.array([[osim.moment_arm(f"{muscle}_r", c, p) for c in dofs] for p in poses])
     walking = np.array([1.0 if k % 2 == 0 else 0.5 for k in range(len(poses))])
-    spec = copy.deepcopy(path_fit["muscles"][muscle])
-    fields = [(k, axis) for k in free_sites for axis in (0, 1)]  # sagittal (x, y) of each free site
 
-    def apply(theta):
-        s = copy.deepcopy(spec)
-        for (k, axis), v in zip(fields, theta, strict=True):
-            s["path"][k]["pos"][axis] = round(float(v), 6)
-        return s
-
-    def theta0():
-        return np.array([spec["path"][k]["pos"][axis] for k, axis in fields])
-
-    def residuals(theta):
+    def residuals(spec: dict) -> np.ndarray:
         trial = copy.deepcopy(path_fit)
-        trial["muscles"][muscle] = apply(theta)
+        trial["muscles"][muscle] = spec
         mj = MujocoPaths(trial)
         res = []
         for p, tl, ta, w in zip(poses, target_len, target_arm, walking, strict=True):
@@ -171,7 +166,23 @@ def fit_muscle(muscle: str, path_fit: dict, osim: OsimModel, free_sites: list[in
             res.extend(w * (arms - ta) / 0.002)  # 2 mm of moment arm ~ 1 unit
         return np.array(res)
 
-    sol = least_squares(residuals, theta0(), diff_step=1e-4, max_nfev=300)
+    return residuals
+
+
+def fit_muscle(muscle: str, path_fit: dict, osim: OsimModel, free_sites: list[int]) -> dict:
+    """Least-squares fit of the sagittal (x, y) positions of a muscle's free via sites."""
+    spec = copy.deepcopy(path_fit["muscles"][muscle])
+    fields = [(k, axis) for k in free_sites for axis in (0, 1)]  # sagittal (x, y) of each free site
+    residuals = fit_residuals(muscle, path_fit, osim)
+
+    def apply(theta):
+        s = copy.deepcopy(spec)
+        for (k, axis), v in zip(fields, theta, strict=True):
+            s["path"][k]["pos"][axis] = round(float(v), 6)
+        return s
+
+    theta0 = np.array([spec["path"][k]["pos"][axis] for k, axis in fields])
+    sol = least_squares(lambda theta: residuals(apply(theta)), theta0, diff_step=1e-4, max_nfev=300)
     fitted = apply(sol.x)
     for el in fitted["path"]:
         el.pop("fit_site", None)
