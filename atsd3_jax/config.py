@@ -246,6 +246,10 @@ class TrainConfig:
     # walker of agent.base_* (prior data in the buffer; with agent.base_controller none)
     warmup_actions: str = "uniform"
     warmup_noise: float = 0.01  # std of white noise on the reflex walker's excitations (warmup_actions reflex)
+    # updates start after this many transitions; -1: at the end of the warm-up. Earlier than
+    # warmup_transitions, the learner trains on the warm-up's data while it is collected (with
+    # warmup_actions reflex and agent.bc_warmup_updates: cloning on the reflex walker's data alone)
+    learning_starts: int = -1
     buffer_capacity: int = 5_000_000  # replay transitions per seed
     buffer_obs_dtype: str = "float16"  # "float16" or "float32"
     num_seeds: int = 1  # independent runs vmapped in one process
@@ -426,6 +430,7 @@ def validate(config: Config) -> None:
         ("agent.exo_human_residual", not a.exo_human_residual or (a.base_controller == "reflex"
          and exo_enabled(config.env)), "false unless agent.base_controller is reflex and env.exo has actuators"),
         ("train.warmup_noise", t.warmup_noise >= 0, ">= 0"),
+        ("train.learning_starts", t.learning_starts >= -1, ">= 0, or -1 (the end of the warm-up)"),
         ("agent.bc_warmup_updates", a.bc_warmup_updates >= 0, ">= 0"),
         ("agent.bc_weight", a.bc_weight >= 0, ">= 0"),
         ("agent.bc_weight", (a.bc_weight == 0 and a.bc_warmup_updates == 0) or a.base_controller == "none",

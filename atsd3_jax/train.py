@@ -6,7 +6,8 @@ One chunk is one ``jax.jit`` call: a ``lax.scan`` over ``train.steps_per_chunk``
 ``train.warmup_actions: reflex``, or the policy from the start with ``policy``; then the policy
 with Gaussian exploration noise or parameter noise), adds the new observations to the
 running observation statistics, inserts the transitions into the replay buffer and runs learner
-updates at ``train.replay_ratio`` updates per transition (none during warm-up). Seeds are vmapped
+updates at ``train.replay_ratio`` updates per transition (from ``train.learning_starts``
+transitions on; by default the end of the warm-up). Seeds are vmapped
 (``train.num_seeds`` independent runs in one program, purejaxrl style); the env batch and the
 replay buffer are sharded over the local devices.
 Python runs only between chunks: logging, deterministic evaluation, the watchdog.
@@ -81,7 +82,7 @@ class Trainer:
         self.example = rb.Transition(zeros_obs, jnp.zeros((self.action_size,)), jnp.zeros(()), jnp.ones(()), zeros_obs)
         self.obs_dtype = jnp.dtype(train.buffer_obs_dtype)
         self.eval_steps = train.eval_max_steps or base_env.episode_steps
-        self.update_start = max(train.warmup_transitions, agent.batch_size)
+        self.update_start = update_start(config)
 
         # on one device the init, chunk and evaluation programs are exported once and reused by later
         # processes (atsd3_jax.program_cache: no tracing on a warm start); sharded runs trace them
@@ -440,7 +441,7 @@ def describe_updates(config: Config) -> str:
     """The replay ratio as the run applies it, and the updates it gives over the run."""
     t = config.train
     per_update, every = t.update_schedule
-    start = max(t.warmup_transitions, config.agent.batch_size)
+    start = update_start(config)
     steps = max(0, num_chunks(config) * t.steps_per_chunk - math.ceil(start / t.num_envs))
     total = per_update * (steps // every)
     schedule = f"{per_update} per batched step" if every == 1 else f"1 every {every} batched steps"
@@ -448,6 +449,14 @@ def describe_updates(config: Config) -> str:
         f"replay ratio: {t.replay_ratio:g} updates per transition ({schedule} of {t.num_envs} envs); "
         f"about {total:,} updates per seed over the run, none in the first {start:,} transitions"
     )
+
+
+def update_start(config: Config) -> int:
+    """Transitions before the first update: ``train.learning_starts`` (by default the end of the
+    warm-up), and at least one minibatch."""
+    t = config.train
+    learning_starts = t.warmup_transitions if t.learning_starts < 0 else t.learning_starts
+    return max(learning_starts, config.agent.batch_size)
 
 
 def num_chunks(config: Config) -> int:

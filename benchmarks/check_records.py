@@ -155,6 +155,21 @@ def _gait_adjustment(r: Records) -> tuple[str, bool]:
     return figure, ok
 
 
+# the latest AT_SD3 acting in the excitations directly (paper mode)
+PAPER_MODE_LATEST = "paper_mode/at_sd3"
+
+
+def _paper_mode(r: Records) -> tuple[str, bool]:
+    """Issue 14: AT_SD3 in excitations, mean survival >= 5 s with forward progress (16 x 10 s)."""
+    basics = r.json(f"{PAPER_MODE_LATEST}/gait_metrics.json")["basics"]
+    ok = basics["survival_s_mean"] >= 5.0 and basics["forward_speed_mps"] >= 0.5
+    figure = (
+        f"survival {basics['survival_s_mean']:.2f} s mean over {basics['episodes']} episodes "
+        f"({_walked(basics):.0%} walk 10 s), {basics['forward_speed_mps']:.2f} m/s forward"
+    )
+    return figure, ok
+
+
 # the latest learned ankle assistance of the weak-plantarflexor patient, and the patient unassisted
 EXO_WEAK_LATEST = "patients/exo_weak_plantarflexors"
 EXO_WEAK_UNASSISTED = "patients/unassisted_weak_plantarflexors"
@@ -255,6 +270,14 @@ CHECKS = (
         known="measured over the robust walker (67 min of the 2 h): 16 of 16 walk, speed met, but RMSE ratios "
         "0.96-1.00 (benchmarks/RESULTS.md section 9); the planar leg's hip adduction is locked, so its RMSE "
         "cannot fall there",
+    ),
+    Check(
+        "paper_mode/*",
+        "issue 14: AT_SD3 acting in the excitations (paper mode) within 3 h: mean survival >= 5 s over 16 "
+        "episodes, >= 0.5 m/s forward",
+        _paper_mode,
+        known="measured with the reflex walker's data and cloning (32.8 min of the 3 h): 0.56 s; the attention's "
+        "added states keep a clone from walking (benchmarks/RESULTS.md section 9, benchmarks/reflex_cloning.py)",
     ),
     Check(
         "patients/*",

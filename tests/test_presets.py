@@ -169,3 +169,14 @@ def test_the_fig8_runs_share_one_set_up_and_budget(setup):
                 assert config.agent.residual_penalty == adjust.agent.residual_penalty
     if setup == "gait_adjust":
         assert configs["at_sd3"].agent.param_noise_sigma == adjust.agent.param_noise_sigma
+
+
+def test_paper_mode_clones_the_reflex_walker_for_exactly_its_warmup():
+    """configs/paper_mode_planar.yaml: AT_SD3 in excitations, its cloning-only updates the ones that
+    fall inside the reflex walker's warm-up (from train.learning_starts to its end)."""
+    config = load_config(CONFIGS / "paper_mode_planar.yaml")
+    agent, train = config.agent, config.train
+    assert agent.variant == "AT_SD3" and agent.base_controller == "none" and train.warmup_actions == "reflex"
+    assert 0 <= train.learning_starts < train.warmup_transitions
+    assert (train.warmup_transitions - train.learning_starts) * train.replay_ratio == agent.bc_warmup_updates
+    assert agent.bc_weight > 0 and train.time_budget_s <= 3 * 3600

@@ -135,13 +135,15 @@ def test_the_prior_wrapper_passes_actions_through_and_runs_the_reflex_alongside(
 def test_reflex_prior_data_and_behaviour_cloning(tmp_path):
     """``train.warmup_actions: reflex`` with no noise: the buffer's warm-up transitions are the
     reflex walker's closed loop (the controller replayed on the buffer's observations gives its
-    actions); the policy acts directly in excitations and its cloning loss falls."""
+    actions), also while the learner already clones them (``train.learning_starts`` inside the
+    warm-up); the policy acts directly in excitations and its cloning loss falls."""
     from atsd3_jax.run import start_run
 
     overrides = {
         **{k: v for k, v in RESIDUAL.items() if k not in ("agent.base_controller",)},
         "train.warmup_actions": "reflex", "train.warmup_noise": 0.0, "train.buffer_obs_dtype": "float32",
-        "train.warmup_transitions": 80, "train.total_env_steps": 400, "train.replay_ratio": 1.0,
+        "train.warmup_transitions": 200, "train.learning_starts": 80, "train.total_env_steps": 400,
+        "train.replay_ratio": 1.0,
         "agent.bc_warmup_updates": 10_000, "agent.actor_learning_rate": 1e-3,
     }  # fmt: skip
     config = load_config(PLANAR, overrides)
@@ -156,6 +158,8 @@ def test_reflex_prior_data_and_behaviour_cloning(tmp_path):
         for t in range(steps):
             ctrl, expected = controller.step(ctrl, jnp.asarray(data.obs[t * n + env_index]))
             np.testing.assert_allclose(data.action[t * n + env_index], np.asarray(expected), atol=1e-5)
+    during_warmup = [m["updates"] for m in result.history if m["env_steps"] <= config.train.warmup_transitions]
+    assert during_warmup[0] == 4 and during_warmup[1] == 80, during_warmup  # from transition 80 on
     losses = [m["learner/actor_loss"] for m in result.history if m["updates"] > 0]
     assert len(losses) >= 3 and losses[-1] < losses[0], losses
 
@@ -177,6 +181,7 @@ def test_reflex_prior_data_and_behaviour_cloning(tmp_path):
         ({"train.warmup_actions": "expert"}, ValueError, "train.warmup_actions"),
         ({"agent.base_controller": "reflex", "agent.bc_weight": 1.0}, ValueError, "agent.bc_weight"),
         ({"agent.bc_warmup_updates": -1}, ValueError, "agent.bc_warmup_updates"),
+        ({"train.learning_starts": -2}, ValueError, "train.learning_starts"),
     ],
 )
 def test_bad_base_controller_configs_are_named(overrides, error, match):

@@ -18,14 +18,16 @@ RESULTS = ROOT / "benchmarks" / "results"
 pytestmark = pytest.mark.extended
 
 
-def _evaluate_shipped(record: str, reference: str, tmp_path: Path) -> tuple[dict, dict]:
+def _evaluate_shipped(record: str, reference: str | None, tmp_path: Path) -> tuple[dict, dict | None]:
     """``evaluate_run`` on a copy of a committed run record (it writes ``eval/`` into the run), and
-    the committed gait table of the reference it is measured against."""
+    the committed gait table of the reference it is measured against (None without one)."""
     from atsd3_jax.evaluation import evaluate_run
 
     run = tmp_path / Path(record).name
     shutil.copytree(RESULTS / record, run)
     result = evaluate_run(run, episodes=16, seconds=10.0, log=lambda *_: None)
+    if reference is None:
+        return result, None
     return result, json.loads((RESULTS / reference / "gait_metrics.json").read_text())
 
 
@@ -49,6 +51,17 @@ def test_gait_adjustment_halves_the_reflex_walkers_rmse(tmp_path):
     assert abs(basics["walking_speed_mps"] - basics["target_speed_mps"]) <= 0.2, basics
     ratios = {j: _rmse_sd(result, j) / _rmse_sd(alone, j) for j in GAIT_JOINTS}
     assert all(x <= 0.5 for x in ratios.values()), ratios
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "issue 14, measured (paper mode with the reflex walker's data and cloning, 32.8 min of the 3 h): 16 of 16 "
+    "fall, survival 0.56 s mean; target: mean survival >= 5 s with forward progress"))  # fmt: skip
+def test_paper_mode_at_sd3_walks_5_s_in_excitations(tmp_path):
+    """Issue 14's paper-mode target: AT_SD3 acting in the excitations directly, no reflex under it."""
+    result, _ = _evaluate_shipped("paper_mode/at_sd3", None, tmp_path)
+    assert result["run"]["variant"] == "AT_SD3"  # not "AT_SD3+reflex": no reflex controller under it
+    basics = result["basics"]
+    assert basics["survival_s_mean"] >= 5.0 and basics["forward_speed_mps"] >= 0.5, basics
 
 
 @pytest.mark.xfail(strict=True, reason=(
