@@ -4,7 +4,8 @@ Collects the reflex walker's closed loop (``agent.base_params`` of the config, w
 ``train.warmup_noise`` on its excitations, as ``train.warmup_actions: reflex`` fills the replay
 buffer), fits each network below to its excitations by behaviour cloning on normalised
 observations (Adam, minibatches of 256, the mean squared error), and lets each clone walk from
-fresh resets in place of the reflex controller. The networks are the project's own
+fresh resets in place of the reflex controller. The observations are normalised by the collected
+data's own mean and std (floor 1e-3), fixed, not by the trainer's running statistics. The networks are the project's own
 (``atsd3_jax.networks``): the actor of Table 2 (256-128-64, layer norm) on s, or on the latent of
 an autoencoder's encoder trained through the cloning loss, and the same with s replaced by
 s + the mean of 10 random buffer states (AT_SD3's attention reconstruction with uniform weights).
