@@ -60,6 +60,9 @@ class AgentConfig:
     attention_temperature: float = 1.0  # T of the attention softmax
     attention_shared_pairs: bool = True  # one set of pairs for a whole minibatch / env batch, else per state
     attention_critic: int = 0  # which critic scores (0: Q_1, as SPEC.md)
+    # the actor acts on phi(s'') as the paper's (true), or on phi(s) (false: s'' only in the critics
+    # and their targets, so that the added states do not disturb the actions; RESULTS.md section 9)
+    attention_actor: bool = True
     # running mean / std of the observations (in the learner state, checkpointed): acting, learning,
     # the attention pairs and the autoencoder all see normalised observations
     normalize_observations: bool = True
@@ -392,6 +395,7 @@ def validate(config: Config) -> None:
         ("agent.attention_pairs", a.attention_pairs >= 1, ">= 1"),
         ("agent.attention_temperature", a.attention_temperature > 0, "> 0"),
         ("agent.attention_critic", 0 <= a.attention_critic < a.num_critics, f"a critic index below {a.num_critics}"),
+        ("agent.attention_actor", a.attention_actor or a.attention, "true unless agent.attention is true"),
         ("agent.ae_encoder_hidden", len(a.ae_encoder_hidden) >= 1 and min(a.ae_encoder_hidden) >= 1, "positive widths"),
         ("agent.ae_decoder_hidden", min(a.ae_decoder_hidden, default=1) >= 1, "positive widths"),
         ("agent.ae_latent_size", a.ae_latent_size >= 1, ">= 1"),

@@ -129,21 +129,30 @@ class Learner:
         next_features = jax.lax.stop_gradient(
             rep.features(ae_params, state.critic_params, batch.next_obs, pairs, nets, stats)
         )
+        next_actor_features = None  # the target actor sees next_features, unless the actor has its own
+        if rep.separate_actor_features:
+            next_actor_features = jax.lax.stop_gradient(rep.actor_features(ae_params, batch.next_obs, None, stats))
 
-        def obs_features_of(ae):  # -> (phi(x), x): x the encoder's input, what it reconstructs
+        def obs_features_of(ae):  # -> ((critics' phi, actor's phi), x): x the encoder's input, what it reconstructs
             inputs = rep.inputs(ae, state.critic_params, batch.obs, pairs, nets, stats)
-            return rep.encode(ae, inputs), inputs
+            features = rep.encode(ae, inputs)
+            return (features, rep.actor_features(ae, batch.obs, features, stats)), inputs
 
         trains_ae = bool(ae_params)  # then the losses' gradients w.r.t. the features are needed
         if trains_ae:
-            obs_features, features_vjp, ae_inputs = jax.vjp(obs_features_of, ae_params, has_aux=True)
+            (obs_features, actor_features), features_vjp, ae_inputs = jax.vjp(obs_features_of, ae_params, has_aux=True)
         else:
-            obs_features, _ = obs_features_of(ae_params)
-        argnums = (0, 1) if trains_ae else 0
+            (obs_features, actor_features), _ = obs_features_of(ae_params)
 
         target_actor = member(take(state.target_actor_params, actor_index, 1), 0)
         targets = losses.target_values(
-            target_actor, state.target_critic_params, batch._replace(next_obs=next_features), noise_key, nets, agent
+            target_actor,
+            state.target_critic_params,
+            batch._replace(next_obs=next_features),
+            noise_key,
+            nets,
+            agent,
+            next_actor_features,
         )
 
         def critic_objective(critics, obs):
@@ -151,7 +160,10 @@ class Learner:
 
         critics = take(state.critic_params, critic_start, critic_count)
         critic_opt = take(state.critic_opt_state, critic_start, critic_count)
-        (c_loss, q_mean), grads = jax.value_and_grad(critic_objective, argnums, has_aux=True)(critics, obs_features)
+        critic_argnums = (0, 1) if trains_ae else 0
+        (c_loss, q_mean), grads = jax.value_and_grad(critic_objective, critic_argnums, has_aux=True)(
+            critics, obs_features
+        )
         grads, d_obs_critic = grads if trains_ae else (grads, None)
         updates, critic_opt = jax.vmap(self.critic_optimizer.update)(grads, critic_opt, critics)
         critics = optax.apply_updates(critics, updates)
@@ -163,25 +175,29 @@ class Learner:
         clone_only = state.num_updates < agent.bc_warmup_updates if agent.bc_warmup_updates > 0 else False
         half_range = (nets.actor.high - nets.actor.low) / 2  # a residual's: residual_scale
 
-        def actor_objective(actor, obs):
+        def actor_objective(actor, actor_obs, critic_obs):
             return losses.actor_loss(
-                actor, scoring_critic, obs, nets, penalty, half_range, anchor, clone_only
+                actor, scoring_critic, actor_obs, nets, penalty, half_range, anchor, clone_only, critic_obs
             )  # fmt: skip
 
         actor = member(take(state.actor_params, actor_index, 1), 0)
         actor_opt = member(take(state.actor_opt_state, actor_index, 1), 0)
         scoring_critic = member(take(critic_params, actor_index, 1), 0)
-        a_loss, a_grads = jax.value_and_grad(actor_objective, argnums)(actor, obs_features)
-        a_grads, d_obs_actor = a_grads if trains_ae else (a_grads, None)
+        actor_argnums = (0, 1, 2) if trains_ae else 0
+        a_loss, a_grads = jax.value_and_grad(actor_objective, actor_argnums)(actor, actor_features, obs_features)
+        a_grads, d_actor_obs, d_critic_obs = a_grads if trains_ae else (a_grads, None, None)
         log = {}
         if trains_ae:  # the autoencoder: reconstruction + the critic's (+ the actor's) gradients, own Adam
             r_loss, r_grads = jax.value_and_grad(rep.reconstruction_loss)(ae_params, jax.lax.stop_gradient(ae_inputs))
-            d_obs = jnp.zeros_like(obs_features)
+            d_features = jnp.zeros_like(obs_features)
+            d_actor_features = jnp.zeros_like(actor_features)
             if agent.ae_critic_gradient:
-                d_obs = d_obs + d_obs_critic
+                d_features = d_features + d_obs_critic
             if self.actor_trains_ae:
-                d_obs = d_obs + (update_actor & actor_trains).astype(jnp.float32) * d_obs_actor
-            (feature_grads,) = features_vjp(d_obs)
+                actor_on = (update_actor & actor_trains).astype(jnp.float32)
+                d_features = d_features + actor_on * d_critic_obs
+                d_actor_features = d_actor_features + actor_on * d_actor_obs
+            (feature_grads,) = features_vjp((d_features, d_actor_features))
             ae_grads = jax.tree.map(jnp.add, r_grads, feature_grads)
             ae_updates, ae_opt = self.ae_optimizer.update(ae_grads, state.ae_opt_state, ae_params)
             state = state.replace(ae_params=optax.apply_updates(ae_params, ae_updates), ae_opt_state=ae_opt)
@@ -224,25 +240,33 @@ class Learner:
     def policy(self, state: LearnerState, obs: jax.Array, pairs=None) -> jax.Array:
         """Deterministic action for obs [B, O]: the best actor by its own critic (SD3), on the
         representation's features (``pairs``: from ``representation.sample_pairs``, with attention)."""
-        return self._best_action(state.actor_params, state.critic_params, self.features(state, obs, pairs))
+        return self._best_action(state.actor_params, state.critic_params, *self._both_features(state, obs, pairs))
 
     def perturbed_policy(self, state: LearnerState, env_actor_params: Params, obs: jax.Array, pairs=None):
         """Per-env actors (parameter-space noise): env b acts with ``env_actor_params[b]`` (stacked
         members), scored by the clean critics. obs [B, O] -> [B, A]."""
-        features = self.features(state, obs, pairs)
+        features, actor_features = self._both_features(state, obs, pairs)
 
-        def one(actor_params, feature):
-            return self._best_action(actor_params, state.critic_params, feature[None])[0]
+        def one(actor_params, feature, actor_feature):
+            return self._best_action(actor_params, state.critic_params, feature[None], actor_feature[None])[0]
 
-        return jax.vmap(one)(env_actor_params, features)
+        return jax.vmap(one)(env_actor_params, features, actor_features)
 
     def features(self, state: LearnerState, obs: jax.Array, pairs=None) -> jax.Array:
-        """What actor and critic see for obs [B, O] (normalised, reconstructed, encoded)."""
+        """What the critics (and, unless ``agent.attention_actor`` is false, the actor) see for obs
+        [B, O]: normalised, reconstructed, encoded."""
         rep = self.representation
         return rep.features(state.ae_params, state.critic_params, obs, pairs, self.networks, state.obs_stats)
 
-    def _best_action(self, actor_params: Params, critic_params: Params, features: jax.Array) -> jax.Array:
-        actions = self.networks.actors(actor_params, features)  # [members, B, A]
+    def _both_features(self, state: LearnerState, obs: jax.Array, pairs=None) -> tuple[jax.Array, jax.Array]:
+        """(the critics' features, the actor's features) of obs [B, O]."""
+        features = self.features(state, obs, pairs)
+        return features, self.representation.actor_features(state.ae_params, obs, features, state.obs_stats)
+
+    def _best_action(
+        self, actor_params: Params, critic_params: Params, features: jax.Array, actor_features: jax.Array
+    ) -> jax.Array:
+        actions = self.networks.actors(actor_params, actor_features)  # [members, B, A]
         return _select(actions, self._choice(actions, critic_params, features))
 
     def _choice(self, actions: jax.Array, critic_params: Params, features: jax.Array) -> jax.Array:
@@ -258,10 +282,10 @@ class Learner:
         """Plappert et al.'s action distance of a perturbation of the *current* actors on states
         obs [B, O]: sqrt(mean (pi(s) - pi~(s))^2), both taken from the actor the clean policy
         selects at each state, so a flip of SD3's choice between its two actors does not count."""
-        features = self.features(state, obs, pairs)
-        clean = self.networks.actors(state.actor_params, features)
+        features, actor_features = self._both_features(state, obs, pairs)
+        clean = self.networks.actors(state.actor_params, actor_features)
         choice = self._choice(clean, state.critic_params, features)
-        perturbed = self.networks.actors(perturbed_actor_params, features)
+        perturbed = self.networks.actors(perturbed_actor_params, actor_features)
         return param_noise.action_distance(_select(clean, choice), _select(perturbed, choice))
 
     def explore(self, state: LearnerState, obs: jax.Array, key: jax.Array, pairs=None) -> jax.Array:

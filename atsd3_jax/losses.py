@@ -28,14 +28,17 @@ def target_values(
     key: jax.Array,
     networks: SD3Networks,
     agent,
+    next_actor_obs: jax.Array | None = None,
 ) -> jax.Array:
     """y = r + gamma * discount * softmax_beta(min_j Q'_j(s', a_k)), a_k = clip(pi'(s') + clip(eps_k)).
 
     ``target_actor_params``: one actor; ``target_critic_params``: all critics (stacked). All K
     samples of all B next states are one batch; the critics' first layer on s' is computed once.
-    ``batch.discount`` is 0 only at termination, so truncated episodes bootstrap. Returns [B].
+    ``batch.discount`` is 0 only at termination, so truncated episodes bootstrap. ``next_actor_obs``:
+    what the actor sees of s' where it differs from the critics' ``batch.next_obs``. Returns [B].
     """
-    next_action = networks.actor.apply(target_actor_params, batch.next_obs)  # [B, A]
+    actor_obs = batch.next_obs if next_actor_obs is None else next_actor_obs
+    next_action = networks.actor.apply(target_actor_params, actor_obs)  # [B, A]
     b, a = next_action.shape
     unit = agent.noise_unit(networks.actor.low, networks.actor.high)
     k, std, clip = agent.target_samples, agent.target_noise * unit, agent.noise_clip * unit
@@ -64,15 +67,18 @@ def actor_loss(
     action_scale: float = 1.0,
     anchor: jax.Array | float = 0.0,
     clone_only: jax.Array | bool = False,
+    critic_obs: jax.Array | None = None,
 ) -> jax.Array:
-    """-mean Q(s, pi(s)) for one actor and one critic (gradients reach the actor only).
+    """-mean Q(s, pi(s)) for one actor and one critic (gradients reach the actor only; ``critic_obs``:
+    what the critic sees of s where it differs from the actor's ``obs``).
 
     With ``action_penalty`` w > 0 (TD3+BC's form): -mean Q / mean |Q| + w D, the Q scale held fixed,
     where D = mean(((pi(s) - anchor) / action_scale)^2) pulls the actor towards ``anchor``: 0 for a
     residual policy (its base controller's gait), the minibatch's actions for behaviour cloning.
     ``clone_only`` (traced): D alone, a behaviour-cloning warm start."""
     action = networks.actor.apply(actor_params, obs)
-    q = networks.critic.apply(jax.lax.stop_gradient(critic_params), obs, action)
+    q_obs = obs if critic_obs is None else critic_obs
+    q = networks.critic.apply(jax.lax.stop_gradient(critic_params), q_obs, action)
     deviation = jnp.mean(((action - anchor) / action_scale) ** 2)
     if action_penalty == 0:
         loss = -jnp.mean(q)

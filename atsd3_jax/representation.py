@@ -7,8 +7,9 @@ running statistics ``obs_stats`` (``agent.normalize_observations``; the pairs' s
 attention, pairs (s_j, u_j) from the replay buffer are scored by a critic on the states' features,
 Q_c(phi(s), u_j), with the scores' gradient stopped, and s'' = s + sum_j w_j s_j; with the
 autoencoder, the features are the latent phi(s'') (or, in the paper code's reading, a 100-wide
-decoder output of it), and the autoencoder reconstructs the same s'' it encodes. With none of
-these, features = obs and nothing is added to the computation.
+decoder output of it), and the autoencoder reconstructs the same s'' it encodes. With
+``agent.attention_actor`` false the actor sees phi(s) instead (``actor_features``); the critics
+keep phi(s''). With none of these, features = obs and nothing is added to the computation.
 """
 
 from __future__ import annotations
@@ -31,6 +32,8 @@ class Representation:
         self.agent = agent
         self.obs_size = obs_size
         self.attention = agent.attention
+        # the actor's features differ from the critics': phi(s) against phi(s'')
+        self.separate_actor_features = agent.attention and not agent.attention_actor
         self.autoencoder = None
         self.feature_size = obs_size  # what actor and critic see
         if agent.autoencoder:
@@ -107,5 +110,12 @@ class Representation:
     def features(
         self, ae_params: Params, critic_params: Params, obs: jax.Array, pairs, networks: SD3Networks, obs_stats=None
     ) -> jax.Array:
-        """phi(inputs(...)): what actor and critic see."""
+        """phi(inputs(...)): what the critics see (and the actor, unless ``agent.attention_actor`` is false)."""
         return self.encode(ae_params, self.inputs(ae_params, critic_params, obs, pairs, networks, obs_stats))
+
+    def actor_features(self, ae_params: Params, obs: jax.Array, critic_features: jax.Array | None, obs_stats=None):
+        """What the actor sees for obs [B, O]: ``critic_features`` (phi(s''), the paper's), or phi(s)
+        of the normalised obs where the reconstruction is kept out of the actor's input."""
+        if not self.separate_actor_features:
+            return critic_features
+        return self.encode(ae_params, self.normalize(obs_stats, obs))

@@ -15,9 +15,11 @@ complete are skipped, so the script can be restarted after an interruption.
 ``--setup gait_adjust`` runs the same six on the set-up that walks (issue 14): each policy a
 residual over the planar reflex walker ``params_2D_pace`` with ``configs/gait_adjust_planar.yaml``'s
 env, base controller and residual settings (``setup_overrides``), each algorithm keeping its own
-learner settings:
+learner settings and the comparison's replay ratio; the preset's critics-first actor warm-up is
+kept in transitions (40,000), so the actors move from transition 50,000 on:
 
-    python benchmarks/algorithm_comparison.py --setup gait_adjust --out runs/comparison_gait_adjust
+    python benchmarks/algorithm_comparison.py --setup gait_adjust --budget 96000 \
+        --out runs/comparison_gait_adjust
 
 brax PPO trains in iterations of ppo.batch_size * ppo.num_minibatches * ppo.unroll_length =
 10,240 transitions and rounds its run up to whole iterations per evaluation epoch; with
@@ -35,13 +37,14 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 OFF_POLICY_PRESETS = ("at_sd3", "sd3_ae", "sd3", "td3", "ddpg")
+REPLAY_RATIO = 0.03125  # the presets' (1 update per batched step of 32 envs), for every algorithm
 
 
 def common_overrides(budget: int) -> list[str]:
     return [
         "train.num_envs=32",
         "train.steps_per_chunk=50",
-        "train.replay_ratio=0.03125",
+        f"train.replay_ratio={REPLAY_RATIO}",
         f"train.total_env_steps={budget}",
         f"train.buffer_capacity={max(budget, 1600)}",
         "train.eval_every_chunks=10",
@@ -58,7 +61,13 @@ GAIT_ADJUST = ROOT / "configs" / "gait_adjust_planar.yaml"
 # warm-up actions from the policy; each algorithm keeps its own learner settings, except AT_SD3's
 # parameter noise (Table 2's sigma 1.55 saturates every correction and topples the walker)
 GAIT_ADJUST_AGENT = ("base_controller", "base_params", "base_mode", "residual_scale")
-GAIT_ADJUST_OFF_POLICY = ("residual_penalty", "actor_warmup_updates")
+GAIT_ADJUST_OFF_POLICY = ("residual_penalty",)
+
+
+def actor_warmup_updates(agent: dict, train: dict) -> int:
+    """The preset's critics-first warm-up, kept in transitions at the comparison's replay ratio:
+    5,000 updates at 0.125 are 40,000 transitions, so 1,250 updates at 1/32."""
+    return round(agent["actor_warmup_updates"] / train["replay_ratio"] * REPLAY_RATIO)
 
 
 def setup_overrides(setup: str, preset: str) -> list[str]:
@@ -74,6 +83,7 @@ def setup_overrides(setup: str, preset: str) -> list[str]:
     out += [f"agent.{k}={agent[k]}" for k in GAIT_ADJUST_AGENT]
     if preset != "ppo":
         out += [f"agent.{k}={agent[k]}" for k in GAIT_ADJUST_OFF_POLICY]
+        out.append(f"agent.actor_warmup_updates={actor_warmup_updates(agent, train)}")
         out += [
             f"train.warmup_actions={train['warmup_actions']}",
             f"train.warmup_transitions={train['warmup_transitions']}",

@@ -169,6 +169,48 @@ def test_attention_acting_uses_the_pairs(buffer):
     assert all(np.isfinite(float(v)) for v in metrics.values())
 
 
+def test_the_actor_can_act_on_s_while_the_critics_see_the_reconstruction(buffer):
+    """``agent.attention_actor=false``: the actor acts on phi(s), so the pairs do not change its
+    action, while the critics score phi(s''); the actor's loss and target pair them the same way."""
+    from atsd3_jax import losses
+    from atsd3_jax.networks import member
+
+    agent = _agent(algorithm="td3", attention=True, autoencoder=True, attention_actor=False)
+    learner = make_learner(OBS, ACT, agent, 0.0, 1.0)
+    state = learner.init(jax.random.PRNGKey(4))
+    state = learner.update_stats(state, buffer.data.obs)
+    rep, obs = learner.representation, jax.random.normal(jax.random.PRNGKey(5), (8, OBS))
+    pairs_a, pairs_b = (rep.sample_pairs(buffer, jax.random.PRNGKey(k), 8) for k in (6, 7))
+    a, b = learner.policy(state, obs, pairs_a), learner.policy(state, obs, pairs_b)
+    own = rep.encode(state.ae_params, rep.normalize(state.obs_stats, obs))
+    expected = learner.networks.actor.apply(member(state.actor_params, 0), own)
+    np.testing.assert_allclose(np.asarray(a), np.asarray(expected), rtol=1e-6)
+    np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    reconstructed = learner.features(state, obs, pairs_a)
+    assert not np.allclose(np.asarray(reconstructed), np.asarray(own))  # the critics' input differs
+
+    actor, critic = member(state.actor_params, 0), member(state.critic_params, 0)
+    q = learner.networks.critic.apply(critic, reconstructed, learner.networks.actor.apply(actor, own))
+    loss = losses.actor_loss(actor, critic, own, learner.networks, critic_obs=reconstructed)
+    np.testing.assert_allclose(float(loss), -float(jnp.mean(q)), rtol=1e-6)
+    ddpg = AgentConfig(algorithm="ddpg")  # K = 1, no target noise: y = r + gamma d min_j Q'_j(s'', pi'(s))
+    batch = rb.Transition(reconstructed, a, jnp.ones(8), jnp.ones(8), reconstructed)
+    target = losses.target_values(actor, state.critic_params, batch, jax.random.PRNGKey(0), learner.networks, ddpg, own)
+    next_action = learner.networks.actor.apply(actor, own)
+    q_next = jnp.min(learner.networks.critics(state.critic_params, reconstructed, next_action), axis=0)
+    np.testing.assert_allclose(np.asarray(target), np.asarray(1.0 + ddpg.gamma * q_next), rtol=1e-5)
+
+    new, metrics = jax.jit(learner.update)(state, buffer, jax.random.PRNGKey(8))
+    assert all(np.isfinite(float(v)) for v in metrics.values())
+    paper = make_learner(OBS, ACT, _agent(algorithm="td3", attention=True, autoencoder=True), 0.0, 1.0)
+    paper_new, _ = jax.jit(paper.update)(state, buffer, jax.random.PRNGKey(8))
+    assert not np.allclose(  # the same state and minibatch: the actor's input is what differs
+        np.asarray(jax.tree.leaves(new.actor_params)[0]), np.asarray(jax.tree.leaves(paper_new.actor_params)[0])
+    )
+    with pytest.raises(ValueError, match=r"agent\.attention_actor"):
+        make_config({"agent.attention": False, "agent.attention_actor": False})
+
+
 # ----- training with the AT_SD3 parts (measured learning curves: benchmarks/RESULTS.md section 5)
 @pytest.mark.parametrize("preset", ["at_sd3", "sd3_ae"])
 def test_trains_on_the_pendulum_without_nan(preset):

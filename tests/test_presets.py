@@ -167,6 +167,9 @@ def test_the_fig8_runs_share_one_set_up_and_budget(setup):
             assert config.agent.base_params == adjust.agent.base_params
             if config.agent.algorithm != "ppo":
                 assert config.agent.residual_penalty == adjust.agent.residual_penalty
+                # the critics-first warm-up lasts as many transitions as the preset's
+                warmup = config.agent.actor_warmup_updates / config.train.replay_ratio
+                assert warmup == adjust.agent.actor_warmup_updates / adjust.train.replay_ratio
     if setup == "gait_adjust":
         assert configs["at_sd3"].agent.param_noise_sigma == adjust.agent.param_noise_sigma
 
