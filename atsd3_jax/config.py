@@ -66,6 +66,9 @@ class AgentConfig:
     # running mean / std of the observations (in the learner state, checkpointed): acting, learning,
     # the attention pairs and the autoencoder all see normalised observations
     normalize_observations: bool = True
+    # the statistics stop updating after this many transitions (0: never), so that the actor's
+    # input map stops moving once, e.g., a clone of the reflex walker's data starts acting
+    freeze_obs_stats_after: int = 0
     observation_clip: float = 10.0  # normalised observations are clipped to +/- this; 0: no clip
     # the autoencoder (Table 2): features phi(s'') for actor and critic
     autoencoder: bool = False
@@ -402,6 +405,7 @@ def validate(config: Config) -> None:
         ("agent.ae_learning_rate", a.ae_learning_rate > 0, "> 0"),
         ("agent.ae_paper_feature_size", a.ae_paper_feature_size >= 1, ">= 1"),
         ("agent.observation_clip", a.observation_clip >= 0, ">= 0 (0: no clip)"),
+        ("agent.freeze_obs_stats_after", a.freeze_obs_stats_after >= 0, ">= 0 (0: the statistics never freeze)"),
         ("agent.base_controller", a.base_controller in BASE_CONTROLLERS, f"one of {', '.join(BASE_CONTROLLERS)}"),
         ("agent.base_mode", a.base_mode in ("2d", "3d"), "'2d' or '3d'"),
         ("agent.residual_scale", 0 < a.residual_scale <= 1, "in (0, 1]"),

@@ -221,7 +221,14 @@ class Trainer:
             terminal = nxt.done * (1.0 - nxt.info["truncation"])
             transition = rb.Transition(obs, action, nxt.reward, 1.0 - terminal, nxt.info["last_obs"])
             buffer = rb.add(carry.buffer, transition)
-            learner_state = self.learner.update_stats(carry.learner, obs)
+            learner_state = carry.learner
+            freeze = self.config.agent.freeze_obs_stats_after
+            if freeze == 0:
+                learner_state = self.learner.update_stats(learner_state, obs)
+            else:  # the statistics of the first ``freeze`` transitions only
+                learner_state = jax.lax.cond(
+                    seen < freeze, self.learner.update_stats, lambda state, _: state, learner_state, obs
+                )
             # after the warm-up (and after a refill of a run resumed without its buffer: updates_from);
             # the same for every seed, so the cond stays a branch under the seeds' vmap
             due = (per_update > 0) & ((seen // n) % every == every - 1)

@@ -244,3 +244,24 @@ def test_policy_warmup_acts_with_the_initial_policy():
     buffer = jax.tree.map(lambda x: np.asarray(x)[0], result.state.buffer)
     policy = result.trainer.learner.policy(initial, jax.numpy.asarray(buffer.data.obs[:80]))
     np.testing.assert_allclose(buffer.data.action[:80], np.asarray(policy), atol=1e-5)
+
+
+def test_observation_statistics_freeze_after_the_given_transitions():
+    """``agent.freeze_obs_stats_after``: the running statistics hold the first N transitions' observations
+    only (the buffer's first N), and stop moving after them; 0 keeps them updating."""
+    base = {
+        "env_name": "pendulum", "agent.algorithm": "td3", "agent.batch_size": 16, "agent.actor_hidden": [8],
+        "agent.critic_hidden": [8], "train.num_envs": 4, "train.steps_per_chunk": 10, "train.replay_ratio": 0.25,
+        "train.warmup_transitions": 40, "train.buffer_obs_dtype": "float32", "train.buffer_capacity": 1000,
+        "train.total_env_steps": 120, "train.eval_envs": 0,
+    }  # fmt: skip
+    frozen = train(make_config({**base, "agent.freeze_obs_stats_after": 48}), progress=_quiet)
+    stats = jax.tree.map(lambda x: np.asarray(x)[0], frozen.state.learner.obs_stats)
+    obs = np.asarray(frozen.state.buffer.data.obs)[0, :120]
+    assert int(stats.count.to_numpy()) == 48
+    np.testing.assert_allclose(stats.mean, obs[:48].mean(0), rtol=1e-4, atol=1e-5)
+    moving = train(make_config(base), progress=_quiet)
+    moving_count = jax.tree.map(lambda x: np.asarray(x)[0], moving.state.learner.obs_stats).count
+    assert int(moving_count.to_numpy()) == 120
+    with pytest.raises(ValueError, match=r"agent\.freeze_obs_stats_after"):
+        make_config({"agent.freeze_obs_stats_after": -1})
