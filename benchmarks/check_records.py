@@ -155,8 +155,8 @@ def _gait_adjustment(r: Records) -> tuple[str, bool]:
     return figure, ok
 
 
-# the latest AT_SD3 acting in the excitations directly (paper mode)
-PAPER_MODE_LATEST = "paper_mode/at_sd3"
+# the best AT_SD3 acting in the excitations directly (paper mode)
+PAPER_MODE_LATEST = "paper_mode/at_sd3_v2"
 
 
 def _paper_mode(r: Records) -> tuple[str, bool]:
@@ -276,8 +276,9 @@ CHECKS = (
         "issue 14: AT_SD3 acting in the excitations (paper mode) within 3 h: mean survival >= 5 s over 16 "
         "episodes, >= 0.5 m/s forward",
         _paper_mode,
-        known="measured with the reflex walker's data and cloning (32.8 min of the 3 h): 0.56 s; the attention's "
-        "added states keep a clone from walking (benchmarks/RESULTS.md section 9, benchmarks/reflex_cloning.py)",
+        known="measured with the reflex walker's data and cloning (two AT_SD3 runs, 92 min of the 3 h): at best "
+        "1.62 s, with the actor off the attention's states; an SD3 clone walks 7.61 s, and its own transitions "
+        "undo it once it acts (benchmarks/RESULTS.md section 9, benchmarks/obs_stats_swap.py)",
     ),
     Check(
         "patients/*",

@@ -47,9 +47,9 @@ def _records(root: Path, sd3_vs_torch: float = 2.5) -> Path:
         (root / run).mkdir(parents=True)
         metrics = {"both": {j: {"rmse_sd": rmse} for j in joints}}
         files[f"{run}/gait_metrics.json"] = {"basics": basics, "metrics": metrics}
-    (root / "paper_mode/at_sd3").mkdir(parents=True)
-    paper_basics = {**basics, "survival_s_mean": 0.56, "forward_speed_mps": 1.36}
-    files["paper_mode/at_sd3/gait_metrics.json"] = {"basics": paper_basics, "metrics": {}}
+    (root / "paper_mode/at_sd3_v2").mkdir(parents=True)
+    paper_basics = {**basics, "survival_s_mean": 1.62, "forward_speed_mps": 1.36}
+    files["paper_mode/at_sd3_v2/gait_metrics.json"] = {"basics": paper_basics, "metrics": {}}
     for run, falls, ankle in (("patients/exo_weak_plantarflexors", 1, 0.6),
                               ("patients/unassisted_weak_plantarflexors", 16, 1.5)):  # fmt: skip
         (root / run).mkdir(parents=True)
@@ -89,7 +89,7 @@ def test_a_target_not_met_is_reported_with_its_reason_and_exit_0(tmp_path):
     assert "2.50x" in sd3 and "no (not met)" in sd3 and "matmul-bound" in sd3
     assert lines["env_speed.json"].endswith("| yes |") and "8 of 12 targets met" in done.stdout
     paper = next(line for line in done.stdout.splitlines() if "paper mode" in line)
-    assert "survival 0.56 s mean over 16 episodes (0% walk 10 s), 1.36 m/s forward" in paper
+    assert "survival 1.62 s mean over 16 episodes (0% walk 10 s), 1.36 m/s forward" in paper
     assert "no (not met)" in paper
     exo = next(line for line in done.stdout.splitlines() if "issue 15" in line)
     assert "94% of 16 walk 10 s (unassisted 0%), ankle RMSE 0.60 SD = 0.40x unassisted" in exo
