@@ -129,9 +129,7 @@ class Learner:
         next_features = jax.lax.stop_gradient(
             rep.features(ae_params, state.critic_params, batch.next_obs, pairs, nets, stats)
         )
-        next_actor_features = None  # the target actor sees next_features, unless the actor has its own
-        if rep.separate_actor_features:
-            next_actor_features = jax.lax.stop_gradient(rep.actor_features(ae_params, batch.next_obs, None, stats))
+        next_actor_features = jax.lax.stop_gradient(rep.actor_features(ae_params, batch.next_obs, next_features, stats))
 
         def obs_features_of(ae):  # -> ((critics' phi, actor's phi), x): x the encoder's input, what it reconstructs
             inputs = rep.inputs(ae, state.critic_params, batch.obs, pairs, nets, stats)

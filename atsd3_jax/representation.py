@@ -113,7 +113,7 @@ class Representation:
         """phi(inputs(...)): what the critics see (and the actor, unless ``agent.attention_actor`` is false)."""
         return self.encode(ae_params, self.inputs(ae_params, critic_params, obs, pairs, networks, obs_stats))
 
-    def actor_features(self, ae_params: Params, obs: jax.Array, critic_features: jax.Array | None, obs_stats=None):
+    def actor_features(self, ae_params: Params, obs: jax.Array, critic_features: jax.Array, obs_stats=None):
         """What the actor sees for obs [B, O]: ``critic_features`` (phi(s''), the paper's), or phi(s)
         of the normalised obs where the reconstruction is kept out of the actor's input."""
         if not self.separate_actor_features:

@@ -37,7 +37,7 @@ def main() -> int:
 
     import numpy as np
 
-    from atsd3_jax.evaluation import record_rollout
+    from atsd3_jax.evaluation import analyse_record, gait_env, record_rollout
     from atsd3_jax.run import load_policy
     from atsd3_jax.runtime import enable_compilation_cache
 
@@ -58,9 +58,8 @@ def main() -> int:
     print(f"{'actor, statistics':32s} | survival (s) | walk 10 s")
     for name, policy in cases.items():
         record = record_rollout(policy, args.episodes, args.seconds)
-        steps_alive = record["alive"].sum(axis=0)
-        survival = float(steps_alive.mean()) * args.seconds / record["alive"].shape[0]
-        walked = int(record["alive"][-1].sum())
+        basics = analyse_record(record, gait_env(policy).dt, policy.config.env.gait_speed).to_json()["basics"]
+        survival, walked = basics["survival_s_mean"], basics["episodes"] - basics["falls"]  # as atsd3 evaluate
         rows.append({"case": name, "survival_s_mean": round(survival, 3), "walked": walked})
         print(f"{name:32s} | {survival:12.2f} | {walked:3d} / {args.episodes}", flush=True)
     s_clone, s_late = clone.params.obs_stats, late.params.obs_stats
