@@ -109,6 +109,11 @@ class AgentConfig:
     # them, bc_weight > 0 adds that term to -Q / mean|Q| (TD3+BC, Fujimoto & Gu 2021)
     bc_warmup_updates: int = 0
     bc_weight: float = 0.0  # TD3+BC's weight of the cloning term after bc_warmup_updates (0: none)
+    # what the cloning term clones: "actions", the buffer's actions (once the policy acts, its own);
+    # "reflex", the reflex walker's excitations at every stored state, the policy's included
+    # (DAgger's expert labels, Ross et al. 2011; needs train.warmup_actions reflex, whose reflex
+    # walker runs alongside the env; the buffer stores them: 22 floats more per transition)
+    bc_labels: str = "actions"
     # parameter-space noise (Sec. 4.4, Plappert et al. 2017) instead of Gaussian action noise
     param_noise: bool = False
     param_noise_sigma: float = 1.55  # initial sigma (Table 2)
@@ -189,6 +194,7 @@ def shipped_params_path(name_or_path: str | Path) -> Path:
 REFLEX_PARAM_COUNT = {"2d": 37, "3d": 46}  # parameters of each reflex controller mode (atsd3_jax.reflex)
 BASE_CONTROLLERS = ("none", "reflex")  # agent.base_controller (atsd3_jax.residual)
 WARMUP_ACTIONS = ("uniform", "policy", "reflex")  # train.warmup_actions
+BC_LABELS = ("actions", "reflex")  # agent.bc_labels
 
 
 def _shipped_sets() -> str:
@@ -443,6 +449,11 @@ def validate(config: Config) -> None:
         ("agent.bc_weight", a.bc_weight >= 0, ">= 0"),
         ("agent.bc_weight", (a.bc_weight == 0 and a.bc_warmup_updates == 0) or a.base_controller == "none",
          "0 with agent.base_controller reflex (a residual's pull to the reflex gait is agent.residual_penalty)"),
+        ("agent.bc_labels", a.bc_labels in BC_LABELS, f"one of {', '.join(BC_LABELS)}"),
+        ("agent.bc_labels", a.bc_labels != "reflex" or (t.warmup_actions == "reflex"
+         and (a.bc_weight > 0 or a.bc_warmup_updates > 0)),
+         "'actions' unless train.warmup_actions is reflex (the reflex walker that labels the states) and "
+         "agent.bc_weight or agent.bc_warmup_updates is > 0 (a cloning term that uses them)"),
         ("train.buffer_capacity", t.buffer_capacity >= max(a.batch_size, t.num_envs),
          f">= agent.batch_size ({a.batch_size}) and >= train.num_envs ({t.num_envs})"),
         ("train.buffer_obs_dtype", t.buffer_obs_dtype in ("float16", "float32"), "'float16' or 'float32'"),

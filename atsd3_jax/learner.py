@@ -168,8 +168,10 @@ class Learner:
         critic_params = put(state.critic_params, critic_start, critics)
 
         residual = agent.base_controller != "none"
-        # the actor's anchor: the reflex gait (a zero residual), or the buffer's actions (cloning)
-        penalty, anchor = (agent.residual_penalty, 0.0) if residual else (agent.bc_weight, batch.action)
+        # the actor's anchor: the reflex gait (a zero residual), or cloning: the buffer's actions, or
+        # the reflex walker's at the stored states (agent.bc_labels reflex)
+        clone_target = batch.action if batch.expert_action is None else batch.expert_action
+        penalty, anchor = (agent.residual_penalty, 0.0) if residual else (agent.bc_weight, clone_target)
         clone_only = state.num_updates < agent.bc_warmup_updates if agent.bc_warmup_updates > 0 else False
         half_range = (nets.actor.high - nets.actor.low) / 2  # a residual's: residual_scale
 

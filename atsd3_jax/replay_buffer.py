@@ -23,6 +23,9 @@ class Transition(NamedTuple):
     reward: Any
     discount: Any  # 0 at termination, 1 otherwise (truncation still bootstraps)
     next_obs: Any
+    # the expert's action at obs (agent.bc_labels: reflex, DAgger's labels): stored only when given,
+    # None (no array) otherwise
+    expert_action: Any = None
 
 
 @struct.dataclass
@@ -45,7 +48,7 @@ def init(capacity: int, example: Transition, obs_dtype=jnp.float16) -> ReplayBuf
         raise ValueError(f"replay buffer capacity must be >= 1, got {capacity}")
     data = Transition(
         *(
-            jnp.zeros((capacity, *jnp.shape(x)), _storage_dtype(name, x, obs_dtype))
+            None if x is None else jnp.zeros((capacity, *jnp.shape(x)), _storage_dtype(name, x, obs_dtype))
             for name, x in zip(Transition._fields, example, strict=True)
         )
     )
@@ -58,6 +61,7 @@ def memory_bytes(capacity: int, example: Transition, obs_dtype=jnp.float16) -> i
         sum(
             capacity * int(np.prod(jnp.shape(x), dtype=np.int64)) * _storage_dtype(name, x, obs_dtype).itemsize
             for name, x in zip(Transition._fields, example, strict=True)
+            if x is not None
         )
     )
 
@@ -80,7 +84,11 @@ def add(state: ReplayBufferState, batch: Transition) -> ReplayBufferState:
 def sample(state: ReplayBufferState, key: jax.Array, batch_size: int, dtype=jnp.float32) -> Transition:
     """``batch_size`` transitions drawn uniformly (with replacement) from what is stored."""
     idx = jax.random.randint(key, (batch_size,), 0, jnp.maximum(state.size, 1))
-    return Transition(*(jnp.take(x, idx, axis=0).astype(dtype if x.dtype.kind == "f" else x.dtype) for x in state.data))
+
+    def take(x):
+        return jnp.take(x, idx, axis=0).astype(dtype if x.dtype.kind == "f" else x.dtype)
+
+    return jax.tree.map(take, state.data)
 
 
 def sample_n_step(
@@ -95,7 +103,7 @@ def sample_n_step(
     start = jax.random.randint(key, (batch_size,), 0, jnp.maximum(state.size, 1))
     steps = jnp.arange(n)
     ids = (start[:, None] + steps[None, :] * stride) % capacity  # [B, n]
-    data = Transition(*(jnp.take(x, ids, axis=0) for x in state.data))
+    data = jax.tree.map(lambda x: jnp.take(x, ids, axis=0), state.data)
     newer = (state.insert_index - 1 - start) % capacity  # transitions written after the start
     exists = steps[None, :] * stride <= newer[:, None]  # [B, n]
     same_episode = jnp.all(data.next_obs[:, :-1] == data.obs[:, 1:], axis=-1) & (data.discount[:, :-1] > 0)
@@ -112,6 +120,7 @@ def sample_n_step(
         reward,
         discount,
         data.next_obs[pick, last].astype(dtype),
+        None if data.expert_action is None else data.expert_action[:, 0],
     )
 
 

@@ -79,7 +79,10 @@ class Trainer:
         )
         self.networks = self.learner.networks
         zeros_obs = jnp.zeros((self.obs_size,), jnp.float32)
-        self.example = rb.Transition(zeros_obs, jnp.zeros((self.action_size,)), jnp.zeros(()), jnp.ones(()), zeros_obs)
+        zeros_action = jnp.zeros((self.action_size,))
+        self.labels_reflex = agent.bc_labels == "reflex"  # the buffer keeps the reflex walker's labels
+        label = zeros_action if self.labels_reflex else None
+        self.example = rb.Transition(zeros_obs, zeros_action, jnp.zeros(()), jnp.ones(()), zeros_obs, label)
         self.obs_dtype = jnp.dtype(train.buffer_obs_dtype)
         self.eval_steps = train.eval_max_steps or base_env.episode_steps
         self.update_start = update_start(config)
@@ -219,7 +222,8 @@ class Trainer:
             action = jnp.where(warming_up, warmup, explore)
             nxt = self.env.step(carry.env_state, action)
             terminal = nxt.done * (1.0 - nxt.info["truncation"])
-            transition = rb.Transition(obs, action, nxt.reward, 1.0 - terminal, nxt.info["last_obs"])
+            label = carry.env_state.info["reflex_action"] if self.labels_reflex else None  # DAgger's, at obs
+            transition = rb.Transition(obs, action, nxt.reward, 1.0 - terminal, nxt.info["last_obs"], label)
             buffer = rb.add(carry.buffer, transition)
             learner_state = carry.learner
             freeze = self.config.agent.freeze_obs_stats_after

@@ -288,3 +288,26 @@ def test_behaviour_cloning_pulls_the_actor_to_the_buffer_actions():
     expected = -np.mean(q) / np.mean(np.abs(q)) + 0.7 * after
     np.testing.assert_allclose(float(got), expected, rtol=1e-4)
     assert float(losses.actor_loss(actor, critic, obs, nets, 0.7, 0.5, actions, True)) == pytest.approx(after, rel=1e-4)
+
+
+def test_behaviour_cloning_clones_the_expert_labels_when_the_buffer_has_them():
+    """With ``expert_action`` in the buffer (agent.bc_labels: reflex) the cloning term's target is the
+    expert's action at each state, not the action taken there (the policy's own, once it acts)."""
+    n = 256
+    obs = jax.random.normal(jax.random.PRNGKey(5), (n, OBS))
+    expert = 0.5 + 0.4 * jnp.tanh(obs[:, :ACT])
+    taken = jax.random.uniform(jax.random.PRNGKey(6), (n, ACT))  # unrelated to the state
+    data = rb.Transition(obs, taken, jnp.zeros((n,)), jnp.ones((n,)), obs, expert)
+    buffer = rb.add(rb.init(n, jax.tree.map(lambda x: x[0], data), obs_dtype=jnp.float32), data)
+    assert rb.memory_bytes(n, jax.tree.map(lambda x: x[0], data), jnp.float32) == 4 * n * (2 * OBS + 2 * ACT + 2)
+    agent = _agent(algorithm="td3", policy_delay=1, bc_warmup_updates=300, actor_learning_rate=3e-3, batch_size=64)
+    agent = dataclasses.replace(agent, normalize_observations=False)
+    learner = Learner(make_networks(OBS, ACT, agent, 0.0, 1.0), agent)
+    state = learner.init(jax.random.PRNGKey(0))
+    keys = jax.random.split(jax.random.PRNGKey(1), 300)
+    state, _ = jax.lax.scan(lambda s, k: learner.update(s, buffer, k), state, keys)
+    policy = learner.policy(state, obs)
+    assert float(jnp.mean(((policy - expert) / 0.5) ** 2)) < 0.02
+    assert float(jnp.mean(((policy - taken) / 0.5) ** 2)) > 0.1
+    nstep = rb.sample_n_step(buffer, jax.random.PRNGKey(2), 8, 3, 0.99, 1)
+    assert nstep.expert_action.shape == (8, ACT)

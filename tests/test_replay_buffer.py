@@ -124,5 +124,5 @@ def test_n_step_returns_stop_at_episode_ends_and_at_the_newest(capacity):
     assert cut  # some samples end at the terminal step, with no bootstrap
     one = rb.sample_n_step(buf, jax.random.PRNGKey(0), 256, 1, gamma, stride=2)
     plain = rb.sample(buf, jax.random.PRNGKey(0), 256)
-    for a, b in zip(one, plain, strict=True):
+    for a, b in zip(jax.tree.leaves(one), jax.tree.leaves(plain), strict=True):
         np.testing.assert_allclose(np.asarray(a), np.asarray(b))  # n = 1 is the 1-step transition

@@ -132,36 +132,52 @@ def test_the_prior_wrapper_passes_actions_through_and_runs_the_reflex_alongside(
     np.testing.assert_allclose(np.asarray(nxt.info["reflex_action"]), np.asarray(second), atol=1e-7)
 
 
-def test_reflex_prior_data_and_behaviour_cloning(tmp_path):
+def test_reflex_prior_data_behaviour_cloning_and_dagger_labels(tmp_path):
     """``train.warmup_actions: reflex`` with no noise: the buffer's warm-up transitions are the
     reflex walker's closed loop (the controller replayed on the buffer's observations gives its
     actions), also while the learner already clones them (``train.learning_starts`` inside the
-    warm-up); the policy acts directly in excitations and its cloning loss falls."""
-    from atsd3_jax.run import start_run
+    warm-up); the policy acts directly in excitations and its cloning loss falls. With
+    ``agent.bc_labels: reflex`` every stored state, the policy's after the warm-up included, carries
+    the reflex walker's excitations for it (DAgger's labels), and they survive a checkpoint and resume."""
+    from atsd3_jax.run import resume_run, start_run
 
     overrides = {
         **{k: v for k, v in RESIDUAL.items() if k not in ("agent.base_controller",)},
         "train.warmup_actions": "reflex", "train.warmup_noise": 0.0, "train.buffer_obs_dtype": "float32",
         "train.warmup_transitions": 200, "train.learning_starts": 80, "train.total_env_steps": 400,
         "train.replay_ratio": 1.0,
-        "agent.bc_warmup_updates": 10_000, "agent.actor_learning_rate": 1e-3,
+        "agent.bc_warmup_updates": 10_000, "agent.actor_learning_rate": 1e-3, "agent.bc_labels": "reflex",
     }  # fmt: skip
     config = load_config(PLANAR, overrides)
     result, code = start_run(config, tmp_path / "run")
     assert code == 0
     assert (result.trainer.action_low, result.trainer.action_high) == (0.0, 1.0)
     data = jax.tree.map(lambda x: np.asarray(x[0]), result.state.buffer.data)
-    n, steps = config.train.num_envs, config.train.warmup_transitions // config.train.num_envs
+    n, steps = config.train.num_envs, config.train.total_env_steps // config.train.num_envs
+    warmup_steps = config.train.warmup_transitions // n
     controller, params = reflex.ReflexController("2d"), reflex.load_params("params_2D")
     for env_index in range(n):
         ctrl = controller.init(params)
         for t in range(steps):
-            ctrl, expected = controller.step(ctrl, jnp.asarray(data.obs[t * n + env_index]))
-            np.testing.assert_allclose(data.action[t * n + env_index], np.asarray(expected), atol=1e-5)
+            i = t * n + env_index
+            if t > 0 and (data.discount[i - n] == 0 or not np.array_equal(data.next_obs[i - n], data.obs[i])):
+                ctrl = controller.init(params)  # the env was reset: so was its reflex walker
+            ctrl, expected = controller.step(ctrl, jnp.asarray(data.obs[i]))
+            np.testing.assert_allclose(data.expert_action[i], np.asarray(expected), atol=1e-5)
+            if t < warmup_steps:
+                np.testing.assert_allclose(data.action[i], np.asarray(expected), atol=1e-5)
+    after = slice(warmup_steps * n, steps * n)
+    assert np.abs(data.action[after] - data.expert_action[after]).max() > 1e-3  # the policy acted, not the reflex
     during_warmup = [m["updates"] for m in result.history if m["env_steps"] <= config.train.warmup_transitions]
     assert during_warmup[0] == 4 and during_warmup[1] == 80, during_warmup  # from transition 80 on
     losses = [m["learner/actor_loss"] for m in result.history if m["updates"] > 0]
     assert len(losses) >= 3 and losses[-1] < losses[0], losses
+
+    resumed, code = resume_run(tmp_path / "run", {"train.total_env_steps": 480})
+    assert code == 0
+    kept = jax.tree.map(lambda x: np.asarray(x[0]), resumed.state.buffer.data)
+    np.testing.assert_array_equal(kept.expert_action[: steps * n], data.expert_action[: steps * n])
+    assert np.abs(kept.expert_action[steps * n : 480]).max() > 0  # the new transitions are labelled too
 
 
 @pytest.mark.parametrize(
@@ -181,6 +197,9 @@ def test_reflex_prior_data_and_behaviour_cloning(tmp_path):
         ({"train.warmup_actions": "expert"}, ValueError, "train.warmup_actions"),
         ({"agent.base_controller": "reflex", "agent.bc_weight": 1.0}, ValueError, "agent.bc_weight"),
         ({"agent.bc_warmup_updates": -1}, ValueError, "agent.bc_warmup_updates"),
+        ({"agent.bc_labels": "expert"}, ValueError, "agent.bc_labels"),
+        ({"agent.bc_labels": "reflex", "agent.bc_weight": 1.0}, ValueError, "agent.bc_labels"),
+        ({"agent.bc_labels": "reflex", "train.warmup_actions": "reflex"}, ValueError, "agent.bc_labels"),
         ({"train.learning_starts": -2}, ValueError, "train.learning_starts"),
     ],
 )
