@@ -156,7 +156,7 @@ def _gait_adjustment(r: Records) -> tuple[str, bool]:
 
 
 # the best AT_SD3 acting in the excitations directly (paper mode)
-PAPER_MODE_LATEST = "paper_mode/at_sd3_v2"
+PAPER_MODE_LATEST = "paper_mode/at_sd3_dagger"
 
 
 def _paper_mode(r: Records) -> tuple[str, bool]:

@@ -53,13 +53,10 @@ def test_gait_adjustment_halves_the_reflex_walkers_rmse(tmp_path):
     assert all(x <= 0.5 for x in ratios.values()), ratios
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "issue 14, measured (paper mode with the reflex walker's data and cloning; the best of 2 AT_SD3 runs, "
-    "at_sd3_v2: the actor off the attention's states, 89,600 transitions): 16 of 16 fall, survival 1.62 s mean; "
-    "target: mean survival >= 5 s with forward progress"))  # fmt: skip
 def test_paper_mode_at_sd3_walks_5_s_in_excitations(tmp_path):
-    """Issue 14's paper-mode target: AT_SD3 acting in the excitations directly, no reflex under it."""
-    result, _ = _evaluate_shipped("paper_mode/at_sd3_v2", None, tmp_path)
+    """Issue 14's paper-mode target: AT_SD3 acting in the excitations directly, no reflex under it
+    (met by at_sd3_dagger: the reflex walker's prior data and DAgger's labels for the cloning term)."""
+    result, _ = _evaluate_shipped("paper_mode/at_sd3_dagger", None, tmp_path)
     assert result["run"]["variant"] == "AT_SD3"  # not "AT_SD3+reflex": no reflex controller under it
     basics = result["basics"]
     assert basics["survival_s_mean"] >= 5.0 and basics["forward_speed_mps"] >= 0.5, basics
