@@ -310,21 +310,53 @@ class Config:
     train: TrainConfig = field(default_factory=TrainConfig)
 
 
-# What ``atsd3 train`` runs with no arguments: AT_SD3 on the leg, sized to show a learning curve in
-# about 30 minutes on 2 CPU cores (benchmarks/RESULTS.md, "the default run"). configs/at_sd3.yaml
-# states the same run (tests/test_presets.py checks they agree), and the other algorithm presets
-# use its train sizes; keep them together when changing these.
-DEFAULT_RUN: dict[str, Any] = {
-    "agent.attention": True,
-    "agent.autoencoder": True,
-    "agent.actor_layer_norm": True,
-    "agent.param_noise": True,
+# osim-rl examples/sim_L2M2019_controller1.py's initial pose with rightward speed 0 (osim-rl 3.0.11
+# init_pose order: forward and rightward speed, pelvis height, trunk lean, then per leg (right,
+# left) hip adduct, hip flex, knee extend, ankle flex).
+OSIM_RL_INIT_POSE = (
+    1.7, 0.0, 0.9023245653983966, 0.20123038812855829,
+    0.0, -0.6952390849304798, -0.3231075259785814, 0.1709011708233401,
+    0.0, -0.05282323914341899, -0.8041966456860847, -0.17453292519943295,
+)  # fmt: skip
+
+# The train sizes of the paper-mode algorithm presets (configs/at_sd3.yaml and the other five of
+# Fig. 8): 32 envs, one update per batched step, 500,000 transitions (about 30 minutes of AT_SD3 on
+# 2 CPU cores on the 3-D leg). The default run uses them too, with the warm-up acting by the policy.
+PRESET_TRAIN_SIZES: dict[str, Any] = {
     "train.num_envs": 32,
     "train.steps_per_chunk": 50,
     "train.replay_ratio": 1 / 32,  # one update per batched step (Algorithm 1's 1.0 is 32x the updates)
     "train.total_env_steps": 500_000,
     "train.buffer_capacity": 500_000,
     "train.eval_every_chunks": 25,
+}
+
+# What ``atsd3 train`` runs with no arguments, the best set-up that fits the issue's 35 minutes on
+# 2 CPU cores (benchmarks/RESULTS.md, "the default run"): gait adjustment. Table 2's AT_SD3
+# (attention, autoencoder, parameter noise) acts as a residual in [-0.1, 0.1] over osim-rl's
+# reflex walker (params_2D_pace) on the planar leg, and learns from R_b + R_g which corrections
+# move the joint angles towards the normative curves; the set-up of Fig. 8 on the walking leg
+# (benchmarks/algorithm_comparison.py --setup gait_adjust) with one seed. configs/default.yaml
+# states the same run (tests/test_presets.py checks they agree).
+DEFAULT_RUN: dict[str, Any] = {
+    "env.model": "planar",
+    "env.difficulty": 0,  # a constant 1.4 m/s target
+    "env.init_pose": list(OSIM_RL_INIT_POSE),
+    "env.init_qpos_noise": 0.02,
+    "env.gait_reward": True,
+    "agent.attention": True,
+    "agent.autoencoder": True,
+    "agent.actor_layer_norm": True,
+    "agent.param_noise": True,
+    "agent.param_noise_sigma": 0.02,  # Table 2's 1.55 saturates every correction and topples the walker
+    "agent.base_controller": "reflex",
+    "agent.base_params": "params_2D_pace",
+    "agent.base_mode": "2d",
+    "agent.residual_scale": 0.1,
+    "agent.residual_penalty": 0.4,  # the pull towards the reflex gait (TD3+BC's form)
+    "agent.actor_warmup_updates": 1250,  # the critics learn the reflex gait's values first (40,000 transitions)
+    **PRESET_TRAIN_SIZES,
+    "train.warmup_actions": "policy",  # the warm-up explores the reflex gait, not uniform corrections
 }
 
 # Keys ``--resume`` accepts: run length, evaluation, checkpointing and logging. Everything else

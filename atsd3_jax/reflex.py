@@ -67,14 +67,6 @@ FMAX_ABD, FMAX_ADD = 4460.290481, 3931.8
 PLANAR_HAB, PLANAR_HAD = 0.1, 0.1 * FMAX_ADD / FMAX_ABD
 PRE_STIM = 0.01
 
-# osim-rl examples/sim_L2M2019_controller1.py's initial pose with rightward speed 0 (osim-rl 3.0.11
-# init_pose order: forward and rightward speed, pelvis height, trunk lean, then per leg (right,
-# left) hip adduct, hip flex, knee extend, ankle flex).
-OSIM_RL_INIT_POSE = (
-    1.7, 0.0, 0.9023245653983966, 0.20123038812855829,
-    0.0, -0.6952390849304798, -0.3231075259785814, 0.1709011708233401,
-    0.0, -0.05282323914341899, -0.8041966456860847, -0.17453292519943295,
-)  # fmt: skip
 PHASES = ("ph_st", "ph_st_csw", "ph_st_sw0", "ph_st_st", "ph_sw", "ph_sw_flex_k", "ph_sw_hold_k",
           "ph_sw_stop_l", "ph_sw_hold_l")  # fmt: skip
 

@@ -104,16 +104,19 @@ def planned_runs(budget: int, seeds: int, setup: str = "paper") -> list[tuple[st
     return runs
 
 
+def has_checkpoint(run_dir: Path) -> bool:
+    return (run_dir / "checkpoints").is_dir() and any((run_dir / "checkpoints").iterdir())
+
+
 def is_complete(run_dir: Path) -> bool:
-    return (
-        (run_dir / "checkpoints").is_dir()
-        and any((run_dir / "checkpoints").iterdir())
-        and (run_dir / "finished.json").exists()
-    )
+    return has_checkpoint(run_dir) and (run_dir / "finished.json").exists()
 
 
-def evaluate_all(out: Path, episodes: int, seconds: float, only=None, skip_done: bool = False) -> dict:
-    """``evaluate_run`` for every seed of every finished run; per group the gait summary (mean over seeds)."""
+def evaluate_all(
+    out: Path, episodes: int, seconds: float, only=None, skip_done: bool = False, by_run: bool = False
+) -> dict:
+    """``evaluate_run`` for every seed of every finished run; per group (the algorithm variant, or
+    with ``by_run`` the run directory) the gait summary (mean over seeds)."""
     from atsd3_jax import evaluation
     from atsd3_jax.runtime import enable_compilation_cache
 
@@ -128,7 +131,7 @@ def evaluate_all(out: Path, episodes: int, seconds: float, only=None, skip_done:
                 result = json.loads(done.read_text())
             else:
                 result = evaluation.evaluate_run(run_dir, episodes, seconds, seed=seed, log=lambda *_: None)
-            groups.setdefault(result["run"]["variant"], []).append(result)
+            groups.setdefault(run_dir.name if by_run else result["run"]["variant"], []).append(result)
             b = result["basics"]
             print(f"{run_dir.name} seed {seed}: survival {b['survival_s_mean']:.2f} s, {b['falls']} falls, "
                   f"{result['cycles']['both']} gait cycles, return {sum(result['episode_return']) / episodes:.2f}",
@@ -152,39 +155,24 @@ def evaluate_all(out: Path, episodes: int, seconds: float, only=None, skip_done:
     return summary
 
 
-def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--out", type=Path, default=Path("runs/comparison"), help="parent of the run directories")
-    parser.add_argument("--budget", type=int, default=64_000, help="transitions per seed")
-    parser.add_argument("--seeds", type=int, default=3)
-    parser.add_argument("--setup", choices=("paper", "gait_adjust"), default="paper",
-                        help="paper: the default env, excitations directly; gait_adjust: a residual over the "
-                             "planar reflex walker (configs/gait_adjust_planar.yaml)")  # fmt: skip
-    parser.add_argument("--only", nargs="*", default=None, help="run names to run (default: all)")
-    parser.add_argument("--evaluate", action="store_true", help="evaluate the finished runs' gait instead")
-    parser.add_argument("--episodes", type=int, default=8, help="with --evaluate: episodes per seed")
-    parser.add_argument("--seconds", type=float, default=10.0, help="with --evaluate: seconds per episode")
-    parser.add_argument("--json", type=Path, default=None, help="with --evaluate: write the gait summary here")
-    parser.add_argument("--skip-evaluated", action="store_true", help="with --evaluate: reuse gait_metrics.json files")
-    args = parser.parse_args()
-    if args.evaluate:
-        summary = evaluate_all(args.out, args.episodes, args.seconds, args.only, args.skip_evaluated)
-        print(json.dumps(summary, indent=1))
-        if args.json:
-            args.json.parent.mkdir(parents=True, exist_ok=True)
-            args.json.write_text(json.dumps(summary, indent=1) + "\n")
-        return 0
-    args.out.mkdir(parents=True, exist_ok=True)
+def train_all(out: Path, planned: list[tuple[str, list[str]]], only=None) -> int:
+    """Each planned run an ``atsd3 train`` process in ``out/<name>``, one after the other: complete
+    runs are skipped, a started one is resumed. 0 when every run that ran exited 0."""
+    out.mkdir(parents=True, exist_ok=True)
     summary = []
-    for name, argv in planned_runs(args.budget, args.seeds, args.setup):
-        if args.only and name not in args.only:
+    for name, argv in planned:
+        if only and name not in only:
             continue
-        run_dir = args.out / name
+        run_dir = out / name
         if is_complete(run_dir):
             print(f"{name}: complete, skipped", flush=True)
             continue
         cmd = [sys.executable, "-m", "atsd3_jax.cli", "train", "--run-dir", str(run_dir), *argv]
-        if run_dir.exists():
+        if run_dir.exists() and not has_checkpoint(run_dir):  # stopped before its first checkpoint
+            aside = run_dir.with_name(f"{name}.incomplete-{time.strftime('%Y%m%d-%H%M%S')}")
+            run_dir.rename(aside)
+            print(f"{name}: no checkpoint to resume from; moved to {aside.name}, starting again", flush=True)
+        elif run_dir.exists():
             cmd = [sys.executable, "-m", "atsd3_jax.cli", "train", "--resume", str(run_dir)]
         print(f"{name}: {' '.join(cmd[2:])}", flush=True)
         start = time.perf_counter()
@@ -195,6 +183,41 @@ def main() -> int:
         if code == 0:
             (run_dir / "finished.json").write_text(json.dumps(summary[-1]) + "\n")
     return 0 if all(s["exit_code"] == 0 for s in summary) else 1
+
+
+def evaluate_and_write(out: Path, args: argparse.Namespace, by_run: bool = False) -> int:
+    """``--evaluate``: ``evaluate_all`` printed, and written to ``--json`` when given."""
+    summary = evaluate_all(out, args.episodes, args.seconds, args.only, args.skip_evaluated, by_run)
+    print(json.dumps(summary, indent=1))
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(summary, indent=1) + "\n")
+    return 0
+
+
+def add_common_arguments(parser: argparse.ArgumentParser, out: str, budget: int) -> None:
+    """The options this script shares with benchmarks/ablation.py."""
+    parser.add_argument("--out", type=Path, default=Path(out), help="parent of the run directories")
+    parser.add_argument("--budget", type=int, default=budget, help="transitions per seed")
+    parser.add_argument("--seeds", type=int, default=3)
+    parser.add_argument("--only", nargs="*", default=None, help="run names to run (default: all)")
+    parser.add_argument("--evaluate", action="store_true", help="evaluate the finished runs' gait instead")
+    parser.add_argument("--episodes", type=int, default=8, help="with --evaluate: episodes per seed")
+    parser.add_argument("--seconds", type=float, default=10.0, help="with --evaluate: seconds per episode")
+    parser.add_argument("--json", type=Path, default=None, help="with --evaluate: write the gait summary here")
+    parser.add_argument("--skip-evaluated", action="store_true", help="with --evaluate: reuse gait_metrics.json files")
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    add_common_arguments(parser, "runs/comparison", 64_000)
+    parser.add_argument("--setup", choices=("paper", "gait_adjust"), default="paper",
+                        help="paper: the default env, excitations directly; gait_adjust: a residual over the "
+                             "planar reflex walker (configs/gait_adjust_planar.yaml)")  # fmt: skip
+    args = parser.parse_args()
+    if args.evaluate:
+        return evaluate_and_write(args.out, args)
+    return train_all(args.out, planned_runs(args.budget, args.seeds, args.setup), args.only)
 
 
 if __name__ == "__main__":

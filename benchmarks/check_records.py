@@ -156,7 +156,7 @@ def _gait_adjustment(r: Records) -> tuple[str, bool]:
 
 
 # the best AT_SD3 acting in the excitations directly (paper mode)
-PAPER_MODE_LATEST = "paper_mode/at_sd3_dagger"
+PAPER_MODE_LATEST = "paper_mode/at_sd3_dagger_freeze"
 
 
 def _paper_mode(r: Records) -> tuple[str, bool]:
@@ -311,11 +311,16 @@ CHECKS = (
         "time_to_first_chunk.json",
         "issue 16: `atsd3 train` (the default run) shows its first progress line within 10 s warm, 90 s cold",
         _warm_start,
+        known="measured 2026-12-18 with the new default run (gait adjustment): cold 108.6 s; the former default "
+        "in the same session 107.4 s, 83.4 s on 2026-12-16 (time_to_first_chunk_at_sd3.json; RESULTS section 6): "
+        "the machine was about 30 % slower",
     ),
     Check(
         "time_to_first_chunk.json",
         "issue 16: load_policy and the start of `atsd3 evaluate` within 5 s warm",
         _policy_start,
+        known="measured 2026-12-18: the rollout starts after 5.9 s; the former default in the same session "
+        "5.5 s, 4.2 s on 2026-12-16 (RESULTS section 6): the machine was about 30 % slower",
     ),
 )
 

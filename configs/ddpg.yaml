@@ -5,7 +5,7 @@ agent:
   algorithm: ddpg
   actor_learning_rate: 0.01  # Table 2 (DDPG)
   critic_learning_rate: 0.01  # Table 2 (DDPG)
-train:  # the default run's train sizes (configs/at_sd3.yaml), so Fig. 8 comparisons are like-for-like
+train:  # the presets' train sizes (configs/at_sd3.yaml), so Fig. 8 comparisons are like-for-like
   num_envs: 32
   steps_per_chunk: 50
   replay_ratio: 0.03125  # updates per transition: 1 per batched step of the 32 envs

@@ -1,6 +1,6 @@
 # PPO (brax.training.agents.ppo) on the leg: the paper's Fig. 8 on-policy baseline. The env batch,
 # run length and evaluation come from `train`; PPO's own settings from `ppo` (see `atsd3 train --help`).
-# Train sizes: the default run's (configs/at_sd3.yaml) where PPO reads them: 32 envs, 500,000
+# Train sizes: the presets' (configs/at_sd3.yaml) where PPO reads them: 32 envs, 500,000
 # transitions. train.steps_per_chunk, buffer_capacity, eval_every_chunks and warmup_transitions are
 # not stated: brax PPO has no replay buffer, no warm-up and no chunks (it rolls out in iterations of
 # ppo.batch_size * ppo.num_minibatches * ppo.unroll_length transitions and evaluates

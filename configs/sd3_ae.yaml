@@ -4,7 +4,7 @@ env_name: l2m2019
 agent:
   algorithm: sd3
   autoencoder: true
-train:  # the default run's train sizes (configs/at_sd3.yaml), so Fig. 8 comparisons are like-for-like
+train:  # the presets' train sizes (configs/at_sd3.yaml), so Fig. 8 comparisons are like-for-like
   num_envs: 32
   steps_per_chunk: 50
   replay_ratio: 0.03125  # updates per transition: 1 per batched step of the 32 envs

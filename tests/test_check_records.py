@@ -47,9 +47,9 @@ def _records(root: Path, sd3_vs_torch: float = 2.5) -> Path:
         (root / run).mkdir(parents=True)
         metrics = {"both": {j: {"rmse_sd": rmse} for j in joints}}
         files[f"{run}/gait_metrics.json"] = {"basics": basics, "metrics": metrics}
-    (root / "paper_mode/at_sd3_dagger").mkdir(parents=True)
+    (root / "paper_mode/at_sd3_dagger_freeze").mkdir(parents=True)
     paper_basics = {**basics, "survival_s_mean": 1.62, "forward_speed_mps": 1.36}
-    files["paper_mode/at_sd3_dagger/gait_metrics.json"] = {"basics": paper_basics, "metrics": {}}
+    files["paper_mode/at_sd3_dagger_freeze/gait_metrics.json"] = {"basics": paper_basics, "metrics": {}}
     for run, falls, ankle in (("patients/exo_weak_plantarflexors", 1, 0.6),
                               ("patients/unassisted_weak_plantarflexors", 16, 1.5)):  # fmt: skip
         (root / run).mkdir(parents=True)

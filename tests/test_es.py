@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from atsd3_jax import reflex
-from atsd3_jax.config import load_config
+from atsd3_jax.config import OSIM_RL_INIT_POSE, load_config
 from atsd3_jax.run import RunDir, load_policy, resume_run, start_run
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -234,7 +234,7 @@ def test_per_leg_parameter_sets_start_equal_and_move_on_both_legs(tmp_path):
 def test_reflex_presets_load():
     planar = load_config(PLANAR)
     assert (planar.env.model, planar.es.controller, planar.es.init_params) == ("planar", "2d", "params_2D")
-    assert planar.env.init_pose == reflex.OSIM_RL_INIT_POSE and planar.env.difficulty == 0
+    assert planar.env.init_pose == OSIM_RL_INIT_POSE and planar.env.difficulty == 0
     three_d = load_config(ROOT / "configs" / "reflex_3d.yaml")
     assert (three_d.env.model, three_d.es.controller, three_d.env.init_qpos_noise) == ("3d", "3d", 0.02)
     assert three_d.agent.variant == "REFLEX_CMAES"

@@ -6,7 +6,7 @@ import pytest
 import yaml
 
 from atsd3_jax import load_config
-from atsd3_jax.config import DEFAULT_RUN, differences, flatten, make_config
+from atsd3_jax.config import DEFAULT_RUN, PRESET_TRAIN_SIZES, differences, flatten, make_config
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 # the paper's six algorithms (Fig. 8), one preset each
@@ -20,6 +20,24 @@ PPO_UNUSED_TRAIN_KEYS = {
     "train.warmup_transitions",
     "train.checkpoint_every_chunks",
 }
+
+
+def _benchmark_script(name: str = "algorithm_comparison"):
+    """benchmarks/<name>.py (Fig. 8's runs by default), loaded as a module."""
+    import importlib.util
+    import sys
+
+    benchmarks = str(CONFIGS.parent / "benchmarks")
+    if benchmarks not in sys.path:  # the ablation script imports algorithm_comparison, as when run
+        sys.path.append(benchmarks)
+    spec = importlib.util.spec_from_file_location(name, f"{benchmarks}/{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _comparison_script():
+    return _benchmark_script()
 
 
 def _train_differences(config, reference):
@@ -38,29 +56,57 @@ def test_presets_load(name):
     assert config.agent.param_noise == config.agent.actor_layer_norm == at_sd3
 
 
-def test_the_at_sd3_preset_is_the_default_run():
-    """`atsd3 train` and `atsd3 train --config configs/at_sd3.yaml` are the same run."""
+def test_the_default_preset_is_the_default_run():
+    """`atsd3 train` and `atsd3 train --config configs/default.yaml` are the same run."""
     from atsd3_jax.cli import resolve_config
 
-    preset = CONFIGS / "at_sd3.yaml"
+    preset = CONFIGS / "default.yaml"
     assert differences(load_config(preset), make_config(DEFAULT_RUN)) == {}
     assert differences(resolve_config(preset, {}), resolve_config(None, {})) == {}
     stated = flatten(yaml.safe_load(preset.read_text()))
     assert {key: stated.get(key) for key in DEFAULT_RUN} == DEFAULT_RUN  # every key, train sizes included
 
 
+def test_the_default_run_is_fig8s_at_sd3_on_the_walking_leg_with_one_seed():
+    """The default run is benchmarks/algorithm_comparison.py's AT_SD3 on ``--setup gait_adjust``
+    (Table 2's learner over the planar reflex walker) with the presets' train sizes and one seed."""
+    from atsd3_jax.cli import parse_overrides
+
+    argv = dict(_comparison_script().planned_runs(96_000, 3, "gait_adjust"))["at_sd3"]
+    fig8 = load_config(CONFIGS.parent / argv[1], parse_overrides(argv[2:]))
+    assert {k for k in differences(make_config(DEFAULT_RUN), fig8) if not k.startswith("train.")} == set()
+    config = make_config(DEFAULT_RUN)
+    assert (config.agent.variant, config.env.model) == ("AT_SD3+reflex", "planar")
+
+
+def test_each_ablation_row_is_the_default_run_with_its_one_change():
+    """benchmarks/ablation.py: the "all" row is Fig. 8's AT_SD3 on the walking leg (the same config),
+    and every other row differs from it in exactly its own overrides."""
+    from atsd3_jax.cli import parse_overrides, resolve_config
+
+    ablation = _benchmark_script("ablation")
+    rows = {name: resolve_config(None, parse_overrides(argv)) for name, argv in ablation.planned_runs(96_000, 3)}
+    fig8_argv = dict(_comparison_script().planned_runs(96_000, 3, "gait_adjust"))["at_sd3"]
+    assert differences(rows["all"], load_config(CONFIGS.parent / fig8_argv[1], parse_overrides(fig8_argv[2:]))) == {}
+    for name, (overrides, what) in ablation.VARIANTS.items():
+        assert set(differences(rows[name], rows["all"])) == set(overrides), name
+        assert what
+
+
 @pytest.mark.parametrize("name", ALGORITHM_PRESETS)
-def test_every_algorithm_preset_uses_the_default_runs_train_sizes(name):
+def test_every_algorithm_preset_uses_the_presets_train_sizes(name):
     config = load_config(CONFIGS / f"{name}.yaml")
-    different = _train_differences(config, make_config(DEFAULT_RUN))
+    different = _train_differences(config, make_config(PRESET_TRAIN_SIZES))
     if name == "ppo":
         different = {k: v for k, v in different.items() if k not in PPO_UNUSED_TRAIN_KEYS}
     assert different == {}
+    default = _train_differences(make_config(DEFAULT_RUN), make_config(PRESET_TRAIN_SIZES))
+    assert default == {"train.warmup_actions": ("policy", "uniform")}  # the default run's, but its warm-up
 
 
-def test_the_paper_preset_is_the_default_run_with_table2s_buffer_and_a_longer_run():
+def test_the_paper_preset_is_at_sd3_with_table2s_buffer_and_a_longer_run():
     config = load_config(CONFIGS / "at_sd3_paper.yaml")
-    assert differences(config, make_config(DEFAULT_RUN)) == {
+    assert differences(config, load_config(CONFIGS / "at_sd3.yaml")) == {
         "train.buffer_capacity": (5_000_000, 500_000),
         "train.total_env_steps": (1_000_000, 500_000),
     }
@@ -138,15 +184,9 @@ def test_configs_saved_before_the_replay_ratio_read_as_the_runs_they_were():
 def test_the_fig8_runs_share_one_set_up_and_budget(setup):
     """``benchmarks/algorithm_comparison.py``: the six algorithms' runs load, at one budget and on
     one env; with ``--setup gait_adjust`` every policy is a residual over the planar reflex walker."""
-    import importlib.util
-
     from atsd3_jax.cli import parse_overrides
 
-    path = CONFIGS.parent / "benchmarks" / "algorithm_comparison.py"
-    spec = importlib.util.spec_from_file_location("algorithm_comparison", path)
-    comparison = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(comparison)
-    runs = comparison.planned_runs(64_000, 3, setup)
+    runs = _comparison_script().planned_runs(64_000, 3, setup)
     configs = {name: load_config(argv[1], parse_overrides(argv[2:])) for name, argv in runs}
     assert {c.agent.variant.split("+")[0] for c in configs.values()} == {
         "AT_SD3",

@@ -55,8 +55,9 @@ def test_gait_adjustment_halves_the_reflex_walkers_rmse(tmp_path):
 
 def test_paper_mode_at_sd3_walks_5_s_in_excitations(tmp_path):
     """Issue 14's paper-mode target: AT_SD3 acting in the excitations directly, no reflex under it
-    (met by at_sd3_dagger: the reflex walker's prior data and DAgger's labels for the cloning term)."""
-    result, _ = _evaluate_shipped("paper_mode/at_sd3_dagger", None, tmp_path)
+    (met at one checkpoint by at_sd3_dagger and by at_sd3_dagger_freeze, the better: the reflex
+    walker's prior data, DAgger's labels for the cloning term, statistics frozen at the warm-up's end)."""
+    result, _ = _evaluate_shipped("paper_mode/at_sd3_dagger_freeze", None, tmp_path)
     assert result["run"]["variant"] == "AT_SD3"  # not "AT_SD3+reflex": no reflex controller under it
     basics = result["basics"]
     assert basics["survival_s_mean"] >= 5.0 and basics["forward_speed_mps"] >= 0.5, basics

@@ -102,7 +102,8 @@ def record(osim_ctrl_cls, model: str, params: np.ndarray, steps: int, fixed: boo
     import jax
 
     import envs
-    from atsd3_jax.reflex import OSIM_RL_INIT_POSE, PARAMS_INDEX
+    from atsd3_jax.config import OSIM_RL_INIT_POSE
+    from atsd3_jax.reflex import PARAMS_INDEX
 
     env = envs.load("l2m2019", {"difficulty": 0, "model": model, "init_pose": OSIM_RL_INIT_POSE})
     reset, step = jax.jit(env.reset), jax.jit(env.step)
