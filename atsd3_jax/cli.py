@@ -54,12 +54,13 @@ def parse_overrides(items: list[str]) -> dict[str, Any]:
 
 
 def resolve_config(config_file: Path | None, overrides: dict[str, Any]):
-    """A preset file with overrides, or, without a file, the embedded default run with them."""
-    from atsd3_jax.config import DEFAULT_RUN, load_config
+    """A preset file with overrides, or, without a file, the embedded default run with them (on
+    another env than the leg, the default run without its leg-only keys: ``config.default_run``)."""
+    from atsd3_jax.config import default_run, load_config
 
     if config_file is not None:
         return load_config(config_file, overrides)
-    return load_config(None, {**DEFAULT_RUN, **overrides})
+    return load_config(None, {**default_run(overrides.get("env_name", "l2m2019")), **overrides})
 
 
 def config_reference() -> str:

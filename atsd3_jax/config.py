@@ -358,6 +358,23 @@ DEFAULT_RUN: dict[str, Any] = {
     **PRESET_TRAIN_SIZES,
     "train.warmup_actions": "policy",  # the warm-up explores the reflex gait, not uniform corrections
 }
+# the default run's keys that belong to gait adjustment on the leg (its env config, the reflex walker
+# under the residual, and the settings tuned for the residual): dropped when the overrides choose
+# another env, so ``atsd3 train env_name=pendulum`` is AT_SD3 with Table 2's settings at the
+# presets' sizes (the default run until 2026-12-18)
+GAIT_ADJUSTMENT_KEYS = (
+    "agent.base_controller", "agent.base_params", "agent.base_mode", "agent.residual_scale",
+    "agent.residual_penalty", "agent.param_noise_sigma", "agent.actor_warmup_updates", "train.warmup_actions",
+)  # fmt: skip
+
+
+def default_run(env_name: str = "l2m2019") -> dict[str, Any]:
+    """``DEFAULT_RUN`` for ``env_name``: on another env than the leg, without the leg's env config
+    and gait adjustment's keys (``GAIT_ADJUSTMENT_KEYS``)."""
+    if env_name == "l2m2019":
+        return dict(DEFAULT_RUN)
+    return {k: v for k, v in DEFAULT_RUN.items() if not k.startswith("env.") and k not in GAIT_ADJUSTMENT_KEYS}
+
 
 # Keys ``--resume`` accepts: run length, evaluation, checkpointing and logging. Everything else
 # would change the trajectory the checkpoint belongs to.

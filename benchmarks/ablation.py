@@ -13,8 +13,10 @@ falls, speed, the joint RMSE in normative SDs) as Fig. 8's script does.
         --json benchmarks/results/ablation/gait_summary.json                 # gait of every seed
 
 The "all" row is the same config as Fig. 8's AT_SD3 on the walking leg
-(``benchmarks/algorithm_comparison.py --setup gait_adjust``; tests/test_presets.py checks it), so
-that run directory can be copied in as ``all`` instead of training it again. Defect fixes with no
+(``benchmarks/algorithm_comparison.py --setup gait_adjust``; tests/test_presets.py checks it) but
+for its checkpoints (every 10 chunks, with the buffer, so that a row cut by a session's end
+resumes on the same trajectory), so that run directory can be copied in as ``all`` instead of
+training it again. Defect fixes with no
 config switch back (the parameter-noise distance, the importance-weight density, the attention
 gradient, the update-ratio units) are not rows: their tests pin them.
 """
@@ -48,9 +50,14 @@ VARIANTS: dict[str, tuple[dict, str]] = {
 }  # fmt: skip
 
 
+# unlike Fig. 8's runs, a checkpoint with the buffer every 10 chunks, so a row cut by the end of a
+# session resumes on the same trajectory (resume keys: the runs' configs are otherwise Fig. 8's)
+CHECKPOINTS = ["train.checkpoint_every_chunks=10", "train.checkpoint_buffer=true"]
+
+
 def planned_runs(budget: int, seeds: int) -> list[tuple[str, list[str]]]:
     """(name, ``atsd3 train`` arguments) per row: the default run (no --config), Fig. 8's train sizes."""
-    base = [*common_overrides(budget), f"train.num_seeds={seeds}"]
+    base = [*common_overrides(budget), *CHECKPOINTS, f"train.num_seeds={seeds}"]
     return [(name, base + [f"{k}={v}" for k, v in overrides.items()]) for name, (overrides, _) in VARIANTS.items()]
 
 

@@ -67,6 +67,18 @@ def test_the_default_preset_is_the_default_run():
     assert {key: stated.get(key) for key in DEFAULT_RUN} == DEFAULT_RUN  # every key, train sizes included
 
 
+def test_the_default_run_on_another_env_drops_its_leg_only_keys():
+    """`atsd3 train env_name=pendulum` (no --config): AT_SD3 with Table 2's settings at the presets'
+    sizes on the pendulum, without the leg's env config and gait adjustment's settings."""
+    from atsd3_jax.cli import resolve_config
+
+    config = resolve_config(None, {"env_name": "pendulum"})
+    at_sd3 = yaml.safe_load((CONFIGS / "at_sd3.yaml").read_text())
+    assert differences(config, make_config({**flatten(at_sd3), "env_name": "pendulum"})) == {}
+    assert (config.agent.variant, config.agent.base_controller) == ("AT_SD3", "none")
+    assert differences(resolve_config(None, {"env_name": "l2m2019"}), make_config(DEFAULT_RUN)) == {}
+
+
 def test_the_default_run_is_fig8s_at_sd3_on_the_walking_leg_with_one_seed():
     """The default run is benchmarks/algorithm_comparison.py's AT_SD3 on ``--setup gait_adjust``
     (Table 2's learner over the planar reflex walker) with the presets' train sizes and one seed."""
@@ -87,7 +99,8 @@ def test_each_ablation_row_is_the_default_run_with_its_one_change():
     ablation = _benchmark_script("ablation")
     rows = {name: resolve_config(None, parse_overrides(argv)) for name, argv in ablation.planned_runs(96_000, 3)}
     fig8_argv = dict(_comparison_script().planned_runs(96_000, 3, "gait_adjust"))["at_sd3"]
-    assert differences(rows["all"], load_config(CONFIGS.parent / fig8_argv[1], parse_overrides(fig8_argv[2:]))) == {}
+    fig8 = load_config(CONFIGS.parent / fig8_argv[1], parse_overrides(fig8_argv[2:]))
+    assert set(differences(rows["all"], fig8)) == {"train.checkpoint_every_chunks", "train.checkpoint_buffer"}
     for name, (overrides, what) in ablation.VARIANTS.items():
         assert set(differences(rows[name], rows["all"])) == set(overrides), name
         assert what

@@ -76,7 +76,7 @@ def test_seeds_differ_and_vmapped_seed_equals_its_single_run(short_runs):
     # seed 0 of the 2-seed program is the 1-seed run: same keys, so the same warm-up transitions
     # (after that, vmapped float arithmetic may round differently and chaotic training diverges)
     solo, pair = short_runs["one_seed"].state.buffer.data, short_runs["a"].state.buffer.data
-    for x, y in zip(jax.device_get(solo), jax.device_get(pair), strict=True):
+    for x, y in zip(jax.tree.leaves(jax.device_get(solo)), jax.tree.leaves(jax.device_get(pair)), strict=True):
         np.testing.assert_array_equal(x[0, :800], y[0, :800])
     assert not np.array_equal(pair.obs[0, :800], pair.obs[1, :800])
 
