@@ -55,7 +55,7 @@ def parse_overrides(items: list[str]) -> dict[str, Any]:
 
 def resolve_config(config_file: Path | None, overrides: dict[str, Any]):
     """A preset file with overrides, or, without a file, the embedded default run with them (on
-    another env than the leg, the default run without its leg-only keys: ``config.default_run``)."""
+    another env than the leg, the default run without gait adjustment: ``config.default_run``)."""
     from atsd3_jax.config import default_run, load_config
 
     if config_file is not None:

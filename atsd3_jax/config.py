@@ -331,23 +331,24 @@ PRESET_TRAIN_SIZES: dict[str, Any] = {
     "train.eval_every_chunks": 25,
 }
 
-# What ``atsd3 train`` runs with no arguments, the best set-up that fits the issue's 35 minutes on
-# 2 CPU cores (benchmarks/RESULTS.md, "the default run"): gait adjustment. Table 2's AT_SD3
-# (attention, autoencoder, parameter noise) acts as a residual in [-0.1, 0.1] over osim-rl's
-# reflex walker (params_2D_pace) on the planar leg, and learns from R_b + R_g which corrections
-# move the joint angles towards the normative curves; the set-up of Fig. 8 on the walking leg
-# (benchmarks/algorithm_comparison.py --setup gait_adjust) with one seed. configs/default.yaml
-# states the same run (tests/test_presets.py checks they agree).
-DEFAULT_RUN: dict[str, Any] = {
+# AT_SD3 with Table 2's settings at the presets' sizes (configs/at_sd3.yaml; the default run until
+# 2026-12-18): without --config, the overrides apply to this on any env other than the leg
+AT_SD3_RUN: dict[str, Any] = {
+    "agent.attention": True,
+    "agent.autoencoder": True,
+    "agent.actor_layer_norm": True,
+    "agent.param_noise": True,
+    **PRESET_TRAIN_SIZES,
+}
+
+# Gait adjustment on the leg: the planar leg's env, osim-rl's reflex walker under the residual, and
+# the settings tuned for the residual (the set-up of configs/gait_adjust_planar.yaml at 1/32)
+GAIT_ADJUSTMENT: dict[str, Any] = {
     "env.model": "planar",
     "env.difficulty": 0,  # a constant 1.4 m/s target
     "env.init_pose": list(OSIM_RL_INIT_POSE),
     "env.init_qpos_noise": 0.02,
     "env.gait_reward": True,
-    "agent.attention": True,
-    "agent.autoencoder": True,
-    "agent.actor_layer_norm": True,
-    "agent.param_noise": True,
     "agent.param_noise_sigma": 0.02,  # Table 2's 1.55 saturates every correction and topples the walker
     "agent.base_controller": "reflex",
     "agent.base_params": "params_2D_pace",
@@ -355,25 +356,23 @@ DEFAULT_RUN: dict[str, Any] = {
     "agent.residual_scale": 0.1,
     "agent.residual_penalty": 0.4,  # the pull towards the reflex gait (TD3+BC's form)
     "agent.actor_warmup_updates": 1250,  # the critics learn the reflex gait's values first (40,000 transitions)
-    **PRESET_TRAIN_SIZES,
     "train.warmup_actions": "policy",  # the warm-up explores the reflex gait, not uniform corrections
 }
-# the default run's keys that belong to gait adjustment on the leg (its env config, the reflex walker
-# under the residual, and the settings tuned for the residual): dropped when the overrides choose
-# another env, so ``atsd3 train env_name=pendulum`` is AT_SD3 with Table 2's settings at the
-# presets' sizes (the default run until 2026-12-18)
-GAIT_ADJUSTMENT_KEYS = (
-    "agent.base_controller", "agent.base_params", "agent.base_mode", "agent.residual_scale",
-    "agent.residual_penalty", "agent.param_noise_sigma", "agent.actor_warmup_updates", "train.warmup_actions",
-)  # fmt: skip
+
+# What ``atsd3 train`` runs with no arguments, the best set-up that fits the issue's 35 minutes on
+# 2 CPU cores (benchmarks/RESULTS.md, "the default run"): gait adjustment. Table 2's AT_SD3
+# (attention, autoencoder, parameter noise) acts as a residual in [-0.1, 0.1] over osim-rl's
+# reflex walker (params_2D_pace) on the planar leg, and learns from R_b + R_g which corrections
+# move the joint angles towards the normative curves; the set-up of Fig. 8 on the walking leg
+# (benchmarks/algorithm_comparison.py --setup gait_adjust) with one seed. configs/default.yaml
+# states the same run (tests/test_presets.py checks they agree).
+DEFAULT_RUN: dict[str, Any] = {**AT_SD3_RUN, **GAIT_ADJUSTMENT}
 
 
 def default_run(env_name: str = "l2m2019") -> dict[str, Any]:
-    """``DEFAULT_RUN`` for ``env_name``: on another env than the leg, without the leg's env config
-    and gait adjustment's keys (``GAIT_ADJUSTMENT_KEYS``)."""
-    if env_name == "l2m2019":
-        return dict(DEFAULT_RUN)
-    return {k: v for k, v in DEFAULT_RUN.items() if not k.startswith("env.") and k not in GAIT_ADJUSTMENT_KEYS}
+    """What the overrides apply to without --config: ``DEFAULT_RUN`` on the leg, ``AT_SD3_RUN``
+    (the default run without gait adjustment) on any other env."""
+    return dict(DEFAULT_RUN if env_name == "l2m2019" else AT_SD3_RUN)
 
 
 # Keys ``--resume`` accepts: run length, evaluation, checkpointing and logging. Everything else

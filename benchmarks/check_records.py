@@ -276,9 +276,6 @@ CHECKS = (
         "issue 14: AT_SD3 acting in the excitations (paper mode) within 3 h: mean survival >= 5 s over 16 "
         "episodes, >= 0.5 m/s forward",
         _paper_mode,
-        known="measured with the reflex walker's data and cloning (two AT_SD3 runs, 92 min of the 3 h): at best "
-        "1.62 s, with the actor off the attention's states; an SD3 clone walks 7.61 s, and its own transitions "
-        "undo it once it acts (benchmarks/RESULTS.md section 9, benchmarks/obs_stats_swap.py)",
     ),
     Check(
         "patients/*",
