@@ -212,10 +212,21 @@ def _eval_args(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seconds", type=float, default=10.0, help="length of each rollout in s (default 10)")
 
 
+def _checkpoint_arg(text: str) -> int | str:
+    if text == "best":
+        return text
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a checkpoint number or 'best'") from None
+
+
 def _policy_args(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("run_dir", type=Path, metavar="RUN_DIR", help="a run directory of `atsd3 train`")
     parser.add_argument("--seed", type=int, default=0, help="which seed of a multi-seed run (default 0)")
-    parser.add_argument("--checkpoint", type=int, default=None, help="checkpoint number (default: the last)")
+    parser.add_argument("--checkpoint", type=_checkpoint_arg, default=None, metavar="N|best",
+                        help="checkpoint number, or best (the best in-training evaluation, train.keep_best); "
+                             "default: the last")  # fmt: skip
 
 
 def _command(sub, name: str, help_line: str, description: str) -> argparse.ArgumentParser:

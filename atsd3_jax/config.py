@@ -277,6 +277,9 @@ class TrainConfig:
     checkpoint_every_chunks: int = 50  # orbax checkpoint every this many chunks (and at the end); 0: end only
     keep_checkpoints: int = 2  # the last this many checkpoints are kept
     checkpoint_buffer: bool = True  # include the replay buffer (exact resume; its size is printed at start)
+    # also keep, per seed, the policy of the highest in-training evaluation return so far in
+    # <run>/best (``atsd3 evaluate RUN --checkpoint best``; off-policy learners)
+    keep_best: bool = False
     tensorboard: bool = False  # also write TensorBoard event files (tensorboardX) to <run>/tensorboard
 
     @property
@@ -366,7 +369,9 @@ GAIT_ADJUSTMENT: dict[str, Any] = {
 # move the joint angles towards the normative curves; the set-up of Fig. 8 on the walking leg
 # (benchmarks/algorithm_comparison.py --setup gait_adjust) with one seed. configs/default.yaml
 # states the same run (tests/test_presets.py checks they agree).
-DEFAULT_RUN: dict[str, Any] = {**AT_SD3_RUN, **GAIT_ADJUSTMENT}
+# It keeps the best in-training evaluation's policy too (``atsd3 evaluate RUN --checkpoint best``):
+# the residual can fall late in a run (RESULTS.md, "the default run").
+DEFAULT_RUN: dict[str, Any] = {**AT_SD3_RUN, **GAIT_ADJUSTMENT, "train.keep_best": True}
 
 
 def default_run(env_name: str = "l2m2019") -> dict[str, Any]:
@@ -380,7 +385,7 @@ def default_run(env_name: str = "l2m2019") -> dict[str, Any]:
 RESUME_KEYS = (
     "train.total_env_steps", "train.eval_every_chunks", "train.eval_envs", "train.eval_max_steps",
     "train.watchdog_s", "train.time_budget_s", "train.checkpoint_every_chunks", "train.keep_checkpoints",
-    "train.checkpoint_buffer", "train.tensorboard", "ppo.num_evals", "es.generations",
+    "train.checkpoint_buffer", "train.keep_best", "train.tensorboard", "ppo.num_evals", "es.generations",
 )  # fmt: skip
 
 
@@ -492,6 +497,9 @@ def validate(config: Config) -> None:
         ("agent.exo_human_residual", not a.exo_human_residual or (a.base_controller == "reflex"
          and exo_enabled(config.env)), "false unless agent.base_controller is reflex and env.exo has actuators"),
         ("train.warmup_noise", t.warmup_noise >= 0, ">= 0"),
+        ("train.keep_best", not t.keep_best or (a.algorithm in OFF_POLICY and t.eval_envs >= 1),
+         f"false unless agent.algorithm is one of {', '.join(OFF_POLICY)} and train.eval_envs >= 1 "
+         "(the best policy is chosen by the in-training evaluation)"),
         ("train.learning_starts", t.learning_starts >= -1, ">= 0, or -1 (the end of the warm-up)"),
         ("agent.bc_warmup_updates", a.bc_warmup_updates >= 0, ">= 0"),
         ("agent.bc_weight", a.bc_weight >= 0, ">= 0"),

@@ -108,7 +108,7 @@ def analyse_record(record: dict[str, np.ndarray], dt: float, speed_group: str,
 
 
 def evaluate_run(run_dir: str | Path, episodes: int = 8, seconds: float = 10.0, seed: int = 0,
-                 checkpoint: int | None = None, speed_group: str | None = None,
+                 checkpoint: int | str | None = None, speed_group: str | None = None,
                  log=print) -> dict[str, Any]:  # fmt: skip
     """Evaluate a run's policy; writes ``eval/gait_metrics.json`` and ``eval/rollout.npz``; returns the JSON."""
     run = RunDir.open(run_dir)

@@ -257,6 +257,8 @@ def gait_basics(record: dict[str, np.ndarray], seg: Segmentation, dt: float) -> 
             step_lengths[i % 2].append(np.linalg.norm(heels[s, b, 0] - heels[s, b, 1]))
     step_right, step_left = _mean(step_lengths[0]), _mean(step_lengths[1])
     pelvis = np.asarray(record["pelvis_xy"], np.float64)
+    last = np.maximum(survived - 1, 0)  # each episode's last alive sample
+    travel = np.array([np.linalg.norm(pelvis[t, b] - pelvis[0, b]) for b, t in enumerate(last)])
     strides = [np.linalg.norm(pelvis[c.end, c.episode] - pelvis[c.start, c.episode]) for c in seg.cycles]
     durations = [c.duration_s for c in seg.cycles]
     stride_time = _mean(durations)
@@ -267,6 +269,7 @@ def gait_basics(record: dict[str, np.ndarray], seg: Segmentation, dt: float) -> 
         "survival_s_mean": float(survived.mean() * dt),
         "survival_s_min": float(survived.min() * dt),
         "falls": int((survived < steps).sum()),
+        "distance_m_mean": float(travel.mean()),  # the pelvis's travel up to the fall or the end
         "walking_speed_mps": float((speed * alive).sum() / n),
         "target_speed_mps": float((target_speed * alive).sum() / n),
         "speed_ratio": float((speed * alive).sum() / max((target_speed * alive).sum(), 1e-9)),
@@ -285,20 +288,17 @@ def gait_basics(record: dict[str, np.ndarray], seg: Segmentation, dt: float) -> 
         "step_length_left_m": step_left,
         "step_length_symmetry_index": symmetry_index(step_right, step_left),
         "stance_fraction": _mean(c.stance_fraction for c in seg.cycles),
-        **_effort_basics(record, alive, pelvis, dt),
+        **_effort_basics(record, alive, float(travel.sum()), dt),
     }
 
 
-def _effort_basics(record: dict[str, np.ndarray], alive: np.ndarray, pelvis: np.ndarray, dt: float) -> dict[str, Any]:
+def _effort_basics(record: dict[str, np.ndarray], alive: np.ndarray, distance: float, dt: float) -> dict[str, Any]:
     """The metabolic proxy (mean per alive step, and summed per metre walked) and the exoskeleton's
     mean |torque| and mean positive power (W) per actuated joint, where the recording has them."""
     out: dict[str, Any] = {}
     n = max(int(alive.sum()), 1)
     if "metabolic" in record:
         metabolic = np.asarray(record["metabolic"], np.float64)
-        # distance: the pelvis's travel up to the last alive sample of each episode
-        last = np.maximum(alive.sum(axis=0) - 1, 0)
-        distance = float(sum(np.linalg.norm(pelvis[t, b] - pelvis[0, b]) for b, t in enumerate(last)))
         out["metabolic_proxy"] = float((metabolic * alive).sum() / n)
         out["metabolic_proxy_per_m"] = float((metabolic * alive).sum() * dt / distance) if distance > 0 else None
     if "exo_torque" in record:

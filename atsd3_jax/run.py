@@ -8,6 +8,11 @@ A run directory holds ``config.yaml`` and ``config.json`` (the resolved config),
 last checkpoint with the saved config (only ``config.RESUME_KEYS`` may change), and
 ``load_policy(run_dir)`` gives the trained deterministic policy. SIGINT and SIGTERM finish the
 chunk in flight, save a checkpoint and end the run (a second SIGINT aborts at once).
+
+With ``train.keep_best`` an off-policy run also keeps ``best/``: one checkpoint (without the
+replay buffer) holding, per seed, the state at the in-training evaluation with the highest return
+so far; ``load_policy(run_dir, checkpoint="best")`` loads it. Its meta gives each seed's return and
+chunk. After a resume the best may come from a stretch of training that was redone.
 """
 
 from __future__ import annotations
@@ -15,6 +20,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -42,6 +48,7 @@ __all__ = [
 ]
 
 POLICY_POOL = 1024  # transitions per seed kept with each checkpoint for acting with attention
+BEST = "best"  # load_policy's checkpoint name, and the run's directory, of the best policies (train.keep_best)
 
 
 # ----- the off-policy (SD3-family) runs ----------------------------------------------------------
@@ -87,11 +94,69 @@ def _abstract_items(trainer, with_buffer: bool) -> dict[str, Any]:
     return targets
 
 
+def _checkpoint_meta(config: Config, position, wall_s: float, **extra) -> dict[str, Any]:
+    return {
+        "format": CHECKPOINT_FORMAT,
+        "algorithm": config.agent.algorithm,
+        "position": {**dataclasses.asdict(position), "wall_s": wall_s},
+        "config": config_lib.to_dict(config),
+        **extra,
+    }
+
+
+class BestPolicies:
+    """``train.keep_best``: per seed, the state at the highest in-training evaluation return so far,
+    saved as the one checkpoint of ``<run>/best`` (seeds that did not improve keep their earlier
+    state). Continues from what ``best/`` holds on a resume."""
+
+    def __init__(self, run: RunDir, config: Config):
+        self.config = config
+        self.checkpoints = Checkpoints(run.path / BEST, keep=1)
+        self.held: dict[str, Any] | None = None  # the saved items, once in memory
+        step = self.checkpoints.latest()
+        seeds = config.train.num_seeds
+        meta = self.checkpoints.meta(step) if step is not None else {}
+        if step is not None:
+            check_same_config(self.checkpoints, step, meta, config)
+        self.returns = np.asarray(meta.get("best_return_per_seed", [-np.inf] * seeds), np.float64)
+        self.chunks: list[int | None] = list(meta.get("best_chunk_per_seed", [None] * seeds))
+
+    def update(self, trainer, state, record: dict[str, Any], position, log: Callable[[str], None]) -> None:
+        """Save the seeds whose evaluation return in ``record`` beats their best so far."""
+        returns = np.asarray(record["eval/episode_return_per_seed"], np.float64)
+        improved = returns > self.returns
+        if not improved.any():
+            return
+        items = jax.device_get({k: v for k, v in _state_items(trainer, state, False).items() if v is not None})
+        if not improved.all():
+            held = self.held
+            if held is None:  # resumed: the earlier best seeds are on disk
+                held = jax.device_get(restore_policy_items(self.config, self.checkpoints, self.checkpoints.latest(),
+                                                           trainer))  # fmt: skip
+
+            def merge(new, old):
+                return np.where(improved.reshape((-1,) + (1,) * (np.ndim(new) - 1)), new, old)
+
+            items = jax.tree.map(merge, items, held)
+        self.returns = np.where(improved, returns, self.returns)
+        self.chunks = [position.chunk if up else c for up, c in zip(improved, self.chunks, strict=True)]
+        best = {"best_return_per_seed": self.returns.tolist(), "best_chunk_per_seed": self.chunks}
+        meta = _checkpoint_meta(self.config, position, record["wall_s"], **best)
+        self.checkpoints.save(position.chunk, items, meta)
+        self.held = items
+        seeds = ", ".join(f"{s} ({returns[s]:.2f})" for s in np.flatnonzero(improved))
+        log(f"best evaluation return so far at chunk {position.chunk} for seed(s) {seeds}: saved to {BEST}/")
+
+    def close(self) -> None:
+        self.checkpoints.close()
+
+
 def _train_off_policy(config: Config, run: RunDir, resume_step: int | None, stop: StopRequest):
     from atsd3_jax.train import Position, train
 
     train_cfg = config.train
     checkpoints = Checkpoints(run.checkpoint_dir, train_cfg.keep_checkpoints)
+    best = BestPolicies(run, config) if train_cfg.keep_best else None
 
     def start(trainer):
         if resume_step is None:
@@ -114,14 +179,11 @@ def _train_off_policy(config: Config, run: RunDir, resume_step: int | None, stop
 
     def after_chunk(trainer, state, record, position, last):
         run.append_metrics(record, train_cfg.tensorboard)
+        if best is not None and "eval/episode_return_per_seed" in record:
+            best.update(trainer, state, record, position, run.log)
         due = last or stop.signal_name is not None or (every and position.chunk % every == 0)
         if due:
-            meta = {
-                "format": CHECKPOINT_FORMAT,
-                "algorithm": config.agent.algorithm,
-                "position": {**dataclasses.asdict(position), "wall_s": record["wall_s"]},
-                "config": config_lib.to_dict(config),
-            }
+            meta = _checkpoint_meta(config, position, record["wall_s"])
             t0 = time.perf_counter()
             path = checkpoints.save(position.chunk, _state_items(trainer, state, train_cfg.checkpoint_buffer), meta)
             run.log(f"checkpoint {path.name} saved in {time.perf_counter() - t0:.1f} s")
@@ -135,6 +197,8 @@ def _train_off_policy(config: Config, run: RunDir, resume_step: int | None, stop
         )
     finally:
         checkpoints.close()
+        if best is not None:
+            best.close()
 
 
 # ----- entry points ------------------------------------------------------------------------------
@@ -203,11 +267,20 @@ def resume_run(run_dir: str | Path, overrides: dict[str, Any] | None = None):
     return _execute(config, run, step)
 
 
-def load_policy(run_dir: str | Path, seed: int = 0, checkpoint: int | None = None) -> Policy:
-    """The deterministic policy of seed ``seed`` at the last (or the given) checkpoint of a run."""
+def load_policy(run_dir: str | Path, seed: int = 0, checkpoint: int | str | None = None) -> Policy:
+    """The deterministic policy of seed ``seed`` at the last (or the given) checkpoint of a run;
+    ``checkpoint="best"``: the seed's best in-training evaluation (``train.keep_best``)."""
     run = RunDir.open(run_dir)
     config = run.read_config()
-    checkpoints = Checkpoints(run.checkpoint_dir, create=False)
+    if checkpoint == BEST:
+        if not (run.path / BEST).is_dir():
+            raise CheckpointError(f"run {str(run.path)!r} kept no best policy (train it with train.keep_best=true)")
+        checkpoints = Checkpoints(run.path / BEST, create=False)
+        checkpoint = checkpoints.latest()
+    elif checkpoint is None or isinstance(checkpoint, int):
+        checkpoints = Checkpoints(run.checkpoint_dir, create=False)
+    else:
+        raise ValueError(f"checkpoint {checkpoint!r}: a checkpoint number, {BEST!r} or None (the last)")
     try:
         step = checkpoints.latest() if checkpoint is None else checkpoint
         if step is None or step not in checkpoints.steps():

@@ -10,7 +10,8 @@ falls, speed, the joint RMSE in normative SDs) as Fig. 8's script does.
 
     python benchmarks/ablation.py --out runs/ablation                       # train (skips finished runs)
     python benchmarks/ablation.py --out runs/ablation --evaluate \
-        --json benchmarks/results/ablation/gait_summary.json                 # gait of every seed
+        --json benchmarks/results/ablation/gait_summary.json                 # gait of every seed, and the table
+    python benchmarks/ablation.py --table benchmarks/results/ablation/gait_summary.json  # the table again
 
 The "all" row is the same config as Fig. 8's AT_SD3 on the walking leg
 (``benchmarks/algorithm_comparison.py --setup gait_adjust``; tests/test_presets.py checks it) but
@@ -24,7 +25,9 @@ gradient, the update-ratio units) are not rows: their tests pin them.
 from __future__ import annotations
 
 import argparse
+import json
 import sys
+from pathlib import Path
 
 from algorithm_comparison import REPLAY_RATIO, add_common_arguments, common_overrides, evaluate_and_write, train_all
 
@@ -61,12 +64,47 @@ def planned_runs(budget: int, seeds: int) -> list[tuple[str, list[str]]]:
     return [(name, base + [f"{k}={v}" for k, v in overrides.items()]) for name, (overrides, _) in VARIANTS.items()]
 
 
+JOINTS = ("hip_adduction", "hip_flexion", "knee_flexion", "ankle_dorsiflexion")
+
+
+def markdown_table(summary: dict[str, dict]) -> str:
+    """The ablation table for RESULTS.md from ``--evaluate``'s summary, rows in ``VARIANTS`` order:
+    survival, falls, distance, speed, evaluation return and the joint RMSE in normative SDs (mean
+    over the seeds that completed gait cycles)."""
+    lines = ["| row | what it changes | survival (s): mean, per seed | falls | distance (m) | speed (m/s) "
+             "| return | RMSE (SD): hip ad, hip flex, knee, ankle |",
+             "|---|---|---|---:|---:|---:|---:|---|"]  # fmt: skip
+    for name, (_, what) in VARIANTS.items():
+        row = summary.get(name)
+        if row is None:
+            lines.append(f"| {name} | {what} | not run | | | | | |")
+            continue
+        per_seed = ", ".join(f"{v:.2f}" for v in row["survival_s_per_seed"])
+        distance = sum(row["distance_m_per_seed"]) / len(row["distance_m_per_seed"])
+        ret = sum(row["eval_return_per_seed"]) / len(row["eval_return_per_seed"])
+        metrics = row["metrics_both_legs_per_seed_with_cycles"]
+        means = [sum(m[j]["rmse_sd"] for m in metrics) / len(metrics) for j in JOINTS] if metrics else []
+        rmse = " / ".join(f"{v:.2f}" for v in means) or "-"
+        lines.append(f"| {name} | {what} | {row['survival_s_mean']:.2f} ({per_seed}) "
+                     f"| {row['falls']} / {row['seeds'] * row['episodes_per_seed']} | {distance:.1f} "
+                     f"| {row['walking_speed_mps']:.2f} | {ret:.1f} | {rmse} |")  # fmt: skip
+    return "\n".join(lines)
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     add_common_arguments(parser, "runs/ablation", 96_000)
+    parser.add_argument("--table", type=Path, default=None,
+                        help="print the table of this gait summary (--evaluate's --json) and exit")  # fmt: skip
     args = parser.parse_args()
+    if args.table:
+        print(markdown_table(json.loads(args.table.read_text())))
+        return 0
     if args.evaluate:
-        return evaluate_and_write(args.out, args, by_run=True)
+        code = evaluate_and_write(args.out, args, by_run=True)
+        if args.json:
+            print(markdown_table(json.loads(args.json.read_text())))
+        return code
     return train_all(args.out, planned_runs(args.budget, args.seeds), args.only)
 
 

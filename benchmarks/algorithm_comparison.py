@@ -148,6 +148,7 @@ def evaluate_all(
             "survival_s_per_seed": [round(b["survival_s_mean"], 3) for b in basics],
             "falls": sum(b["falls"] for b in basics),
             "walking_speed_mps": float(sum(b["walking_speed_mps"] for b in basics) / len(basics)),
+            "distance_m_per_seed": [round(b["distance_m_mean"], 3) for b in basics],
             "gait_cycles_per_seed": [r["cycles"]["both"] for r in results],
             "eval_return_per_seed": [round(sum(r["episode_return"]) / episodes, 3) for r in results],
             "metrics_both_legs_per_seed_with_cycles": [r["metrics"]["both"] for r in with_cycles],

@@ -40,3 +40,4 @@ train:
   total_env_steps: 500000
   buffer_capacity: 500000
   eval_every_chunks: 25
+  keep_best: true             # also keep the best in-training evaluation's policy (--checkpoint best)

@@ -128,6 +128,11 @@ def test_a_gait_that_follows_the_normative_curves_scores_zero_and_its_basics_are
     assert b["stride_length_m"] == pytest.approx(1.2 * 1.1) and b["step_length_m"] == pytest.approx(0.6)
     assert b["walking_speed_mps"] == pytest.approx(1.2) and b["speed_ratio"] == pytest.approx(1.2 / 1.4)
     assert b["falls"] == 0 and b["survival_s_mean"] == pytest.approx(8.0)
+    assert b["distance_m_mean"] == pytest.approx(1.2 * (8.0 - DT))  # to the last sample
+    fallen = {**record, "alive": record["alive"].copy()}
+    fallen["alive"][round(2.0 / DT) :, 0] = False  # the first episode falls after 2 s
+    travelled = gait.analyse(fallen, DT, norm, "free").basics
+    assert travelled["falls"] == 1 and travelled["distance_m_mean"] == pytest.approx(1.2 * (16.0 - 3 * DT + 2.0) / 3)
     assert analysis.activation["right"].shape == (51, 11)
     data = json.loads(json.dumps(analysis.to_json()))  # JSON-clean
     table = gait.format_table(data)

@@ -101,10 +101,28 @@ def test_each_ablation_row_is_the_default_run_with_its_one_change():
     rows = {name: resolve_config(None, parse_overrides(argv)) for name, argv in ablation.planned_runs(96_000, 3)}
     fig8_argv = dict(_comparison_script().planned_runs(96_000, 3, "gait_adjust"))["at_sd3"]
     fig8 = load_config(CONFIGS.parent / fig8_argv[1], parse_overrides(fig8_argv[2:]))
-    assert set(differences(rows["all"], fig8)) == {"train.checkpoint_every_chunks", "train.checkpoint_buffer"}
+    assert set(differences(rows["all"], fig8)) == {  # none of which changes the trajectory
+        "train.checkpoint_every_chunks",
+        "train.checkpoint_buffer",
+        "train.keep_best",
+    }
     for name, (overrides, what) in ablation.VARIANTS.items():
         assert set(differences(rows[name], rows["all"])) == set(overrides), name
         assert what
+
+
+def test_the_ablation_table_has_a_row_per_variant_with_the_seeds_means():
+    ablation = _benchmark_script("ablation")
+    joints = {j: {"rmse_sd": 1.0 + i} for i, j in enumerate(ablation.JOINTS)}
+    metrics = [joints, {j: {"rmse_sd": m["rmse_sd"] + 0.5} for j, m in joints.items()}]
+    row = {"seeds": 2, "episodes_per_seed": 8, "survival_s_mean": 7.5, "survival_s_per_seed": [5.0, 10.0],
+           "falls": 3, "walking_speed_mps": 1.4, "distance_m_per_seed": [7.0, 14.0],
+           "eval_return_per_seed": [100.0, 200.0], "metrics_both_legs_per_seed_with_cycles": metrics}  # fmt: skip
+    lines = ablation.markdown_table({"all": row}).splitlines()
+    assert len(lines) == 2 + len(ablation.VARIANTS)
+    assert lines[2] == ("| all | the default run | 7.50 (5.00, 10.00) | 3 / 16 | 10.5 | 1.40 | 150.0 "
+                        "| 1.25 / 2.25 / 3.25 / 4.25 |")  # fmt: skip
+    assert lines[3].startswith("| no_obs_norm |") and "not run" in lines[3]
 
 
 @pytest.mark.parametrize("name", ALGORITHM_PRESETS)
@@ -115,7 +133,8 @@ def test_every_algorithm_preset_uses_the_presets_train_sizes(name):
         different = {k: v for k, v in different.items() if k not in PPO_UNUSED_TRAIN_KEYS}
     assert different == {}
     default = _train_differences(make_config(DEFAULT_RUN), make_config(PRESET_TRAIN_SIZES))
-    assert default == {"train.warmup_actions": ("policy", "uniform")}  # the default run's, but its warm-up
+    # the default run's, but its warm-up and its best policy kept
+    assert default == {"train.warmup_actions": ("policy", "uniform"), "train.keep_best": (True, False)}
 
 
 def test_the_paper_preset_is_at_sd3_with_table2s_buffer_and_a_longer_run():

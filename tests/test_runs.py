@@ -116,6 +116,55 @@ def test_load_policy_acts_as_the_training_time_policy(full_run):
         runs.load_policy(path, seed=3)
 
 
+def _policy_params(path, seed, checkpoint):
+    return jax.tree.leaves(runs.load_policy(path, seed=seed, checkpoint=checkpoint).params)
+
+
+def test_keep_best_keeps_each_seeds_best_evaluation_across_a_resume(full_run, tmp_path, capsys):
+    """train.keep_best: best/ holds, per seed, the state of its highest in-training evaluation
+    return (the same parameters as that chunk's checkpoint); a resume continues from it, and a seed
+    that does not improve keeps its earlier best."""
+    from atsd3_jax.train import Position
+
+    path = tmp_path / "run"
+    best_run = {**RUN, "train.num_seeds": 2, "train.keep_best": True, "train.eval_every_chunks": 1,
+                "train.checkpoint_every_chunks": 1, "train.keep_checkpoints": 10}  # fmt: skip
+    runs.start_run(make_config({**best_run, "train.total_env_steps": 300}), path)
+    result, code = runs.resume_run(path, {"train.total_env_steps": 500})
+    assert code == 0
+    records = [json.loads(line) for line in (path / "metrics.jsonl").read_text().splitlines()]
+    returns = np.array([r["eval/episode_return_per_seed"] for r in records])  # [chunks, seeds]
+    best = Checkpoints(path / "best", create=False)
+    meta = best.meta(best.latest())
+    np.testing.assert_allclose(meta["best_return_per_seed"], returns.max(axis=0), rtol=1e-6)
+    chunks = meta["best_chunk_per_seed"]
+    assert chunks == [int(np.argmax(returns[:, s])) + 1 for s in range(2)] and best.latest() == max(chunks)
+    assert best.steps() == [best.latest()]
+    for seed in range(2):
+        _assert_same(_policy_params(path, seed, "best"), _policy_params(path, seed, chunks[seed]))
+    assert "best evaluation return so far at chunk" in (path / "console.log").read_text()
+
+    # seed 0 improves, seed 1 does not: seed 1's best comes back from disk unchanged
+    config = make_config({**best_run, "train.total_env_steps": 500})
+    keeper = runs.BestPolicies(runs.RunDir.open(path), config)
+    record = {"eval/episode_return_per_seed": [np.inf, -np.inf], "wall_s": 0.0}
+    keeper.update(result.trainer, result.state, record, Position(chunk=99), lambda _: None)
+    keeper.close()
+    assert best.latest() == 99 and best.meta(99)["best_chunk_per_seed"] == [99, chunks[1]]
+    final = jax.tree.leaves(jax.tree.map(lambda x: np.asarray(x)[0], jax.device_get(result.state.learner)))
+    _assert_same(_policy_params(path, 0, "best"), final)
+    _assert_same(_policy_params(path, 1, "best"), _policy_params(path, 1, chunks[1]))
+    best.close()
+    with pytest.raises(CheckpointError, match="kept no best policy"):
+        runs.load_policy(full_run[0], checkpoint="best")
+    with pytest.raises(ValueError, match="'last'"):
+        runs.load_policy(full_run[0], checkpoint="last")
+    with pytest.raises(SystemExit) as exited:  # argparse's own error
+        cli.main(["evaluate", str(path), "--checkpoint", "latest"])
+    assert exited.value.code == 2
+    assert "'latest' is not a checkpoint number or 'best'" in capsys.readouterr().err
+
+
 @pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")  # orbax's event loop, on failure
 def test_corrupt_and_mismatched_checkpoints_give_clear_errors(full_run, tmp_path):
     path = tmp_path / "run"
@@ -158,6 +207,7 @@ def _cli(*argv, expect=0):
         (["--config", "configs/nope.yaml"], ["configs/nope.yaml", "not found"]),
         (["batch_size"], ["key=value", "batch_size"]),
         (["ppo.batch_size=3"], ["ppo.batch_size", "multiple of train.num_envs (32)"]),
+        (["agent=ppo", "train.keep_best=true"], ["train.keep_best", "sd3, td3, ddpg"]),
     ],
 )
 def test_bad_arguments_fail_before_anything_runs(argv, words, capsys, tmp_path):
