@@ -68,6 +68,7 @@ class Learner:
         self.critic_optimizer = optax.adam(agent.critic_learning_rate)
         self.ae_optimizer = optax.adam(agent.ae_learning_rate)
         self.actor_trains_ae = agent.ae_actor_gradient or agent.ae_paper_features
+        self.penalty_scale = residual_penalty_scale(networks.actor.action_size, agent)
 
     def init(self, key: jax.Array) -> LearnerState:
         key, ae_key = jax.random.split(key)
@@ -173,7 +174,7 @@ class Learner:
         clone_target = batch.action if batch.expert_action is None else batch.expert_action
         penalty, anchor = (agent.residual_penalty, 0.0) if residual else (agent.bc_weight, clone_target)
         clone_only = state.num_updates < agent.bc_warmup_updates if agent.bc_warmup_updates > 0 else False
-        half_range = (nets.actor.high - nets.actor.low) / 2  # a residual's: residual_scale
+        half_range = (nets.actor.high - nets.actor.low) / 2 * self.penalty_scale  # a residual's: residual_scale
 
         def actor_objective(actor, actor_obs, critic_obs):
             return losses.actor_loss(
@@ -299,6 +300,20 @@ class Learner:
 def _select(actions: jax.Array, choice: jax.Array) -> jax.Array:
     """actions [members, B, A] at member choice[b] for each b: [B, A]."""
     return jnp.take_along_axis(actions, choice[None, :, None], axis=0)[0]
+
+
+def residual_penalty_scale(action_size: int, agent) -> float | jax.Array:
+    """Per action dimension, what the deviation of ``agent.residual_penalty`` divides by (besides
+    the action's half range): 1, or with ``agent.exo_human_residual`` sqrt(n_part / n) for the 22
+    excitation corrections and the exo commands, so that D is the excitations' mean squared
+    deviation plus the exo commands': each part pulled as in its own stable set-up (the gait
+    adjustment's 22 corrections, the exo-only command), not the exo commands diluted to 2 of 24."""
+    if not agent.exo_human_residual:
+        return 1.0
+    from envs.l2m2019 import N_MUSCLES  # the actions: the 22 corrections, then the exo commands
+
+    parts = jnp.array([N_MUSCLES] * N_MUSCLES + [action_size - N_MUSCLES] * (action_size - N_MUSCLES), jnp.float32)
+    return jnp.sqrt(parts / action_size)
 
 
 def make_learner(

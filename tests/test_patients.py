@@ -65,6 +65,19 @@ def test_the_exo_command_scale_bounds_the_policy():
         make_config({"agent.exo_command_scale": 0})
 
 
+def test_the_adapting_humans_pull_weighs_the_excitations_and_the_exo_commands_as_their_own_set_ups():
+    """With agent.exo_human_residual the residual penalty's D is the 22 corrections' mean squared
+    deviation plus the exo commands' (each as in its own set-up), not their mean over all 24."""
+    from atsd3_jax.learner import residual_penalty_scale
+
+    config = load_config(ROOT / "configs" / "exo_hip_healthy.yaml", {"agent.exo_human_residual": True})
+    action = np.random.default_rng(0).uniform(-1, 1, (16, N_MUSCLES + 2))
+    deviation = np.mean((action / np.asarray(residual_penalty_scale(N_MUSCLES + 2, config.agent))) ** 2)
+    parts = np.mean(action[:, :N_MUSCLES] ** 2) + np.mean(action[:, N_MUSCLES:] ** 2)
+    assert deviation == pytest.approx(parts, rel=1e-5)
+    assert residual_penalty_scale(2, load_config(ROOT / "configs" / "exo_hip_healthy.yaml").agent) == 1.0
+
+
 @pytest.mark.slow
 def test_the_adapting_human_corrects_the_reflex_excitations_beside_the_exo_commands(patient_env):
     """agent.exo_human_residual: actions in [-1, 1] are 22 excitation corrections (x residual_scale)
