@@ -101,10 +101,8 @@ def main() -> int:
         print(markdown_table(json.loads(args.table.read_text())))
         return 0
     if args.evaluate:
-        code = evaluate_and_write(args.out, args, by_run=True)
-        if args.json:
-            print(markdown_table(json.loads(args.json.read_text())))
-        return code
+        print(markdown_table(evaluate_and_write(args.out, args, by_run=True)))
+        return 0
     return train_all(args.out, planned_runs(args.budget, args.seeds), args.only)
 
 

@@ -186,14 +186,14 @@ def train_all(out: Path, planned: list[tuple[str, list[str]]], only=None) -> int
     return 0 if all(s["exit_code"] == 0 for s in summary) else 1
 
 
-def evaluate_and_write(out: Path, args: argparse.Namespace, by_run: bool = False) -> int:
-    """``--evaluate``: ``evaluate_all`` printed, and written to ``--json`` when given."""
+def evaluate_and_write(out: Path, args: argparse.Namespace, by_run: bool = False) -> dict:
+    """``--evaluate``: ``evaluate_all`` printed, and written to ``--json`` when given; returns it."""
     summary = evaluate_all(out, args.episodes, args.seconds, args.only, args.skip_evaluated, by_run)
     print(json.dumps(summary, indent=1))
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(summary, indent=1) + "\n")
-    return 0
+    return summary
 
 
 def add_common_arguments(parser: argparse.ArgumentParser, out: str, budget: int) -> None:
@@ -217,7 +217,8 @@ def main() -> int:
                              "planar reflex walker (configs/gait_adjust_planar.yaml)")  # fmt: skip
     args = parser.parse_args()
     if args.evaluate:
-        return evaluate_and_write(args.out, args)
+        evaluate_and_write(args.out, args)
+        return 0
     return train_all(args.out, planned_runs(args.budget, args.seeds, args.setup), args.only)
 
 
