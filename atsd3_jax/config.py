@@ -236,7 +236,10 @@ class ESConfig:
     # distance, but travel beyond env.constant_target_speed x time alive counts against it
     fitness: str = "return"
     alive_weight: float = 1.0  # m of fitness per second alive (fitness distance and pace)
-    effort_weight: float = 0.0  # minus this x time integral of the mean squared excitation (both fitnesses)
+    effort_weight: float = 0.0  # minus this x time integral of the mean squared excitation (every fitness)
+    # minus this x time integral of the env's metabolic proxy (volume-weighted activation squared,
+    # env.w_metabolic's; every fitness): a walker that spends less muscle effort
+    metabolic_weight: float = 0.0
     excitation_noise: float = 0.0  # std of white noise on every excitation in the rollouts (robustness); 0: none
     noise_free_episodes: int = 0  # of each candidate's episodes, the first this many run without that noise
 
@@ -548,6 +551,7 @@ def validate(config: Config) -> None:
         ("es.fitness", e.fitness in ES_FITNESS, f"one of {', '.join(ES_FITNESS)}"),
         ("es.alive_weight", math.isfinite(e.alive_weight), "finite"),
         ("es.effort_weight", e.effort_weight >= 0, ">= 0"),
+        ("es.metabolic_weight", e.metabolic_weight >= 0, ">= 0"),
         ("es.excitation_noise", 0 <= e.excitation_noise <= 1, "in [0, 1]"),
         ("es.noise_free_episodes", 0 <= e.noise_free_episodes <= e.episodes, f"in [0, es.episodes ({e.episodes})]"),
         ("es.init_params", a.algorithm != "cmaes" or shipped_params_path(e.init_params).is_file(),

@@ -11,7 +11,8 @@ Fitness (maximised; evosax minimises its negative), per episode, averaged over t
   R_b at difficulty 0: alive bonus, footstep reward, velocity and effort penalties; osim-rl's own
   CMA-ES scripts optimise -(this reward)), or
 - ``distance``: the pelvis' forward travel plus ``es.alive_weight`` per second alive;
-then minus ``es.effort_weight`` x the time integral of the mean squared excitation.
+then minus ``es.effort_weight`` x the time integral of the mean squared excitation and
+``es.metabolic_weight`` x the time integral of the env's metabolic proxy (``metrics["metabolic"]``).
 
 The run directory is the trainer's (``atsd3_jax.run``): ``metrics.jsonl`` has one line per
 generation (best, mean and best-so-far fitness, survival, distance, speed, sigma, timings),
@@ -122,6 +123,7 @@ def rollout_stats(
                 "return": acc["return"] + live * jnp.where(finite, nxt.reward, 0.0),
                 "alive_steps": acc["alive_steps"] + live,
                 "effort": acc["effort"] + live * jnp.mean(excitation**2, axis=-1) * env.dt,
+                "metabolic": acc["metabolic"] + live * nxt.metrics["metabolic"] * env.dt,
                 "distance": jnp.where(alive & finite, nxt.data.qpos[:, pelvis_x] - x0, acc["distance"]),
             }
             return t + 1, nxt, ctrl, alive & ~fell & finite, acc
@@ -131,7 +133,7 @@ def rollout_stats(
             return (t < steps) & jnp.any(alive)
 
         zero = jnp.zeros(keys.shape[0], jnp.float32)
-        acc = {"return": zero, "alive_steps": zero, "effort": zero, "distance": zero}
+        acc = {"return": zero, "alive_steps": zero, "effort": zero, "metabolic": zero, "distance": zero}
         alive = jnp.ones(keys.shape[0], bool)
         carry = (jnp.zeros((), jnp.int32), state, init_ctrl(params), alive, acc)
         t, _, _, alive, acc = jax.lax.while_loop(cond, body, carry)
@@ -160,7 +162,7 @@ def fitness_of(config: Config, stats: dict[str, jax.Array]) -> jax.Array:
             pace = config.env.constant_target_speed * stats["alive_s"]
             travel = jnp.minimum(travel, pace) - jnp.maximum(travel - pace, 0.0)
         base = travel + es.alive_weight * stats["alive_s"]
-    return base - es.effort_weight * stats["effort"]
+    return base - es.effort_weight * stats["effort"] - es.metabolic_weight * stats["metabolic"]
 
 
 class ReflexES:

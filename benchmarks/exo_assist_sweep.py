@@ -1,6 +1,8 @@
-"""How far the strength-restoring base assistance alone carries a patient: survival and speed of
-the reflex walker with the exoskeleton's torque = gain x the moment the lost strength would add
-(``env.exo.strength_assist_gain``), no learned command, for a sweep of gains.
+"""How far a base assistance alone carries a patient: survival and speed of the reflex walker with
+the exoskeleton's torque = gain x the moment the lost strength would add
+(``env.exo.strength_assist_gain``), or with ``--base moment`` gain x the muscles' own moment
+(``env.exo.moment_assist_gain``, proportional myoelectric control), no learned command, for a
+sweep of gains.
 
 An exo config (``configs/exo_*.yaml``) gives the patient, the exoskeleton and the reflex walker;
 every episode runs the deterministic closed loop (its reset noise, fixed seeds). Gain 0 is the
@@ -11,6 +13,7 @@ analysis of the same rollout). Prints a table and writes JSON.
 
     python benchmarks/exo_assist_sweep.py --json benchmarks/results/patients/assist_sweep_weak_plantarflexors.json
     python benchmarks/exo_assist_sweep.py --config configs/exo_hemiparetic_right.yaml --gains 0 0.8
+    python benchmarks/exo_assist_sweep.py --config configs/exo_hip_healthy.yaml --base moment --gains 0 0.2 0.4
 """
 
 from __future__ import annotations
@@ -31,6 +34,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--config", default=str(ROOT / "configs" / "exo_weak_plantarflexors.yaml"))
     parser.add_argument("--gains", type=float, nargs="+", default=[0.0, 0.6, 0.8, 1.0, 1.2])
+    parser.add_argument("--base", choices=("strength", "moment"), default="strength",
+                        help="which base the gains scale: strength_assist_gain or moment_assist_gain")  # fmt: skip
     parser.add_argument("--episodes", type=int, default=16)
     parser.add_argument("--seconds", type=float, default=10.0)
     parser.add_argument("--json", type=Path, default=None)
@@ -44,13 +49,14 @@ def main() -> None:
     rows = []
     shown = Path(args.config).resolve()
     shown = shown.relative_to(ROOT) if shown.is_relative_to(ROOT) else shown
-    print(f"{shown}: {args.episodes} episodes x {args.seconds:g} s per gain")
+    gain_key = f"env.exo.{args.base}_assist_gain"
+    print(f"{shown}: {args.episodes} episodes x {args.seconds:g} s per gain of {gain_key}")
     print(
         f"{'gain':>6} {'survival (s)':>13} {'min':>6} {'walk 10 s':>10} {'speed (m/s)':>12} {'metabolic':>10} "
         f"{'step SI':>8}  mean |torque| (N m)"
     )
     for gain in args.gains:
-        config = load_config(args.config, {"env.exo.strength_assist_gain": gain})
+        config = load_config(args.config, {gain_key: gain})
         env = policy_env(config)
         if not env.unwrapped.config.exo.enabled:
             raise SystemExit(f"{args.config} has no exoskeleton (env.exo)")
@@ -97,7 +103,8 @@ def main() -> None:
               f"{row['torque_abs_mean_nm']}")  # fmt: skip
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
-        out = {"config": str(shown), "seconds": args.seconds, "episodes": args.episodes, "rows": rows}
+        out = {"config": str(shown), "gain_key": gain_key, "seconds": args.seconds, "episodes": args.episodes,
+               "rows": rows}  # fmt: skip
         args.json.write_text(json.dumps(out, indent=1) + "\n")
         print(f"wrote {args.json}")
 

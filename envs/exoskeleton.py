@@ -3,8 +3,9 @@
 Each actuated joint gets a torque actuator acting on its coordinate as a generalised force (an
 equal and opposite torque on the two segments it joins). The command c in [-1, 1] asks for
 c x peak torque; the torque moves towards it by at most ``torque_rate_limit`` x ctrl_dt per
-control step and is held over the step. With ``strength_assist_gain`` g > 0 the target is
-g x ``strength_assist`` (the moment the patient's lost strength would add) plus the command.
+control step and is held over the step. The target is the command plus a base (``assist_torque``):
+``strength_assist_gain`` x the moment the patient's lost strength would add, plus
+``moment_assist_gain`` x the moment the muscles make themselves (proportional myoelectric control).
 Torques are reported with the clinical signs (positive in hip flexion, knee flexion and ankle
 dorsiflexion), their mechanical power as torque x joint rate (positive when the exoskeleton does
 work on the leg). The device's masses are added to the segments that carry them
@@ -86,12 +87,13 @@ def next_torque(exo: ExoActuators, torque: jnp.ndarray, command: jnp.ndarray, dt
     return torque + jnp.clip(target - torque, -step, step)
 
 
-def strength_assist(exo: ExoActuators, actuator_moment: jnp.ndarray, tension: jnp.ndarray,
-                    lost: np.ndarray) -> jnp.ndarray:  # fmt: skip
-    """[n] clinical torques that restore the patient's lost strength at a state: the muscles'
-    generalised forces (moment [nu, nv]^T x -tension, the MJCF's gain of -1) scaled per muscle by
-    ``lost`` = (1 - s) / s, on the exo's coordinates."""
-    qfrc = actuator_moment.T @ (-tension * lost)
+def assist_torque(exo: ExoActuators, actuator_moment: jnp.ndarray, tension: jnp.ndarray,
+                  weight: np.ndarray) -> jnp.ndarray:  # fmt: skip
+    """[n] clinical torques of a muscle-moment base at a state: the muscles' generalised forces
+    (moment [nu, nv]^T x -tension, the MJCF's gain of -1) scaled per muscle by ``weight``, on the
+    exo's coordinates. ``weight`` = (1 - s) / s restores a patient's lost strength s; a constant g
+    adds g x the muscles' own moment (proportional myoelectric control)."""
+    qfrc = actuator_moment.T @ (-tension * weight)
     return exo.sign * qfrc[exo.dof]
 
 

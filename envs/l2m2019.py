@@ -105,6 +105,8 @@ class L2M2019Env(MjxEnv):
         self.exo = exoskeleton.ExoActuators.from_config(self.config.exo, m) if self.config.exo.enabled else None
         strength = self.impairment.strength[self._action_to_muscle]
         self._lost_strength = (1.0 - strength) / strength  # actuator order
+        exo = self.config.exo
+        self._assist_weight = exo.strength_assist_gain * self._lost_strength + exo.moment_assist_gain
         self._exo_leg = np.array([SIDES.index(s) for s, _ in self.config.exo.actuators], np.int32)
         self._exo_joint = np.array([EXO_JOINTS.index(j) for _, j in self.config.exo.actuators], np.int32)
         self._field = self.config.field_params
@@ -225,12 +227,12 @@ class L2M2019Env(MjxEnv):
         return out
 
     def _exo_assist(self, leg: LegState, forces: StepInfo) -> jax.Array:
-        """[n] the strength-restoring base torques (N m) at a state (``ExoConfig.strength_assist_gain``)."""
-        gain = self.config.exo.strength_assist_gain
-        if gain == 0:
+        """[n] the base torques (N m) at a state: strength-restoring and muscle-proportional
+        (``ExoConfig.strength_assist_gain``, ``ExoConfig.moment_assist_gain``)."""
+        if not np.any(self._assist_weight):
             return jnp.zeros(self.exo.size)
         moment = leg.data._impl.actuator_moment
-        return gain * exoskeleton.strength_assist(self.exo, moment, forces.fiber.tendon_force, self._lost_strength)
+        return exoskeleton.assist_torque(self.exo, moment, forces.fiber.tendon_force, self._assist_weight)
 
     def _excitation(self, state: State, action: jax.Array) -> tuple[jax.Array, dict]:
         """The muscles' excitations (actuator order) for ``action``'s commands: delayed and with

@@ -181,6 +181,11 @@ class ExoConfig:
     # (1 - s) / s x the muscle's moment (a virtual healthy muscle; proportional myoelectric
     # control estimates the same from EMG); the command adds to it. 0: none (a healthy leg has none)
     strength_assist_gain: float = 0.0
+    # muscle-proportional base assistance (proportional myoelectric control, Sawicki & Ferris 2009,
+    # J Exp Biol 212:21-31, on the muscles' force rather than their EMG): each torque's target
+    # starts from this gain x the joint moment the muscles themselves make at the current state,
+    # so the joint's muscles act as if 1 + gain x as strong. 0: none
+    moment_assist_gain: float = 0.0
     # added masses (kg), distributed like the segment they ride on (its centre of mass and radii of
     # gyration kept). The defaults split the 13.5 kg that Bryan et al. 2020's hip-knee-ankle
     # exoskeleton emulator
@@ -254,7 +259,7 @@ def validate_exo(e: ExoConfig) -> None:
         value = getattr(e, f.name)
         if f.name.startswith(("peak_torque", "torque_rate")) and not value > 0:
             raise ValueError(f"env.exo.{f.name} must be > 0, got {value}")
-        if f.name in ("strength_assist_gain",) and not value >= 0:
+        if f.name in ("strength_assist_gain", "moment_assist_gain") and not value >= 0:
             raise ValueError(f"env.exo.{f.name} must be >= 0, got {value}")
         if f.name.startswith("mass_") and not value >= 0:
             raise ValueError(f"env.exo.{f.name} must be >= 0 kg, got {value}")

@@ -195,6 +195,17 @@ def test_pace_fitness_credits_travel_up_to_the_target_speed_only():
     np.testing.assert_allclose(distance, [24.0, 20.0, 28.0, 4.8], rtol=1e-6)
 
 
+def test_effort_and_metabolic_weights_are_subtracted_from_the_fitness():
+    from atsd3_jax.es import fitness_of
+
+    stats = {"distance": np.array([14.0, 14.0]), "alive_s": np.array([10.0, 10.0]),
+             "effort": np.array([0.5, 0.5]), "metabolic": np.array([0.8, 0.6])}  # fmt: skip
+    config = load_config(PLANAR, {"es.fitness": "distance", "es.effort_weight": 2.0, "es.metabolic_weight": 10.0})
+    np.testing.assert_allclose(np.asarray(fitness_of(config, stats)), [24.0 - 1.0 - 8.0, 24.0 - 1.0 - 6.0], rtol=1e-6)
+    with pytest.raises(ValueError, match=r"es\.metabolic_weight"):
+        load_config(PLANAR, {"es.metabolic_weight": -1.0})
+
+
 def test_cmaes_needs_the_leg():
     with pytest.raises(ValueError, match="cmaes only with env_name l2m2019"):
         load_config(None, {"env_name": "pendulum", "agent.algorithm": "cmaes"})
@@ -284,7 +295,11 @@ def test_excitation_noise_is_common_to_the_candidates_and_topples_params_2d():
     np.testing.assert_array_equal(np.asarray(stats["alive_s"][0]), np.asarray(stats["alive_s"][1]))
     assert float(stats["alive_s"].max()) < 2.0
     quiet = ReflexES(load_config(PLANAR, {"es.episode_seconds": 2.0}))
-    assert float(jax.jit(quiet.evaluate)(params[None], keys)["alive_s"].min()) == pytest.approx(2.0)
+    stats = jax.jit(quiet.evaluate)(params[None], keys)
+    assert float(stats["alive_s"].min()) == pytest.approx(2.0)
+    # the metabolic integral: the env's per-step proxy (0.05-0.1 while walking) x 2 s
+    per_step = np.asarray(stats["metabolic"] / stats["alive_s"])
+    assert np.all((per_step > 0.02) & (per_step < 0.2)), per_step
     mixed = ReflexES(load_config(PLANAR, {"es.excitation_noise": 0.05, "es.episode_seconds": 2.0, "es.episodes": 2,
                                           "es.noise_free_episodes": 1}))  # fmt: skip
     alive = np.asarray(jax.jit(mixed.evaluate)(params[None], keys)["alive_s"])[0]

@@ -15,7 +15,7 @@ from envs import impairment
 from envs.l2m2019 import N_MUSCLES, L2M2019Env
 from envs.l2m2019_config import L2M2019Config
 from envs.muscles import ThelenParams, activation_step
-from envs.patient_config import PATIENT_PRESETS, muscle_index
+from envs.patient_config import PATIENT_PRESETS, ExoConfig, muscle_index
 
 ROOT = Path(__file__).resolve().parents[1]
 PLANAR = {"model": "planar", "difficulty": 0}
@@ -43,6 +43,10 @@ def test_presets_by_name_with_dotted_keys_on_top_and_saved_in_full():
         assert loaded.env.exo.enabled and loaded.agent.base_controller == "reflex"
     hemi = load_config(ROOT / "configs" / "exo_hemiparetic_right.yaml").env
     assert hemi.patient.name == "hemiparetic_right" and hemi.exo.side == "r" and len(hemi.exo.actuators) == 3
+    coadapt = load_config(ROOT / "configs" / "exo_hip_coadapt.yaml")
+    assert coadapt.agent.algorithm == "cmaes" and coadapt.env.exo.moment_assist_gain == 0.3
+    assert coadapt.es.metabolic_weight > 0 and not load_config(ROOT / "configs" / "exo_hip_coadapt.yaml",
+                                                                {"env.exo": "none"}).env.exo.enabled  # fmt: skip
 
 
 def test_muscle_selectors():
@@ -124,6 +128,7 @@ def test_the_adapting_human_corrects_the_reflex_excitations_beside_the_exo_comma
         ({"env.exo.joints": ["elbow"]}, "env.exo.joints must be distinct ones of hip, knee, ankle"),
         ({"env.exo.side": "both_legs"}, "env.exo.side must be one of"),
         ({"env.exo.mass_foot": -1}, "env.exo.mass_foot must be >= 0 kg"),
+        ({"env.exo.moment_assist_gain": -0.5}, "env.exo.moment_assist_gain must be >= 0"),
         ({"env.exo.peak_torque_ankle": 0}, "env.exo.peak_torque_ankle must be > 0"),
         ({"env.w_metabolic": -1}, "w_metabolic must be >= 0"),
         ({"env.exo": "ankle", "train.warmup_actions": "reflex"}, "not 'reflex' with an exoskeleton"),
@@ -214,7 +219,7 @@ def test_strength_assistance_restores_the_healthy_joint_moment(healthy_env, pati
     for name, e in (("healthy", healthy_env), ("patient", env)):
         p = e.physics.params.muscle.astype(np)
         tension[name] = fiber_state(equilibrium_fiber_length(length, activation, p, np), length, activation, p, np)
-    assist = np.asarray(exoskeleton.strength_assist(env.exo, moment, tension["patient"].tendon_force,
+    assist = np.asarray(exoskeleton.assist_torque(env.exo, moment, tension["patient"].tendon_force,
                                                     env._lost_strength))  # fmt: skip
 
     def muscle_moment(t):  # clinical sign, on each exo coordinate
@@ -224,6 +229,30 @@ def test_strength_assistance_restores_the_healthy_joint_moment(healthy_env, pati
                                rtol=1e-4, atol=1e-3)  # fmt: skip
     ankle = env.exo.names.index("ankle_r")
     assert abs(assist[ankle]) > 1.0 and assist[env.exo.names.index("hip_r")] == pytest.approx(0.0, abs=1e-3)
+
+
+def test_moment_assistance_adds_its_gain_times_the_muscles_own_moment(patient_env):
+    """``moment_assist_gain`` g adds g x the muscles' own moment to the strength-restoring base, at
+    every exo joint: the env's base torque at a state is g x (the muscle moment + what restores it)."""
+    from envs import exoskeleton
+
+    base = patient_env[0]
+    gain = 0.5
+    exo = {**RIGHT_EXO, "strength_assist_gain": 1.0, "moment_assist_gain": gain}
+    env = L2M2019Env(base.config.replace(exo=ExoConfig(**exo)))
+    np.testing.assert_allclose(env._assist_weight, base._lost_strength + gain)
+
+    @jax.jit
+    def at_reset_pose():
+        leg = env.physics.init(jnp.asarray(env._qpos0), jnp.asarray(env._qvel0), activation=env.config.init_activation)
+        forces = env.physics.observe(leg)
+        return leg.data._impl.actuator_moment, forces.fiber.tendon_force, env._exo_assist(leg, forces)
+
+    moment, tension, assist = jax.device_get(at_reset_pose())
+    own = env.exo.sign * (moment.T @ -tension)[env.exo.dof]
+    restoring = np.asarray(exoskeleton.assist_torque(env.exo, moment, tension, base._lost_strength))
+    np.testing.assert_allclose(assist, restoring + gain * own, rtol=1e-4, atol=1e-3)
+    assert np.all(np.abs(gain * own) > 0.1)  # every joint's muscles pull at the reset pose
 
 
 def test_the_exoskeleton_adds_its_masses(healthy_env, patient_env):
