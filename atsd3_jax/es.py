@@ -241,6 +241,9 @@ class ReflexES:
             "distance_best": stats["distance"][best].mean(),
             "speed_best": stats["speed"][best].mean(),
             "return_best": stats["return"][best].mean(),
+            # the metabolic proxy per control step while alive (the env's metrics["metabolic"])
+            "metabolic_best": stats["metabolic"][best].sum() / jnp.maximum(stats["alive_s"][best].sum(), self.env.dt),
+            "metabolic_mean": stats["metabolic"].sum() / jnp.maximum(stats["alive_s"].sum(), self.env.dt),
             "sigma": strategy.std,
         }
         return ESState(strategy, key, state.generation + 1), metrics
@@ -362,7 +365,7 @@ def format_progress(record: dict[str, Any]) -> str:
         f"gen {record['generation']:>4} | fitness best {record['fitness_best']:8.2f} mean {record['fitness_mean']:8.2f}"
         f" (so far {record['fitness_best_so_far']:8.2f}) | survival {record['survival']:.2f}"
         f" | full {record['walked_full']:.2f} | dist best {record['distance_best']:6.2f} m"
-        f" | sigma {record['sigma']:.4f} | {record['generation_s']:.1f} s/gen"
+        f" | metabolic best {record['metabolic_best']:.4f} | sigma {record['sigma']:.4f} | {record['generation_s']:.1f} s/gen"
     )
 
 

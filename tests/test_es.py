@@ -124,6 +124,7 @@ def test_cmaes_improves_on_the_planar_leg(tiny_run):
     assert np.mean([m["fitness_mean"] for m in last]) > first["fitness_mean"] + 5.0
     assert metrics[-1]["fitness_best_so_far"] > first["fitness_best"] + 2.0
     assert all(np.isfinite(m[k]) for m in metrics for k in ("fitness_best", "sigma", "survival", "distance_best"))
+    assert all(0.0 < m[k] < 1.0 for m in metrics for k in ("metabolic_best", "metabolic_mean"))  # per control step
     assert metrics[-1]["env_steps"] == 8 * 6 * 200
     best = np.loadtxt(path / "params_best.txt")
     assert best.shape == (37,) and np.loadtxt(path / "params_mean.txt").shape == (37,)
