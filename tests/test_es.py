@@ -188,7 +188,8 @@ def test_pace_fitness_credits_travel_up_to_the_target_speed_only():
 
     config = load_config(PLANAR, {"es.fitness": "pace", "es.alive_weight": 1.0, "env.constant_target_speed": 1.4})
     alive = np.array([10.0, 10.0, 10.0, 2.0])
-    stats = {"distance": np.array([14.0, 10.0, 18.0, 2.8]), "alive_s": alive, "effort": np.zeros(4)}
+    stats = {"distance": np.array([14.0, 10.0, 18.0, 2.8]), "alive_s": alive, "effort": np.zeros(4),
+             "metabolic": np.zeros(4)}  # fmt: skip
     fitness = np.asarray(fitness_of(config, stats))
     # at the pace: 14 + 10; slower: 10 + 10; 4 m beyond the pace: 14 - 4 + 10; a fall at the pace: 2.8 + 2
     np.testing.assert_allclose(fitness, [24.0, 20.0, 20.0, 4.8], rtol=1e-6)
