@@ -365,7 +365,8 @@ def format_progress(record: dict[str, Any]) -> str:
         f"gen {record['generation']:>4} | fitness best {record['fitness_best']:8.2f} mean {record['fitness_mean']:8.2f}"
         f" (so far {record['fitness_best_so_far']:8.2f}) | survival {record['survival']:.2f}"
         f" | full {record['walked_full']:.2f} | dist best {record['distance_best']:6.2f} m"
-        f" | metabolic best {record['metabolic_best']:.4f} | sigma {record['sigma']:.4f} | {record['generation_s']:.1f} s/gen"
+        f" | metabolic best {record['metabolic_best']:.4f}"
+        f" | sigma {record['sigma']:.4f} | {record['generation_s']:.1f} s/gen"
     )
 
 

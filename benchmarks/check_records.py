@@ -192,9 +192,16 @@ EXO_HIP_LATEST = "patients/exo_hip_healthy"
 EXO_HIP_UNASSISTED = "patients/unassisted_healthy"
 
 
-def _exo_hip_healthy(r: Records) -> tuple[str, bool]:
+# the wearer adapted (CMA-ES) to proportional hip assistance, and the same search without the device
+EXO_HIP_COADAPT = "patients/exo_hip_coadapt"
+EXO_HIP_COADAPT_UNASSISTED = "patients/exo_hip_coadapt_unassisted"
+
+
+def _exo_hip_healthy(
+    r: Records, latest: str = EXO_HIP_LATEST, unassisted: str = EXO_HIP_UNASSISTED
+) -> tuple[str, bool]:
     """Issue 15: the hip exo cuts the metabolic proxy >= 15 % at the same speed (+/-0.1 m/s), RMSE no worse."""
-    run, alone = _gait_records(r, EXO_HIP_LATEST, EXO_HIP_UNASSISTED)
+    run, alone = _gait_records(r, latest, unassisted)
     b, u = run["basics"], alone["basics"]
     saving = 1.0 - b["metabolic_proxy"] / u["metabolic_proxy"]
     speed = b["walking_speed_mps"] - u["walking_speed_mps"]
@@ -210,6 +217,11 @@ def _exo_hip_healthy(r: Records) -> tuple[str, bool]:
 # the latest learned assistance of the hemiparetic patient, and the patient's own walker without the device
 EXO_HEMI_LATEST = "patients/exo_hemiparetic_right"
 EXO_HEMI_UNASSISTED = "reflex/hemiparetic_right"
+
+
+def _exo_hip_coadapt(r: Records) -> tuple[str, bool]:
+    """Issue 15's hip target with the wearer adapted, against the same adaptation without the device."""
+    return _exo_hip_healthy(r, EXO_HIP_COADAPT, EXO_HIP_COADAPT_UNASSISTED)
 
 
 def _exo_hemiparetic_right(r: Records) -> tuple[str, bool]:
@@ -294,6 +306,15 @@ CHECKS = (
         known="measured (68 min of the 2 h): 0.1 % above unassisted, speed -0.05 m/s, RMSE 0.94-1.00x, 1 of 16 "
         "falls (benchmarks/RESULTS.md section 10); the reflex walker drives the muscles unchanged, so assistance "
         "saves only what the walker's feedback gives back",
+    ),
+    Check(
+        "patients/*",
+        "issue 15: healthy with a bilateral hip exoskeleton, the wearer adapted by CMA-ES to proportional "
+        "assistance: metabolic proxy >= 15 % below the same adaptation without the device, +/-0.1 m/s, RMSE no worse",
+        _exo_hip_coadapt,
+        known="measured (60 generations per arm): +6.5 % with the device's 8.5 kg, -5.6 % massless, RMSE hip "
+        "flexion 1.01x (benchmarks/RESULTS.md section 10); the search without the device alone cuts the proxy "
+        "43 % below params_2D_pace",
     ),
     Check(
         "patients/*",

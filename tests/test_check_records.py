@@ -56,7 +56,9 @@ def _records(root: Path, sd3_vs_torch: float = 2.5) -> Path:
         metrics = {"both": {j: {"rmse_sd": ankle} for j in joints}}
         files[f"{run}/gait_metrics.json"] = {"basics": {**basics, "falls": falls}, "metrics": metrics}
     for run, metabolic, speed, rmse in (("patients/exo_hip_healthy", 0.06, 1.35, 1.0),
-                                        ("patients/unassisted_healthy", 0.08, 1.4, 1.1)):  # fmt: skip
+                                        ("patients/unassisted_healthy", 0.08, 1.4, 1.1),
+                                        ("patients/exo_hip_coadapt", 0.0468, 1.34, 1.0),
+                                        ("patients/exo_hip_coadapt_unassisted", 0.0439, 1.36, 1.0)):  # fmt: skip
         (root / run).mkdir(parents=True)
         metrics = {"both": {j: {"rmse_sd": rmse} for j in joints}}
         hip_basics = {**basics, "falls": 0, "metabolic_proxy": metabolic, "walking_speed_mps": speed}
@@ -87,7 +89,7 @@ def test_a_target_not_met_is_reported_with_its_reason_and_exit_0(tmp_path):
     lines = {line.split(" | ")[0].strip("| "): line for line in done.stdout.splitlines() if "issue" in line}
     sd3 = next(line for line in done.stdout.splitlines() if "5x the PyTorch peer" in line)
     assert "2.50x" in sd3 and "no (not met)" in sd3 and "matmul-bound" in sd3
-    assert lines["env_speed.json"].endswith("| yes |") and "8 of 12 targets met" in done.stdout
+    assert lines["env_speed.json"].endswith("| yes |") and "8 of 13 targets met" in done.stdout
     paper = next(line for line in done.stdout.splitlines() if "paper mode" in line)
     assert "survival 1.62 s mean over 16 episodes (0% walk 10 s), 1.36 m/s forward" in paper
     assert "no (not met)" in paper
@@ -97,6 +99,8 @@ def test_a_target_not_met_is_reported_with_its_reason_and_exit_0(tmp_path):
     hip = next(line for line in done.stdout.splitlines() if "hip exoskeleton" in line)
     assert "0.0600 per step (-25.0% against unassisted), speed -0.05 m/s, RMSE / unassisted 0.91-0.91" in hip
     assert hip.endswith("| yes |")
+    coadapt = next(line for line in done.stdout.splitlines() if "wearer adapted" in line)
+    assert "0.0468 per step (+6.6% against unassisted), speed -0.02 m/s" in coadapt and "no (not met)" in coadapt
     hemi = next(line for line in done.stdout.splitlines() if "hemiparetic_right with" in line)
     assert "symmetry index 4.0% against 20.0% unassisted (0.20x), 81% of 16 walk 10 s (unassisted 62%)" in hemi
     assert hemi.endswith("| yes |")

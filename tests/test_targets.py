@@ -103,3 +103,21 @@ def test_learned_assistance_halves_the_hemiparetic_step_asymmetry(tmp_path):
     assert assisted["falls"] <= unassisted["falls"], (assisted, unassisted)
     si, si_alone = assisted["step_length_symmetry_index"], unassisted["step_length_symmetry_index"]
     assert si <= 0.5 * si_alone, (si, si_alone)
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "issue 15, measured (60 CMA-ES generations per arm, 79-80 min each, shared): the wearer adapted to 0.3 x "
+    "proportional hip assistance with the device's 8.5 kg spends 0.0468 per step against 0.0439 for the "
+    "same search without the device (+6.5 %), hip flexion RMSE 1.01x, 1 of 16 falls; target: >= 15 % lower "
+    "at +/-0.1 m/s, RMSE no worse"))  # fmt: skip
+def test_the_wearer_adapted_to_hip_assistance_spends_15_percent_less_than_adapted_without_it(tmp_path):
+    """Issue 15's hip target with the wearer's adaptation (CMA-ES over the reflex walker with the
+    metabolic proxy in the fitness, ``configs/exo_hip_coadapt.yaml``), against the same search
+    without the device: the saving the device itself gives, not the re-tuning's."""
+    result, alone = _evaluate_shipped("patients/exo_hip_coadapt", "patients/exo_hip_coadapt_unassisted", tmp_path)
+    assisted, unassisted = result["basics"], alone["basics"]
+    assert _walked(result) >= 0.9 and assisted["falls"] <= unassisted["falls"] + 1, (assisted, unassisted)
+    assert abs(assisted["walking_speed_mps"] - unassisted["walking_speed_mps"]) <= 0.1, assisted
+    ratios = {j: _rmse_sd(result, j) / _rmse_sd(alone, j) for j in GAIT_JOINTS}
+    assert all(x <= 1.0 for x in ratios.values()), ratios
+    assert assisted["metabolic_proxy"] <= 0.85 * unassisted["metabolic_proxy"], (assisted, unassisted)
