@@ -312,9 +312,9 @@ CHECKS = (
         "issue 15: healthy with a bilateral hip exoskeleton, the wearer adapted by CMA-ES to proportional "
         "assistance: metabolic proxy >= 15 % below the same adaptation without the device, +/-0.1 m/s, RMSE no worse",
         _exo_hip_coadapt,
-        known="measured (60 generations per arm): +6.5 % with the device's 8.5 kg, -5.6 % massless, RMSE hip "
-        "flexion 1.01x (benchmarks/RESULTS.md section 10); the search without the device alone cuts the proxy "
-        "43 % below params_2D_pace",
+        known="measured (60 generations per arm, seeds 0 / 1): +6.5 % / +11.5 % with the device's 8.5 kg, -5.6 % / "
+        "-4.7 % massless, RMSE hip flexion 1.01x / 1.10x (benchmarks/RESULTS.md section 10); the search without "
+        "the device alone cuts the proxy 43-48 % below params_2D_pace",
     ),
     Check(
         "patients/*",
