@@ -195,6 +195,7 @@ REFLEX_PARAM_COUNT = {"2d": 37, "3d": 46}  # parameters of each reflex controlle
 BASE_CONTROLLERS = ("none", "reflex")  # agent.base_controller (atsd3_jax.residual)
 WARMUP_ACTIONS = ("uniform", "policy", "reflex")  # train.warmup_actions
 BC_LABELS = ("actions", "reflex")  # agent.bc_labels
+BEST_BY = ("return", "gait")  # train.best_by
 
 
 def _shipped_sets() -> str:
@@ -240,6 +241,9 @@ class ESConfig:
     # minus this x time integral of the env's metabolic proxy (volume-weighted activation squared,
     # env.w_metabolic's; every fitness): a walker that spends less muscle effort
     metabolic_weight: float = 0.0
+    # minus this x time integral of the squared distance from the normative joint curves in SDs (the
+    # env's metrics["gait_deviation"]; every fitness): a reflex gait closer to Schwartz 2008's
+    gait_weight: float = 0.0
     excitation_noise: float = 0.0  # std of white noise on every excitation in the rollouts (robustness); 0: none
     noise_free_episodes: int = 0  # of each candidate's episodes, the first this many run without that noise
 
@@ -283,6 +287,10 @@ class TrainConfig:
     # also keep, per seed, the policy of the highest in-training evaluation return so far in
     # <run>/best (``atsd3 evaluate RUN --checkpoint best``; off-policy learners)
     keep_best: bool = False
+    # what "best" means: return (the highest evaluation return), or gait (the most evaluation
+    # episodes that ran the whole evaluation, then the lowest RMSE from the normative joint curves
+    # in SDs: the most adjusted gait among the ones that walk, which the bounded R_g's return does not rank)
+    best_by: str = "return"
     tensorboard: bool = False  # also write TensorBoard event files (tensorboardX) to <run>/tensorboard
 
     @property
@@ -503,6 +511,7 @@ def validate(config: Config) -> None:
         ("train.keep_best", not t.keep_best or (a.algorithm in OFF_POLICY and t.eval_envs >= 1),
          f"false unless agent.algorithm is one of {', '.join(OFF_POLICY)} and train.eval_envs >= 1 "
          "(the best policy is chosen by the in-training evaluation)"),
+        ("train.best_by", t.best_by in BEST_BY, f"one of {', '.join(BEST_BY)}"),
         ("train.learning_starts", t.learning_starts >= -1, ">= 0, or -1 (the end of the warm-up)"),
         ("agent.bc_warmup_updates", a.bc_warmup_updates >= 0, ">= 0"),
         ("agent.bc_weight", a.bc_weight >= 0, ">= 0"),
@@ -552,6 +561,7 @@ def validate(config: Config) -> None:
         ("es.alive_weight", math.isfinite(e.alive_weight), "finite"),
         ("es.effort_weight", e.effort_weight >= 0, ">= 0"),
         ("es.metabolic_weight", e.metabolic_weight >= 0, ">= 0"),
+        ("es.gait_weight", e.gait_weight >= 0, ">= 0"),
         ("es.excitation_noise", 0 <= e.excitation_noise <= 1, "in [0, 1]"),
         ("es.noise_free_episodes", 0 <= e.noise_free_episodes <= e.episodes, f"in [0, es.episodes ({e.episodes})]"),
         ("es.init_params", a.algorithm != "cmaes" or shipped_params_path(e.init_params).is_file(),

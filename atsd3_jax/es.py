@@ -11,8 +11,11 @@ Fitness (maximised; evosax minimises its negative), per episode, averaged over t
   R_b at difficulty 0: alive bonus, footstep reward, velocity and effort penalties; osim-rl's own
   CMA-ES scripts optimise -(this reward)), or
 - ``distance``: the pelvis' forward travel plus ``es.alive_weight`` per second alive;
-then minus ``es.effort_weight`` x the time integral of the mean squared excitation and
-``es.metabolic_weight`` x the time integral of the env's metabolic proxy (``metrics["metabolic"]``).
+then minus ``es.effort_weight`` x the time integral of the mean squared excitation,
+``es.metabolic_weight`` x the time integral of the env's metabolic proxy (``metrics["metabolic"]``)
+and ``es.gait_weight`` x the time integral of the squared distance from the normative joint curves
+in SDs (``metrics["gait_deviation"]``: its mean over a cycle is the squared RMSE that ``atsd3
+evaluate`` reports), which moves the reflex gait towards Schwartz 2008's.
 
 The run directory is the trainer's (``atsd3_jax.run``): ``metrics.jsonl`` has one line per
 generation (best, mean and best-so-far fitness, survival, distance, speed, sigma, timings),
@@ -124,6 +127,7 @@ def rollout_stats(
                 "alive_steps": acc["alive_steps"] + live,
                 "effort": acc["effort"] + live * jnp.mean(excitation**2, axis=-1) * env.dt,
                 "metabolic": acc["metabolic"] + live * nxt.metrics["metabolic"] * env.dt,
+                "gait_deviation": acc["gait_deviation"] + live * nxt.metrics["gait_deviation"] * env.dt,
                 "distance": jnp.where(alive & finite, nxt.data.qpos[:, pelvis_x] - x0, acc["distance"]),
             }
             return t + 1, nxt, ctrl, alive & ~fell & finite, acc
@@ -133,7 +137,8 @@ def rollout_stats(
             return (t < steps) & jnp.any(alive)
 
         zero = jnp.zeros(keys.shape[0], jnp.float32)
-        acc = {"return": zero, "alive_steps": zero, "effort": zero, "metabolic": zero, "distance": zero}
+        acc = {"return": zero, "alive_steps": zero, "effort": zero, "metabolic": zero, "gait_deviation": zero,
+               "distance": zero}  # fmt: skip
         alive = jnp.ones(keys.shape[0], bool)
         carry = (jnp.zeros((), jnp.int32), state, init_ctrl(params), alive, acc)
         t, _, _, alive, acc = jax.lax.while_loop(cond, body, carry)
@@ -162,7 +167,8 @@ def fitness_of(config: Config, stats: dict[str, jax.Array]) -> jax.Array:
             pace = config.env.constant_target_speed * stats["alive_s"]
             travel = jnp.minimum(travel, pace) - jnp.maximum(travel - pace, 0.0)
         base = travel + es.alive_weight * stats["alive_s"]
-    return base - es.effort_weight * stats["effort"] - es.metabolic_weight * stats["metabolic"]
+    costs = es.effort_weight * stats["effort"] + es.metabolic_weight * stats["metabolic"]
+    return base - costs - es.gait_weight * stats["gait_deviation"]
 
 
 class ReflexES:
@@ -230,6 +236,10 @@ class ReflexES:
         fitness = jnp.where(jnp.isfinite(fitness), fitness, -1e6)
         strategy, _ = self.strategy.tell(k_tell, population, -fitness, strategy, self.strategy_params)
         best = jnp.argmax(fitness)
+
+        def per_step(integral, alive_s):
+            return integral.sum() / jnp.maximum(alive_s.sum(), self.env.dt)
+
         metrics = {
             "fitness_best": fitness[best],
             "fitness_mean": fitness.mean(),
@@ -242,8 +252,11 @@ class ReflexES:
             "speed_best": stats["speed"][best].mean(),
             "return_best": stats["return"][best].mean(),
             # the metabolic proxy per control step while alive (the env's metrics["metabolic"])
-            "metabolic_best": stats["metabolic"][best].sum() / jnp.maximum(stats["alive_s"][best].sum(), self.env.dt),
-            "metabolic_mean": stats["metabolic"].sum() / jnp.maximum(stats["alive_s"].sum(), self.env.dt),
+            "metabolic_best": per_step(stats["metabolic"][best], stats["alive_s"][best]),
+            "metabolic_mean": per_step(stats["metabolic"], stats["alive_s"]),
+            # the RMSE (SD) from the normative curves over the alive steps (metrics["gait_deviation"])
+            "gait_rmse_sd_best": jnp.sqrt(per_step(stats["gait_deviation"][best], stats["alive_s"][best])),
+            "gait_rmse_sd_mean": jnp.sqrt(per_step(stats["gait_deviation"], stats["alive_s"])),
             "sigma": strategy.std,
         }
         return ESState(strategy, key, state.generation + 1), metrics
@@ -365,7 +378,7 @@ def format_progress(record: dict[str, Any]) -> str:
         f"gen {record['generation']:>4} | fitness best {record['fitness_best']:8.2f} mean {record['fitness_mean']:8.2f}"
         f" (so far {record['fitness_best_so_far']:8.2f}) | survival {record['survival']:.2f}"
         f" | full {record['walked_full']:.2f} | dist best {record['distance_best']:6.2f} m"
-        f" | metabolic best {record['metabolic_best']:.4f}"
+        f" | metabolic best {record['metabolic_best']:.4f} | gait RMSE best {record['gait_rmse_sd_best']:.2f} SD"
         f" | sigma {record['sigma']:.4f} | {record['generation_s']:.1f} s/gen"
     )
 

@@ -105,9 +105,10 @@ def _checkpoint_meta(config: Config, position, wall_s: float, **extra) -> dict[s
 
 
 class BestPolicies:
-    """``train.keep_best``: per seed, the state at the highest in-training evaluation return so far,
-    saved as the one checkpoint of ``<run>/best`` (seeds that did not improve keep their earlier
-    state). Continues from what ``best/`` holds on a resume."""
+    """``train.keep_best``: per seed, the state at the best in-training evaluation so far
+    (``train.best_by``: the highest return, or the most episodes walking the whole evaluation and
+    then the lowest gait RMSE), saved as the one checkpoint of ``<run>/best`` (seeds that did not
+    improve keep their earlier state). Continues from what ``best/`` holds on a resume."""
 
     def __init__(self, run: RunDir, config: Config):
         self.config = config
@@ -119,12 +120,22 @@ class BestPolicies:
         if step is not None:
             check_same_config(self.checkpoints, step, meta, config)
         self.returns = np.asarray(meta.get("best_return_per_seed", [-np.inf] * seeds), np.float64)
+        self.walked = np.asarray(meta.get("best_walked_per_seed", [-np.inf] * seeds), np.float64)
+        self.gait_rmse = np.asarray(meta.get("best_gait_rmse_sd_per_seed", [np.inf] * seeds), np.float64)
         self.chunks: list[int | None] = list(meta.get("best_chunk_per_seed", [None] * seeds))
 
-    def update(self, trainer, state, record: dict[str, Any], position, log: Callable[[str], None]) -> None:
-        """Save the seeds whose evaluation return in ``record`` beats their best so far."""
+    def improved(self, record: dict[str, Any]) -> np.ndarray:
+        """The seeds whose evaluation in ``record`` beats their best so far (``train.best_by``)."""
         returns = np.asarray(record["eval/episode_return_per_seed"], np.float64)
-        improved = returns > self.returns
+        if self.config.train.best_by == "return":
+            return returns > self.returns
+        walked = np.asarray(record["eval/walked_per_seed"], np.float64)
+        rmse = np.asarray(record["eval/gait_rmse_sd_per_seed"], np.float64)
+        return (walked > self.walked) | ((walked == self.walked) & (rmse < self.gait_rmse))
+
+    def update(self, trainer, state, record: dict[str, Any], position, log: Callable[[str], None]) -> None:
+        """Save the seeds whose evaluation in ``record`` beats their best so far."""
+        improved = self.improved(record)
         if not improved.any():
             return
         items = jax.device_get({k: v for k, v in _state_items(trainer, state, False).items() if v is not None})
@@ -138,14 +149,24 @@ class BestPolicies:
                 return np.where(improved.reshape((-1,) + (1,) * (np.ndim(new) - 1)), new, old)
 
             items = jax.tree.map(merge, items, held)
+        returns = np.asarray(record["eval/episode_return_per_seed"], np.float64)
         self.returns = np.where(improved, returns, self.returns)
+        best = {"best_return_per_seed": self.returns.tolist()}
+        if self.config.train.best_by == "gait":
+            self.walked = np.where(improved, record["eval/walked_per_seed"], self.walked)
+            self.gait_rmse = np.where(improved, record["eval/gait_rmse_sd_per_seed"], self.gait_rmse)
+            best.update(best_walked_per_seed=self.walked.tolist(), best_gait_rmse_sd_per_seed=self.gait_rmse.tolist())
         self.chunks = [position.chunk if up else c for up, c in zip(improved, self.chunks, strict=True)]
-        best = {"best_return_per_seed": self.returns.tolist(), "best_chunk_per_seed": self.chunks}
-        meta = _checkpoint_meta(self.config, position, record["wall_s"], **best)
+        meta = _checkpoint_meta(self.config, position, record["wall_s"], **best, best_chunk_per_seed=self.chunks)
         self.checkpoints.save(position.chunk, items, meta)
         self.held = items
-        seeds = ", ".join(f"{s} ({returns[s]:.2f})" for s in np.flatnonzero(improved))
-        log(f"best evaluation return so far at chunk {position.chunk} for seed(s) {seeds}: saved to {BEST}/")
+        if self.config.train.best_by == "return":
+            seeds = ", ".join(f"{s} ({returns[s]:.2f})" for s in np.flatnonzero(improved))
+            log(f"best evaluation return so far at chunk {position.chunk} for seed(s) {seeds}: saved to {BEST}/")
+        else:
+            seeds = ", ".join(f"{s} (walked {self.walked[s]:.2f}, gait RMSE {self.gait_rmse[s]:.3f} SD)"
+                              for s in np.flatnonzero(improved))  # fmt: skip
+            log(f"best evaluation gait so far at chunk {position.chunk} for seed(s) {seeds}: saved to {BEST}/")
 
     def close(self) -> None:
         self.checkpoints.close()

@@ -274,7 +274,7 @@ class Trainer:
         for k, v in logs.items():
             if k.startswith("learner/"):
                 metrics[k] = jnp.sum(v * logs["updated"]) / jnp.maximum(updated, 1)
-            elif k.startswith(("reward", "param_noise", "residual", "exo/", "metabolic")):
+            elif k.startswith(("reward", "param_noise", "residual", "exo/", "metabolic", "gait_deviation")):
                 metrics[k] = jnp.mean(v)
         metrics["buffer_size"] = state.buffer.size
         return state, metrics
@@ -309,21 +309,30 @@ class Trainer:
         zeros = jnp.zeros((e,))
 
         def cond(carry):
-            _, _, _, alive, t = carry
+            _, _, _, _, alive, t = carry
             return (t < self.eval_steps) & jnp.any(alive)
 
         def body(carry):
-            env_state, ret, length, alive, t = carry
+            env_state, ret, length, deviation, alive, t = carry
             pairs = self.learner.representation.sample_pairs(buffer, jax.random.fold_in(key, t), e)
             env_state = self.eval_env.step(env_state, self.learner.policy(learner_state, env_state.obs, pairs))
             reward = jnp.where(alive, env_state.reward, 0.0)
             ret, length = ret + reward, length + alive
+            deviation = deviation + jnp.where(alive, env_state.metrics.get("gait_deviation", zeros), 0.0)
             alive = alive & (env_state.done == 0) & jnp.isfinite(env_state.reward)
-            return env_state, ret, length, alive, t + 1
+            return env_state, ret, length, deviation, alive, t + 1
 
-        carry = (env_state, zeros, zeros, jnp.ones((e,), bool), jnp.zeros((), jnp.int32))
-        _, ret, length, _, _ = jax.lax.while_loop(cond, body, carry)
-        return {"eval/episode_return": jnp.mean(ret), "eval/episode_length": jnp.mean(length), "eval/returns": ret}
+        carry = (env_state, zeros, zeros, zeros, jnp.ones((e,), bool), jnp.zeros((), jnp.int32))
+        _, ret, length, deviation, _, _ = jax.lax.while_loop(cond, body, carry)
+        return {
+            "eval/episode_return": jnp.mean(ret),
+            "eval/episode_length": jnp.mean(length),
+            "eval/returns": ret,
+            # the episodes that ran the whole evaluation, and the RMSE (SD) from the normative joint
+            # curves over every step alive (the env's metrics["gait_deviation"]; 0 on other envs)
+            "eval/walked": jnp.mean(length >= self.eval_steps),
+            "eval/gait_rmse_sd": jnp.sqrt(jnp.sum(deviation) / jnp.maximum(jnp.sum(length), 1.0)),
+        }
 
     # ----- the public steps --------------------------------------------------------------------
     def init(self) -> TrainState:
@@ -424,7 +433,7 @@ def _summary(metrics: dict[str, np.ndarray]) -> dict[str, Any]:
         if k == "eval/returns":
             continue
         out[k] = float(v.mean())
-        if k in ("episode_return_mean", "eval/episode_return"):
+        if k in ("episode_return_mean", "eval/episode_return", "eval/walked", "eval/gait_rmse_sd"):
             out[k + "_per_seed"] = [float(x) for x in v.reshape(v.shape[0], -1).mean(axis=1)]
     if "episodes" in metrics:  # a seed none of whose episodes ended in the chunk has no mean return
         counts = np.asarray(metrics["episodes"]).reshape(len(out["episode_return_mean_per_seed"]), -1).sum(axis=1)

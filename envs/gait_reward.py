@@ -152,6 +152,14 @@ def bounded_penalty(penalty, bound: float):
     return -bound * jnp.tanh(-penalty / bound)
 
 
+def squared_deviation_sd(angle, mean, sd, joint_weights) -> jax.Array:
+    """The joint-weighted mean over legs and joints of ((q - q_d) / sigma)^2: the squared distance
+    from the normative curves in SDs, whose mean over a gait cycle is the squared RMSE (SD) that
+    ``atsd3 evaluate`` reports (a joint the model locks adds a constant)."""
+    w = jnp.asarray(joint_weights)[None, :]
+    return jnp.sum(w * ((angle - mean) / sd) ** 2) / (angle.shape[0] * jnp.sum(w))
+
+
 def gait_reward(angle, mean, sd, joint_weights, w_f: float, w_g: float, g_max: float | None = None):
     """R_g of one step: sum over legs and joints of w_joint (w_F F + w_G G); also F and G parts.
 

@@ -208,7 +208,7 @@ class L2M2019Env(MjxEnv):
         height = leg.data.qpos[self._qadr["pelvis_ty"]]
         metrics.update({"footsteps": zero, "targets_reached": zero, "pelvis_height": height,
                         "gait_phase_r": zero, "gait_phase_l": zero,
-                        "metabolic": self._metabolic(leg.muscle.activation)})  # fmt: skip
+                        "metabolic": self._metabolic(leg.muscle.activation), "gait_deviation": zero})  # fmt: skip
         if self.exo is not None:
             torque = info["exo_torque"]
             metrics.update(self._exo_metrics(torque, exoskeleton.power(self.exo, torque, leg.data.qvel)))
@@ -296,9 +296,10 @@ class L2M2019Env(MjxEnv):
             phase_pct = gait_reward.contact_phase_pct(phase)
         else:
             phase_pct = gait_reward.clock_phase_pct(step * dt, c.gait_clock_period)
+        mean, sd = gait_reward.desired(self._normative, phase_pct)
+        angles = gait_reward.clinical_angles_deg(q, ci)
+        gait_deviation = gait_reward.squared_deviation_sd(angles, mean, sd, self._joint_weights)
         if c.gait_reward:
-            mean, sd = gait_reward.desired(self._normative, phase_pct)
-            angles = gait_reward.clinical_angles_deg(q, ci)
             _, terms["gait_F"], terms["gait_G"] = gait_reward.gait_reward(
                 angles, mean, sd, self._joint_weights, c.w_F, c.w_G, c.gait_G_max
             )
@@ -349,6 +350,7 @@ class L2M2019Env(MjxEnv):
                 "gait_phase_r": phase_pct[0],
                 "gait_phase_l": phase_pct[1],
                 "metabolic": metabolic,
+                "gait_deviation": gait_deviation,
                 **exo_metrics,
             }
         )

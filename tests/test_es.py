@@ -125,6 +125,7 @@ def test_cmaes_improves_on_the_planar_leg(tiny_run):
     assert metrics[-1]["fitness_best_so_far"] > first["fitness_best"] + 2.0
     assert all(np.isfinite(m[k]) for m in metrics for k in ("fitness_best", "sigma", "survival", "distance_best"))
     assert all(0.0 < m[k] < 1.0 for m in metrics for k in ("metabolic_best", "metabolic_mean"))  # per control step
+    assert all(0.3 < m[k] < 10.0 for m in metrics for k in ("gait_rmse_sd_best", "gait_rmse_sd_mean"))  # in SDs
     assert metrics[-1]["env_steps"] == 8 * 6 * 200
     best = np.loadtxt(path / "params_best.txt")
     assert best.shape == (37,) and np.loadtxt(path / "params_mean.txt").shape == (37,)
@@ -189,7 +190,7 @@ def test_pace_fitness_credits_travel_up_to_the_target_speed_only():
     config = load_config(PLANAR, {"es.fitness": "pace", "es.alive_weight": 1.0, "env.constant_target_speed": 1.4})
     alive = np.array([10.0, 10.0, 10.0, 2.0])
     stats = {"distance": np.array([14.0, 10.0, 18.0, 2.8]), "alive_s": alive, "effort": np.zeros(4),
-             "metabolic": np.zeros(4)}  # fmt: skip
+             "metabolic": np.zeros(4), "gait_deviation": np.zeros(4)}  # fmt: skip
     fitness = np.asarray(fitness_of(config, stats))
     # at the pace: 14 + 10; slower: 10 + 10; 4 m beyond the pace: 14 - 4 + 10; a fall at the pace: 2.8 + 2
     np.testing.assert_allclose(fitness, [24.0, 20.0, 20.0, 4.8], rtol=1e-6)
@@ -197,15 +198,18 @@ def test_pace_fitness_credits_travel_up_to_the_target_speed_only():
     np.testing.assert_allclose(distance, [24.0, 20.0, 28.0, 4.8], rtol=1e-6)
 
 
-def test_effort_and_metabolic_weights_are_subtracted_from_the_fitness():
+def test_effort_metabolic_and_gait_weights_are_subtracted_from_the_fitness():
     from atsd3_jax.es import fitness_of
 
-    stats = {"distance": np.array([14.0, 14.0]), "alive_s": np.array([10.0, 10.0]),
-             "effort": np.array([0.5, 0.5]), "metabolic": np.array([0.8, 0.6])}  # fmt: skip
-    config = load_config(PLANAR, {"es.fitness": "distance", "es.effort_weight": 2.0, "es.metabolic_weight": 10.0})
-    np.testing.assert_allclose(np.asarray(fitness_of(config, stats)), [24.0 - 1.0 - 8.0, 24.0 - 1.0 - 6.0], rtol=1e-6)
-    with pytest.raises(ValueError, match=r"es\.metabolic_weight"):
-        load_config(PLANAR, {"es.metabolic_weight": -1.0})
+    stats = {"distance": np.array([14.0, 14.0]), "alive_s": np.array([10.0, 10.0]), "effort": np.array([0.5, 0.5]),
+             "metabolic": np.array([0.8, 0.6]), "gait_deviation": np.array([30.0, 8.0])}  # fmt: skip
+    config = load_config(PLANAR, {"es.fitness": "distance", "es.effort_weight": 2.0, "es.metabolic_weight": 10.0,
+                                  "es.gait_weight": 0.5})  # fmt: skip
+    np.testing.assert_allclose(np.asarray(fitness_of(config, stats)), [24.0 - 1.0 - 8.0 - 15.0, 24.0 - 1.0 - 6.0 - 4.0],
+                               rtol=1e-6)  # fmt: skip
+    for key in ("es.metabolic_weight", "es.gait_weight"):
+        with pytest.raises(ValueError, match=key.replace(".", r"\.")):
+            load_config(PLANAR, {key: -1.0})
 
 
 def test_cmaes_needs_the_leg():
@@ -302,6 +306,9 @@ def test_excitation_noise_is_common_to_the_candidates_and_topples_params_2d():
     # the metabolic integral: the env's per-step proxy (0.05-0.1 while walking) x 2 s
     per_step = np.asarray(stats["metabolic"] / stats["alive_s"])
     assert np.all((per_step > 0.02) & (per_step < 0.2)), per_step
+    # the gait deviation's integral: params_2D's joints are 1-2.5 SD from the normative curves
+    rmse = np.sqrt(np.asarray(stats["gait_deviation"] / stats["alive_s"]))
+    assert np.all((rmse > 0.8) & (rmse < 3.0)), rmse
     mixed = ReflexES(load_config(PLANAR, {"es.excitation_noise": 0.05, "es.episode_seconds": 2.0, "es.episodes": 2,
                                           "es.noise_free_episodes": 1}))  # fmt: skip
     alive = np.asarray(jax.jit(mixed.evaluate)(params[None], keys)["alive_s"])[0]

@@ -41,6 +41,14 @@ def test_gait_reward_weights():
     assert float(total) == pytest.approx(float(f_part + g_part))
 
 
+def test_squared_deviation_is_the_weighted_mean_of_the_squared_sd_distances():
+    mean, sd = jnp.full((2, 4), 30.0), jnp.full((2, 4), 5.0)
+    angle = mean + jnp.array([[5.0, 100.0, 10.0, 0.0], [-5.0, 100.0, 0.0, 0.0]])  # right, left leg
+    # hip flexion 1 SD off on both legs, the knee 2 SD on the right; hip adduction's weight is 0
+    deviation = gr.squared_deviation_sd(angle, mean, sd, [1.0, 0.0, 1.0, 1.0])
+    assert float(deviation) == pytest.approx((1.0 + 1.0 + 4.0) / 6.0)
+
+
 def test_desired_interpolates_between_2_percent_points():
     norm = gr.load_normative("free")
     mean, sd = gr.desired(norm, jnp.array([0.0, 3.0]))

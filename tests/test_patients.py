@@ -350,6 +350,8 @@ def test_the_exo_controller_trains_over_the_impaired_reflex_walker(tmp_path):
     assert last["updates"] > 0 and all(np.isfinite(v) for v in last.values() if isinstance(v, float))
     assert {"exo/torque_ankle_r", "exo/power_ankle_l", "metabolic", "reward/metabolic"} <= set(last)
     assert last["reward/metabolic"] < 0
+    # the in-training evaluation's gait: 20 steps walked, the joints 1-3 SD from the normative curves
+    assert last["eval/walked"] == 1.0 and 0.3 < last["eval/gait_rmse_sd"] < 10.0 and 0.1 < last["gait_deviation"] < 100
     policy = load_policy(tmp_path / "run")
     assert policy.config.env.patient.name == "weak_plantarflexors"
     out = evaluate_run(tmp_path / "run", episodes=1, seconds=0.5, log=lambda *_: None)

@@ -165,6 +165,24 @@ def test_keep_best_keeps_each_seeds_best_evaluation_across_a_resume(full_run, tm
     assert "'latest' is not a checkpoint number or 'best'" in capsys.readouterr().err
 
 
+def test_best_by_gait_ranks_walking_first_then_the_gait_rmse(tmp_path):
+    """train.best_by=gait: a seed improves on more evaluation episodes walking the whole
+    evaluation, or as many with a lower gait RMSE; a higher return alone does not count."""
+    config = make_config({**RUN, "train.num_seeds": 4, "train.keep_best": True, "train.best_by": "gait"})
+    run = runs.RunDir.create(tmp_path / "run", config)
+    keeper = runs.BestPolicies(run, config)
+    keeper.walked, keeper.gait_rmse = np.array([1.0, 0.5, 1.0, 1.0]), np.array([1.5, 1.0, 1.5, 1.5])
+    record = {"eval/episode_return_per_seed": [0.0, 0.0, 0.0, 1e6], "eval/walked_per_seed": [1.0, 0.75, 0.75, 1.0],
+              "eval/gait_rmse_sd_per_seed": [1.2, 3.0, 0.5, 1.5]}  # fmt: skip
+    np.testing.assert_array_equal(keeper.improved(record), [True, True, False, False])
+    keeper.close()
+    by_return = runs.BestPolicies(run, make_config({**RUN, "train.num_seeds": 4, "train.keep_best": True}))
+    np.testing.assert_array_equal(by_return.improved(record), [True, True, True, True])  # from -inf
+    by_return.close()
+    with pytest.raises(ValueError, match=r"train\.best_by"):
+        make_config({**RUN, "train.best_by": "rmse"})
+
+
 @pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")  # orbax's event loop, on failure
 def test_corrupt_and_mismatched_checkpoints_give_clear_errors(full_run, tmp_path):
     path = tmp_path / "run"
