@@ -91,7 +91,11 @@ class AgentConfig:
     base_params: str = "params_2D"  # the reflex parameters: a shipped set (atsd3_jax/data) or a file
     base_mode: str = "2d"  # reflex controller mode: 2d (37 parameters) or 3d (46)
     base_fix_quirks: bool = False  # the fixed versions of osim-rl's two controller quirks
-    residual_scale: float = 0.2  # largest correction per excitation
+    residual_scale: float = 0.2  # largest correction per excitation (per reflex parameter with reflex_params)
+    # what the residual corrects under base_controller reflex: excitations (added to the reflex
+    # controller's), or reflex_params (offsets to the reflex parameters at each step, in parameter
+    # units: the policy modulates the reflex loops, which still make the excitations; no exoskeleton)
+    residual_space: str = "excitations"
     # with an exoskeleton under the reflex controller: the policy's largest exo command, as a
     # fraction of each torque's peak (the commands add to env.exo.strength_assist_gain's base)
     exo_command_scale: float = 1.0
@@ -196,6 +200,7 @@ BASE_CONTROLLERS = ("none", "reflex")  # agent.base_controller (atsd3_jax.residu
 WARMUP_ACTIONS = ("uniform", "policy", "reflex")  # train.warmup_actions
 BC_LABELS = ("actions", "reflex")  # agent.bc_labels
 BEST_BY = ("return", "gait")  # train.best_by
+RESIDUAL_SPACES = ("excitations", "reflex_params")  # agent.residual_space
 
 
 def _shipped_sets() -> str:
@@ -479,6 +484,9 @@ def validate(config: Config) -> None:
         ("agent.base_controller", a.base_controller in BASE_CONTROLLERS, f"one of {', '.join(BASE_CONTROLLERS)}"),
         ("agent.base_mode", a.base_mode in ("2d", "3d"), "'2d' or '3d'"),
         ("agent.residual_scale", 0 < a.residual_scale <= 1, "in (0, 1]"),
+        ("agent.residual_space", a.residual_space in RESIDUAL_SPACES, f"one of {', '.join(RESIDUAL_SPACES)}"),
+        ("agent.residual_space", a.residual_space == "excitations" or (a.base_controller == "reflex"
+         and not exo_enabled(config.env)), "excitations unless agent.base_controller is reflex with no env.exo"),
         ("agent.exo_command_scale", 0 < a.exo_command_scale <= 1, "in (0, 1]"),
         ("agent.residual_penalty", a.residual_penalty >= 0, ">= 0"),
         ("agent.base_params", (a.base_controller == "none" and t.warmup_actions != "reflex")

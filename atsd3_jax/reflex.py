@@ -129,13 +129,18 @@ class ReflexController:
             raise ValueError("reflex parameters must be finite; got NaN or inf at index "
                              f"{np.flatnonzero(~np.isfinite(np.asarray(params).reshape(-1))).tolist()}")  # fmt: skip
 
-    def init(self, params) -> ReflexState:
-        """The reset state (LocoCtrl.reset) for a parameter vector [num_params] or [2 * num_params]."""
-        self.check_params(params)
+    def control_values(self, params) -> jax.Array:
+        """set_control_params: the physical control values [2 legs, 46] of a parameter vector
+        [num_params] (both legs) or [2 * num_params] (right, then left); affine in ``params``."""
         p = jnp.asarray(params, jnp.float32).reshape(-1, self.num_params)
         p = jnp.broadcast_to(p, (2, self.num_params))
         values = p[:, self._source] * self._scale + self._offset
-        control = jnp.zeros((2, len(PARAM_MAP)), jnp.float32).at[:, : self.num_params].set(values)
+        return jnp.zeros((2, len(PARAM_MAP)), jnp.float32).at[:, : self.num_params].set(values)
+
+    def init(self, params) -> ReflexState:
+        """The reset state (LocoCtrl.reset) for a parameter vector [num_params] or [2 * num_params]."""
+        self.check_params(params)
+        control = self.control_values(params)
         phase = np.zeros((2, len(PHASES)), bool)
         phase[0, PHASES.index("ph_st")] = True
         phase[1, PHASES.index("ph_sw")] = phase[1, PHASES.index("ph_sw_flex_k")] = True

@@ -2,14 +2,15 @@
 policy as a residual on osim-rl's reflex walker), and the reflex walker alongside the env for
 prior data (``training_env``, ``train.warmup_actions: reflex``).
 
-With ``agent.base_controller: reflex`` the policy does not send excitations itself: its actions
-are corrections in [-``agent.residual_scale``, +``agent.residual_scale``], added to the reflex
+With ``agent.base_controller: reflex`` the policy does not send excitations itself: its actions are
+corrections in [-``agent.residual_scale``, +``agent.residual_scale``], added to the reflex
 controller's excitations (``atsd3_jax.reflex``, parameters ``agent.base_params``) and clipped to
-[0, 1]. The reflex controller's own state (phases, contact memory) lives in the env state's
-``info["reflex"]``, is reset with the episode and moves with every step, so training, evaluation,
-rendering and the report all see one env: ``policy_env(config)``. A zero residual is the reflex
-gait itself, the "unadjusted" gait of the paper's Table 3; what the policy learns is the
-adjustment towards the normative curves (Table 4).
+[0, 1]; with ``agent.residual_space: reflex_params`` they are offsets to the reflex parameters at
+each step instead (``ReflexModulationWrapper``). The reflex controller's own state (phases, contact
+memory) lives in the env state's ``info["reflex"]``, is reset with the episode and moves with every
+step, so training, evaluation, rendering and the report all see one env: ``policy_env(config)``. A
+zero residual is the reflex gait itself, the "unadjusted" gait of the paper's Table 3; what the
+policy learns is the adjustment towards the normative curves (Table 4).
 
 With an exoskeleton on the env (``env.exo``) and ``agent.base_controller: reflex``, the reflex
 controller drives the (patient's) muscles alone and the policy commands the exoskeleton only
@@ -55,6 +56,41 @@ class ReflexResidualWrapper(Wrapper):
         residual = jnp.clip(action, self.action_low, self.action_high)
         nxt = self.env.step(state, jnp.clip(base + residual, 0.0, 1.0))
         metrics = {**nxt.metrics, "residual/abs_mean": jnp.mean(jnp.abs(residual))}
+        return nxt.replace(info={**nxt.info, "reflex": reflex_state}, metrics=metrics)
+
+
+class ReflexModulationWrapper(Wrapper):
+    """One env whose actions, in [-scale, scale] per reflex parameter, are offsets to the reflex
+    controller's parameters for that step (``agent.residual_space: reflex_params``): the policy
+    modulates the spinal reflexes' gains, offsets and targets (as Song & Geyer 2015's supraspinal
+    layer does) instead of adding to their excitations, so every correction still passes through
+    the reflex loops. The reflex state keeps its base parameters between steps."""
+
+    def __init__(self, env: MjxEnv, controller, params, scale: float):
+        super().__init__(env)
+        controller.check_params(params)
+        self.controller = controller
+        self.params = np.asarray(params, np.float32)
+        self.scale = float(scale)
+        self.action_low, self.action_high = -self.scale, self.scale
+
+    @property
+    def action_size(self) -> int:
+        return self.params.size
+
+    def reset(self, rng: jax.Array) -> State:
+        state = self.env.reset(rng)
+        metrics = {**state.metrics, "residual/abs_mean": jnp.zeros(())}
+        return state.replace(info={**state.info, "reflex": self.controller.init(self.params)}, metrics=metrics)
+
+    def step(self, state: State, action: jax.Array) -> State:
+        offset = jnp.clip(action, self.action_low, self.action_high)
+        base = state.info["reflex"]
+        modulated = base.replace(control=self.controller.control_values(self.params + offset))
+        reflex_state, excitation = self.controller.step(modulated, state.obs)
+        nxt = self.env.step(state, excitation)
+        metrics = {**nxt.metrics, "residual/abs_mean": jnp.mean(jnp.abs(offset))}
+        reflex_state = reflex_state.replace(control=base.control)
         return nxt.replace(info={**nxt.info, "reflex": reflex_state}, metrics=metrics)
 
 
@@ -150,7 +186,7 @@ def policy_env(config) -> MjxEnv:
     each of the policy's actions held for k control steps. Built once per setting in a process."""
     a = config.agent
     base = (a.base_controller, a.base_params, a.base_mode, a.base_fix_quirks, a.residual_scale, a.exo_command_scale,
-            a.exo_human_residual)  # fmt: skip
+            a.exo_human_residual, a.residual_space)  # fmt: skip
     return _policy_env(config.env_name, config.env, base if a.base_controller != "none" else None, a.action_repeat)
 
 
@@ -158,9 +194,11 @@ def policy_env(config) -> MjxEnv:
 def _policy_env(env_name: str, env_config, base, action_repeat: int) -> MjxEnv:
     env = envs.load(env_name, config=env_config)
     if base is not None:
-        _, params, mode, fix_quirks, scale, exo_scale, human_residual = base
+        _, params, mode, fix_quirks, scale, exo_scale, human_residual, space = base
         if exo_enabled(env_config):
             env = ReflexExoWrapper(env, *_reflex(params, mode, fix_quirks), exo_scale, scale if human_residual else 0.0)
+        elif space == "reflex_params":
+            env = ReflexModulationWrapper(env, *_reflex(params, mode, fix_quirks), scale)
         else:
             env = ReflexResidualWrapper(env, *_reflex(params, mode, fix_quirks), scale)
     return ActionRepeatWrapper(env, action_repeat) if action_repeat > 1 else env

@@ -74,6 +74,31 @@ def test_excitations_are_the_reflex_plus_the_bounded_correction():
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))  # the reflex state moves with the step
 
 
+def test_reflex_modulation_steps_the_reflex_with_its_parameters_offset():
+    """agent.residual_space=reflex_params: each action, clipped to +/-scale, offsets the reflex
+    parameters for that step; the excitations are the reflex controller's with those parameters,
+    and the reflex state keeps its base parameters for the next step."""
+    from atsd3_jax.residual import ReflexModulationWrapper
+
+    obs = np.load(ROOT / "tests" / "data" / "reflex_reference.npz")["planar_params_2D/obs"][100]
+    controller, params = reflex.ReflexController("2d"), reflex.load_params("params_2D")
+    env = ReflexModulationWrapper(_Recorder(obs), controller, params, 0.05)
+    assert env.action_size == 37 and (env.action_low, env.action_high) == (-0.05, 0.05)
+    state = env.reset(jax.random.PRNGKey(0))
+    action = jnp.linspace(-0.1, 0.1, 37)  # beyond the bounds at both ends
+    nxt = env.step(state, action)
+    offset = np.clip(np.asarray(action), -0.05, 0.05)
+    modulated, expected = controller.step(controller.init(params + offset), jnp.asarray(obs))
+    np.testing.assert_allclose(np.asarray(nxt.metrics["received"]), np.asarray(expected), atol=1e-6)
+    _, unmodulated = controller.step(controller.init(params), jnp.asarray(obs))
+    assert np.abs(np.asarray(expected) - np.asarray(unmodulated)).max() > 1e-3  # the offsets act
+    np.testing.assert_array_equal(np.asarray(nxt.info["reflex"].control), np.asarray(controller.init(params).control))
+    np.testing.assert_array_equal(np.asarray(nxt.info["reflex"].phase), np.asarray(modulated.phase))
+    assert float(nxt.metrics["residual/abs_mean"]) == pytest.approx(np.abs(offset).mean())
+    config = load_config(PLANAR, {**RESIDUAL, "agent.residual_space": "reflex_params", "agent.residual_scale": 0.05})
+    assert policy_env(config).action_size == 37
+
+
 def test_zero_residual_walks_the_reflex_gait():
     """At the start the policy is the reflex walker: the actor's last layer is 0, and the planar
     walk under it equals the reflex controller's own walk (10 s, every step)."""
@@ -201,6 +226,13 @@ def test_reflex_prior_data_behaviour_cloning_and_dagger_labels(tmp_path):
         ({"agent.bc_labels": "reflex", "agent.bc_weight": 1.0}, ValueError, "agent.bc_labels"),
         ({"agent.bc_labels": "reflex", "train.warmup_actions": "reflex"}, ValueError, "agent.bc_labels"),
         ({"train.learning_starts": -2}, ValueError, "train.learning_starts"),
+        ({"agent.base_controller": "reflex", "agent.residual_space": "torques"}, ValueError, "agent.residual_space"),
+        ({"agent.residual_space": "reflex_params"}, ValueError, "agent.residual_space"),  # no base controller
+        (
+            {"agent.base_controller": "reflex", "agent.residual_space": "reflex_params", "env.exo": "ankle"},
+            ValueError,
+            "agent.residual_space",
+        ),
     ],
 )
 def test_bad_base_controller_configs_are_named(overrides, error, match):
