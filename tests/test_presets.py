@@ -184,6 +184,16 @@ def test_ppo_preset_and_the_agent_shorthand():
     assert load_config(None, {"agent": "td3"}).agent.algorithm == "td3"
 
 
+@pytest.mark.parametrize("path", sorted(CONFIGS.glob("*.yaml")), ids=lambda p: p.stem)
+def test_every_preset_loads_and_is_in_the_readme(path):
+    """Every file in configs/ is a valid config (its keys and values checked) and the README's
+    config table names it."""
+    load_config(path)
+    rows = [line.split("|")[1] for line in (CONFIGS.parent / "README.md").read_text().splitlines()
+            if line.startswith("| `")]  # fmt: skip
+    assert any(f"`{path.stem}`" in first_cell for first_cell in rows), path.name
+
+
 def test_every_config_key_is_documented():
     from atsd3_jax.config import Config, describe, make_config
 
