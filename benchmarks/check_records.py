@@ -294,9 +294,9 @@ CHECKS = (
         "issue 15: weak_plantarflexors with AT_SD3-learned ankle assistance (2 h): >= 90 % of 16 episodes walk "
         "10 s, ankle RMSE (SD) <= 0.5x the unassisted patient's",
         _exo_weak_plantarflexors,
-        known="measured (59 min of the 2 h): 88 % walk (the strength-restoring base alone: 88 %), ankle RMSE "
-        "1.16x unassisted (base 1.28x; benchmarks/RESULTS.md section 10); the unassisted RMSE is over 1.6 s of "
-        "falling gait",
+        known="measured (the record: checkpoint 229, 59 min of the 2 h): 88 % walk (the strength-restoring base "
+        "alone: 88 %), ankle RMSE 1.16x unassisted (base 1.28x); at the 2 h budget's end 75 % walk, 1.17x "
+        "(benchmarks/RESULTS.md section 10); the unassisted RMSE is over 1.6 s of falling gait",
     ),
     Check(
         "patients/*",

@@ -75,8 +75,9 @@ def test_paper_mode_at_sd3_walks_5_s_in_excitations(tmp_path):
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    "issue 15, measured (59 min of the 2 h): 14 of 16 walk 10 s, ankle RMSE 1.68 SD = 1.16x the unassisted "
-    "patient's 1.45; target: >= 90 % walk, ankle RMSE <= 0.5x unassisted"))  # fmt: skip
+    "issue 15, measured (the record, checkpoint 229 at 59 min of the 2 h): 14 of 16 walk 10 s, ankle RMSE 1.68 SD "
+    "= 1.16x the unassisted patient's 1.45 (at the budget's end: 12 of 16, 1.69 SD); target: >= 90 % walk, ankle "
+    "RMSE <= 0.5x unassisted"))  # fmt: skip
 def test_learned_ankle_assistance_carries_the_weak_plantarflexor_patient(tmp_path):
     """Issue 15's target for AT_SD3-learned ankle assistance of the ``weak_plantarflexors`` patient."""
     result, alone = _evaluate_shipped("patients/exo_weak_plantarflexors", "patients/unassisted_weak_plantarflexors",
