@@ -59,29 +59,17 @@ class ReflexResidualWrapper(Wrapper):
         return nxt.replace(info={**nxt.info, "reflex": reflex_state}, metrics=metrics)
 
 
-class ReflexModulationWrapper(Wrapper):
+class ReflexModulationWrapper(ReflexResidualWrapper):
     """One env whose actions, in [-scale, scale] per reflex parameter, are offsets to the reflex
     controller's parameters for that step (``agent.residual_space: reflex_params``): the policy
     modulates the spinal reflexes' gains, offsets and targets (as Song & Geyer 2015's supraspinal
     layer does) instead of adding to their excitations, so every correction still passes through
-    the reflex loops. The reflex state keeps its base parameters between steps."""
-
-    def __init__(self, env: MjxEnv, controller, params, scale: float):
-        super().__init__(env)
-        controller.check_params(params)
-        self.controller = controller
-        self.params = np.asarray(params, np.float32)
-        self.scale = float(scale)
-        self.action_low, self.action_high = -self.scale, self.scale
+    the reflex loops. The reflex state keeps its base parameters between steps; construction and
+    reset are ``ReflexResidualWrapper``'s."""
 
     @property
     def action_size(self) -> int:
         return self.params.size
-
-    def reset(self, rng: jax.Array) -> State:
-        state = self.env.reset(rng)
-        metrics = {**state.metrics, "residual/abs_mean": jnp.zeros(())}
-        return state.replace(info={**state.info, "reflex": self.controller.init(self.params)}, metrics=metrics)
 
     def step(self, state: State, action: jax.Array) -> State:
         offset = jnp.clip(action, self.action_low, self.action_high)
