@@ -149,6 +149,24 @@ def joint_metrics(curves: np.ndarray, norm: NormativeGait) -> dict[str, Any]:
     return {"cycles": len(curves), "mean": mean, "sd": sd, "metrics": metrics}
 
 
+def moved_joints(model: str) -> tuple[str, ...]:
+    """The ``TABLE_JOINTS`` a leg model moves: all four, or without hip adduction on ``planar``
+    (locked at 0 there, its error is a constant no policy changes)."""
+    return tuple(j for j in TABLE_JOINTS if not (model == "planar" and j == "hip_adduction"))
+
+
+def cycle_rmse_sd(angles: np.ndarray, contact: np.ndarray, alive: np.ndarray, dt: float, norm: NormativeGait,
+                  joints: tuple[str, ...] = TABLE_JOINTS) -> float:  # fmt: skip
+    """The mean over ``joints`` of the RMSE (SD) of the mean gait cycle of both legs against ``norm``,
+    what ``atsd3 evaluate`` reports per joint, from angles [T, B, 2, 4], contact [T, B, 2] and alive
+    [T, B]; NaN when the recording holds no complete cycle."""
+    seg = segment(contact, alive, dt)
+    result = joint_metrics(cycle_curves(np.asarray(angles, np.float64), seg.cycles), norm)
+    if result["metrics"] is None:
+        return float("nan")
+    return float(np.mean([result["metrics"][j]["rmse_sd"] for j in joints]))
+
+
 @dataclass
 class GaitAnalysis:
     """Everything ``analyse`` finds in a recording (see ``to_json``)."""

@@ -30,13 +30,14 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-from atsd3_jax import param_noise, program_cache, runtime, sharding
+from atsd3_jax import gait, param_noise, program_cache, runtime, sharding
 from atsd3_jax import replay_buffer as rb
 from atsd3_jax.config import OFF_POLICY, Config
 from atsd3_jax.learner import LearnerState, make_learner
 from atsd3_jax.program_cache import CachedProgram, ProgramCache
 from atsd3_jax.residual import policy_env, training_env
 from atsd3_jax.watchdog import Watchdog
+from envs.gait_reward import load_normative
 from envs.mjx_env import State
 from envs.wrappers import VmapWrapper, wrap_for_training
 
@@ -85,6 +86,8 @@ class Trainer:
         self.example = rb.Transition(zeros_obs, zeros_action, jnp.zeros(()), jnp.ones(()), zeros_obs, label)
         self.obs_dtype = jnp.dtype(train.buffer_obs_dtype)
         self.eval_steps = train.eval_max_steps or base_env.episode_steps
+        # on the gait env, the evaluation records joint angles and contacts for the cycle RMSE
+        self.gait_norm = load_normative(config.env.gait_speed) if hasattr(base_env, "gait_record") else None
         self.update_start = update_start(config)
 
         # on one device the init, chunk and evaluation programs are exported once and reused by later
@@ -303,27 +306,38 @@ class Trainer:
 
     def _evaluate_one(self, learner_state: LearnerState, buffer: rb.ReplayBufferState, key: jax.Array):
         """Deterministic episodes (the policy without noise), one per eval env, up to ``eval_steps``;
-        with attention, the pairs come from ``buffer`` (fixed draws)."""
+        with attention, the pairs come from ``buffer`` (fixed draws). On the gait env it also
+        returns each step's joint angles, contacts and alive flags (``eval/trace_*``)."""
         e = self.config.train.eval_envs
         env_state = self.eval_env.reset(jax.random.split(key, e))
         zeros = jnp.zeros((e,))
+        record = self.gait_norm is not None
+        trace = {
+            "angles": jnp.zeros((self.eval_steps, e, 2, 4)),
+            "contact": jnp.zeros((self.eval_steps, e, 2), bool),
+            "alive": jnp.zeros((self.eval_steps, e), bool),
+        } if record else {}  # fmt: skip
 
         def cond(carry):
-            _, _, _, _, alive, t = carry
+            _, _, _, _, alive, t, _ = carry
             return (t < self.eval_steps) & jnp.any(alive)
 
         def body(carry):
-            env_state, ret, length, deviation, alive, t = carry
+            env_state, ret, length, deviation, alive, t, trace = carry
             pairs = self.learner.representation.sample_pairs(buffer, jax.random.fold_in(key, t), e)
             env_state = self.eval_env.step(env_state, self.learner.policy(learner_state, env_state.obs, pairs))
             reward = jnp.where(alive, env_state.reward, 0.0)
             ret, length = ret + reward, length + alive
             deviation = deviation + jnp.where(alive, env_state.metrics.get("gait_deviation", zeros), 0.0)
             alive = alive & (env_state.done == 0) & jnp.isfinite(env_state.reward)
-            return env_state, ret, length, deviation, alive, t + 1
+            if record:
+                gait = jax.vmap(self.base_env.gait_record)(env_state)
+                now = {"angles": gait["angles"], "contact": gait["contact"], "alive": alive}
+                trace = {k: trace[k].at[t].set(now[k].astype(trace[k].dtype)) for k in trace}
+            return env_state, ret, length, deviation, alive, t + 1, trace
 
-        carry = (env_state, zeros, zeros, zeros, jnp.ones((e,), bool), jnp.zeros((), jnp.int32))
-        _, ret, length, deviation, _, _ = jax.lax.while_loop(cond, body, carry)
+        carry = (env_state, zeros, zeros, zeros, jnp.ones((e,), bool), jnp.zeros((), jnp.int32), trace)
+        _, ret, length, deviation, _, _, trace = jax.lax.while_loop(cond, body, carry)
         return {
             "eval/episode_return": jnp.mean(ret),
             "eval/episode_length": jnp.mean(length),
@@ -332,6 +346,7 @@ class Trainer:
             # curves over every step alive (the env's metrics["gait_deviation"]; 0 on other envs)
             "eval/walked": jnp.mean(length >= self.eval_steps),
             "eval/gait_rmse_sd": jnp.sqrt(jnp.sum(deviation) / jnp.maximum(jnp.sum(length), 1.0)),
+            **{f"eval/trace_{k}": v for k, v in trace.items()},
         }
 
     # ----- the public steps --------------------------------------------------------------------
@@ -396,8 +411,21 @@ class Trainer:
             abstract = self.abstract_state()
             example = (abstract.learner, abstract.buffer, keys)
             evaluate = self._program("train_evaluate", jax.vmap(self._evaluate_one), example)
-            return jax.device_get(evaluate(state.learner, state.buffer, keys))
-        return jax.device_get(self._evaluate(state.learner, state.buffer, keys))
+            out = jax.device_get(evaluate(state.learner, state.buffer, keys))
+        else:
+            out = jax.device_get(self._evaluate(state.learner, state.buffer, keys))
+        if self.gait_norm is not None:
+            trace = [out.pop(f"eval/trace_{k}") for k in ("angles", "contact", "alive")]
+            out["eval/gait_cycle_rmse_sd"] = self.cycle_rmse(*trace)
+        return out
+
+    def cycle_rmse(self, angles: np.ndarray, contact: np.ndarray, alive: np.ndarray) -> np.ndarray:
+        """Per seed, ``gait.cycle_rmse_sd`` of an evaluation's trace ([seeds, T, B, ...]) over the joints
+        the leg model moves: the score of ``train.best_by: gait`` (NaN: no complete cycle)."""
+        joints = gait.moved_joints(self.config.env.model)
+        dt = self.base_env.dt
+        return np.array([gait.cycle_rmse_sd(a, c, v, dt, self.gait_norm, joints)
+                         for a, c, v in zip(angles, contact, alive, strict=True)])  # fmt: skip
 
     def policy(self) -> Callable[..., jax.Array]:
         """The deterministic policy ``(learner_state, obs, pairs=None) -> action`` of one seed."""
@@ -426,11 +454,16 @@ class TrainResult:
 
 
 def _summary(metrics: dict[str, np.ndarray]) -> dict[str, Any]:
-    """Per-seed arrays -> floats (mean over seeds) plus the per-seed list of the return."""
+    """Per-seed arrays -> floats (mean over seeds) plus the per-seed lists of the returns and the
+    evaluation's gait (the cycle RMSE: mean over the seeds that have one, None per seed without)."""
     out: dict[str, Any] = {}
     for k, v in metrics.items():
         v = np.asarray(v, dtype=np.float64)
         if k == "eval/returns":
+            continue
+        if k == "eval/gait_cycle_rmse_sd":  # NaN for a seed without a complete gait cycle
+            out[k] = float(np.nanmean(v)) if np.isfinite(v).any() else None
+            out[k + "_per_seed"] = [float(x) if np.isfinite(x) else None for x in v]
             continue
         out[k] = float(v.mean())
         if k in ("episode_return_mean", "eval/episode_return", "eval/walked", "eval/gait_rmse_sd"):
@@ -450,6 +483,8 @@ def format_progress(record: dict[str, Any]) -> str:
         parts.append(f"return {record['episode_return_mean']:9.2f}")
     if "eval/episode_return" in record:
         parts.append(f"eval {record['eval/episode_return']:9.2f}")
+    if record.get("eval/gait_cycle_rmse_sd") is not None:
+        parts.append(f"gait {record['eval/gait_cycle_rmse_sd']:.2f} SD")
     if record.get("updates", 0) > 0:
         parts.append(f"critic {record['learner/critic_loss']:.3g}")
     parts.append(f"{record['sps']:,.0f} steps/s")

@@ -139,6 +139,30 @@ def test_a_gait_that_follows_the_normative_curves_scores_zero_and_its_basics_are
     assert "Hip Ad/Abduction" in table and "RMSE (SD)" in table and "cadence 109 steps/min" in table
 
 
+def test_the_cycle_rmse_is_the_evaluations_rmse_averaged_over_the_joints_the_leg_moves():
+    """``cycle_rmse_sd`` (train.best_by: gait) is the mean over the moved joints of the RMSE (SD) of
+    both legs' mean cycle that ``analyse`` reports; the planar leg's locked hip adduction is left
+    out; NaN without a complete cycle."""
+    norm = load_normative("free")
+    offsets = np.array([0.5, 3.0, 1.0, 2.0])  # SDs off the normative mean, per joint (JOINTS order)
+
+    def shifted(pct, j):
+        return np.interp(pct, norm.pct, norm.mean[j] + offsets[j] * norm.sd[j])
+
+    record = synthetic_record(episodes=2, period=1.1, curve=shifted)
+    both = gait.analyse(record, DT, norm, "free").legs["both"]["metrics"]
+    args = (record["angles"], record["contact"], record["alive"], DT, norm)
+    assert gait.moved_joints("3d") == gait.TABLE_JOINTS
+    assert gait.moved_joints("planar") == ("hip_flexion", "knee_flexion", "ankle_dorsiflexion")
+    for model, expected in (("3d", np.mean(offsets)), ("planar", np.mean(offsets[[0, 2, 3]]))):
+        joints = gait.moved_joints(model)
+        score = gait.cycle_rmse_sd(*args, joints)
+        assert score == pytest.approx(np.mean([both[j]["rmse_sd"] for j in joints]))
+        assert score == pytest.approx(expected, abs=0.02)
+    short = synthetic_record(episodes=1, seconds=0.5, curve=shifted)
+    assert np.isnan(gait.cycle_rmse_sd(short["angles"], short["contact"], short["alive"], DT, norm))
+
+
 def test_no_cycles_gives_empty_metrics_not_an_error():
     norm = load_normative("free")
     record = synthetic_record(episodes=1, seconds=0.5, curve=sine())

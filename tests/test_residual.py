@@ -10,9 +10,11 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from atsd3_jax import reflex
+from atsd3_jax import gait, reflex
 from atsd3_jax.config import load_config, make_config
 from atsd3_jax.residual import ReflexPriorWrapper, ReflexResidualWrapper, policy_env
+from atsd3_jax.train import Trainer
+from envs.gait_reward import load_normative
 from envs.mjx_env import MjxEnv, State
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -123,6 +125,16 @@ def test_zero_residual_walks_the_reflex_gait():
     np.testing.assert_allclose(residual["pelvis_xy"][:100], reflex_only["pelvis_xy"][:100], atol=1e-3)
     np.testing.assert_allclose(residual["angles"][:100], reflex_only["angles"][:100], atol=1.0)  # degrees
     np.testing.assert_allclose(residual["pelvis_xy"][-1], reflex_only["pelvis_xy"][-1], atol=0.05)
+
+    # the in-training evaluation records the same walk: its gait score (train.best_by: gait) is the
+    # cycle RMSE that the evaluation's rollout gives, over the joints the planar leg moves
+    trainer = Trainer(load_config(PLANAR, {**RESIDUAL, "train.eval_max_steps": 1000}))
+    evaluation = trainer.evaluate(trainer.init())
+    norm = load_normative(config.env.gait_speed)
+    expected = gait.cycle_rmse_sd(residual["angles"], residual["contact"], residual["alive"], trainer.base_env.dt,
+                                  norm, gait.moved_joints("planar"))  # fmt: skip
+    assert evaluation["eval/walked"][0] == 1.0 and 0.5 < expected < 3.0
+    assert evaluation["eval/gait_cycle_rmse_sd"][0] == pytest.approx(expected, abs=0.05)
 
 
 def test_training_a_residual_policy(tmp_path):

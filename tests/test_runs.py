@@ -167,17 +167,19 @@ def test_keep_best_keeps_each_seeds_best_evaluation_across_a_resume(full_run, tm
 
 def test_best_by_gait_ranks_walking_first_then_the_gait_rmse(tmp_path):
     """train.best_by=gait: a seed improves on more evaluation episodes walking the whole
-    evaluation, or as many with a lower gait RMSE; a higher return alone does not count."""
-    config = make_config({**RUN, "train.num_seeds": 4, "train.keep_best": True, "train.best_by": "gait"})
+    evaluation, or as many with a lower cycle RMSE (none: no complete cycle, never lower); a
+    higher return alone does not count."""
+    config = make_config({**RUN, "train.num_seeds": 5, "train.keep_best": True, "train.best_by": "gait"})
     run = runs.RunDir.create(tmp_path / "run", config)
     keeper = runs.BestPolicies(run, config)
-    keeper.walked, keeper.gait_rmse = np.array([1.0, 0.5, 1.0, 1.0]), np.array([1.5, 1.0, 1.5, 1.5])
-    record = {"eval/episode_return_per_seed": [0.0, 0.0, 0.0, 1e6], "eval/walked_per_seed": [1.0, 0.75, 0.75, 1.0],
-              "eval/gait_rmse_sd_per_seed": [1.2, 3.0, 0.5, 1.5]}  # fmt: skip
-    np.testing.assert_array_equal(keeper.improved(record), [True, True, False, False])
+    keeper.walked, keeper.gait_rmse = np.array([1.0, 0.5, 1.0, 1.0, 0.0]), np.array([1.5, 1.0, 1.5, 1.5, np.inf])
+    record = {"eval/episode_return_per_seed": [0.0, 0.0, 0.0, 1e6, 1e6],
+              "eval/walked_per_seed": [1.0, 0.75, 0.75, 1.0, 0.0],
+              "eval/gait_cycle_rmse_sd_per_seed": [1.2, 3.0, 0.5, 1.5, None]}  # fmt: skip
+    np.testing.assert_array_equal(keeper.improved(record), [True, True, False, False, False])
     keeper.close()
-    by_return = runs.BestPolicies(run, make_config({**RUN, "train.num_seeds": 4, "train.keep_best": True}))
-    np.testing.assert_array_equal(by_return.improved(record), [True, True, True, True])  # from -inf
+    by_return = runs.BestPolicies(run, make_config({**RUN, "train.num_seeds": 5, "train.keep_best": True}))
+    np.testing.assert_array_equal(by_return.improved(record), [True] * 5)  # from -inf
     by_return.close()
     with pytest.raises(ValueError, match=r"train\.best_by"):
         make_config({**RUN, "train.best_by": "rmse"})
