@@ -81,7 +81,11 @@ class AutoResetWrapper(Wrapper):
         return state.replace(info=info, metrics=metrics)
 
     def step(self, state: State, action):
-        inner = state.replace(info={k: v for k, v in state.info.items() if k not in _EPISODE_KEYS})
+        # the inner env gets its state as it made it: without this wrapper's info and metrics
+        inner = state.replace(
+            info={k: v for k, v in state.info.items() if k not in _EPISODE_KEYS},
+            metrics={k: v for k, v in state.metrics.items() if k != "unstable_resets"},
+        )
         nxt = self.env.step(inner, action)
         d = nxt.data
         finite = jnp.all(jnp.isfinite(nxt.obs)) & jnp.all(jnp.isfinite(d.qpos)) & jnp.all(jnp.isfinite(d.qvel))

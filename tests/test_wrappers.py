@@ -7,7 +7,7 @@ import pytest
 
 import envs
 from envs.mjx_env import MjxEnv, State
-from envs.wrappers import ActionRepeatWrapper
+from envs.wrappers import ActionRepeatWrapper, AutoResetWrapper
 
 
 def test_action_repeat_equals_that_many_steps_of_the_env():
@@ -50,3 +50,16 @@ def test_action_repeat_stops_at_the_end_of_an_episode():
     assert float(out.metrics["height"]) == 2  # other metrics: the last live step's
     with pytest.raises(ValueError, match="action repeat"):
         ActionRepeatWrapper(_Falls(), 0)
+
+
+def test_action_repeat_under_the_training_auto_reset():
+    """The trainer's stack (``AutoResetWrapper`` over ``ActionRepeatWrapper``): the repeated step
+    gets its state without the auto-reset's info and metrics, and steps as it does alone."""
+    repeated = ActionRepeatWrapper(envs.load("pendulum"), 3)
+    env = AutoResetWrapper(repeated)
+    state = env.reset(jax.random.PRNGKey(0))
+    action = jnp.array([0.7])
+    out = jax.jit(env.step)(state, action)
+    alone = jax.jit(repeated.step)(repeated.reset(jax.random.PRNGKey(0)), action)
+    np.testing.assert_allclose(np.asarray(out.obs), np.asarray(alone.obs), rtol=1e-6, atol=1e-6)
+    assert float(out.info["episode_length"]) == 1 and float(out.metrics["unstable_resets"]) == 0
