@@ -119,7 +119,7 @@ def _comparison(r: Records) -> tuple[str, bool]:
 GAIT_JOINTS = {"hip_adduction": "hip ad/abduction", "hip_flexion": "hip flexion", "knee_flexion": "knee",
                "ankle_dorsiflexion": "ankle"}  # fmt: skip
 # the latest gait-adjustment run's records, and those of its reflex walker alone (the unadjusted gait)
-GAIT_ADJUST_LATEST = "gait_adjust/v3"
+GAIT_ADJUST_LATEST = "gait_adjust/modulation"
 GAIT_ADJUST_BASE = "reflex/planar_pace"
 
 
@@ -279,9 +279,9 @@ CHECKS = (
         "issue 14: AT_SD3 over the reflex walker within 2 h: >= 90 % of 16 episodes walk 10 s, speed "
         "within 0.2 m/s, joint RMSE (SD) <= 0.5x the reflex walker's on all four joints",
         _gait_adjustment,
-        known="measured over the robust walker (67 min of the 2 h): 16 of 16 walk, speed met, but RMSE ratios "
-        "0.96-1.00 (benchmarks/RESULTS.md section 9); the planar leg's hip adduction is locked, so its RMSE "
-        "cannot fall there",
+        known="measured with the residual on the reflex parameters (the 2 h budget): 88 % walk, speed met, RMSE "
+        "ratios 0.79 / 0.83 / 0.98 on hip flexion, knee, ankle (v3 on the excitations: 100 % walk, 0.96-1.00; "
+        "benchmarks/RESULTS.md section 9); the planar leg's hip adduction is locked, so its RMSE cannot fall there",
     ),
     Check(
         "paper_mode/*",

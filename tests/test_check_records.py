@@ -43,7 +43,7 @@ def _records(root: Path, sd3_vs_torch: float = 2.5) -> Path:
     files["comparison/gait_summary.json"] = {n: {"seeds": 3, "episodes_per_seed": 8} for n in names}
     joints = ("hip_adduction", "hip_flexion", "knee_flexion", "ankle_dorsiflexion")
     basics = {"episodes": 16, "falls": 16, "survival_s_mean": 1.5, "walking_speed_mps": 1.3, "target_speed_mps": 1.4}
-    for run, rmse in (("gait_adjust/v3", 1.0), ("reflex/planar_pace", 1.2)):
+    for run, rmse in (("gait_adjust/modulation", 1.0), ("reflex/planar_pace", 1.2)):
         (root / run).mkdir(parents=True)
         metrics = {"both": {j: {"rmse_sd": rmse} for j in joints}}
         files[f"{run}/gait_metrics.json"] = {"basics": basics, "metrics": metrics}

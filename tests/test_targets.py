@@ -56,7 +56,21 @@ def _assert_the_hip_metabolic_target(result: dict, alone: dict) -> None:
     "0.96-1.00 on the four joints; target: >= 90 % walk, speed within 0.2 m/s, RMSE <= 0.5x on all four"))  # fmt: skip
 def test_gait_adjustment_halves_the_reflex_walkers_rmse(tmp_path):
     """Issue 14's gait-adjustment target for AT_SD3 over the planar reflex walker (params_2D_pace)."""
-    result, alone = _evaluate_shipped("gait_adjust/v3", "reflex/planar_pace", tmp_path)
+    _assert_the_gait_adjustment_target(*_evaluate_shipped("gait_adjust/v3", "reflex/planar_pace", tmp_path))
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "issue 14, measured (the residual on the reflex parameters, the 2 h budget): 14 of 16 walk 10 s at 1.40 m/s, "
+    "RMSE / the reflex walker's 0.79 / 0.83 / 0.98 on hip flexion, knee, ankle (hip adduction locked on the "
+    "planar leg: 1.00); target: >= 90 % walk, speed within 0.2 m/s, RMSE <= 0.5x on all four"))  # fmt: skip
+def test_gait_adjustment_on_the_reflex_parameters_halves_the_walkers_rmse(tmp_path):
+    """The same target for AT_SD3 modulating the walker's reflex parameters (``gait_adjust_modulation``)."""
+    _assert_the_gait_adjustment_target(*_evaluate_shipped("gait_adjust/modulation", "reflex/planar_pace", tmp_path))
+
+
+def _assert_the_gait_adjustment_target(result: dict, alone: dict) -> None:
+    """Issue 14's gait-adjustment target: >= 90 % walk 10 s, speed within 0.2 m/s of the target,
+    and every joint's RMSE at most half the reflex walker's alone."""
     basics = result["basics"]
     assert _walked(result) >= 0.9, basics
     assert abs(basics["walking_speed_mps"] - basics["target_speed_mps"]) <= 0.2, basics
