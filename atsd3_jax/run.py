@@ -104,6 +104,11 @@ def _checkpoint_meta(config: Config, position, wall_s: float, **extra) -> dict[s
     }
 
 
+def _inf_for_none(values) -> np.ndarray:
+    """Per-seed cycle RMSEs as logged (None: no complete gait cycle) -> floats, inf for None."""
+    return np.array([np.inf if x is None else x for x in values], np.float64)
+
+
 class BestPolicies:
     """``train.keep_best``: per seed, the state at the best in-training evaluation so far
     (``train.best_by``: the highest return, or the most episodes walking the whole evaluation and
@@ -122,8 +127,7 @@ class BestPolicies:
             check_same_config(self.checkpoints, step, meta, config)
         self.returns = np.asarray(meta.get("best_return_per_seed", [-np.inf] * seeds), np.float64)
         self.walked = np.asarray(meta.get("best_walked_per_seed", [-np.inf] * seeds), np.float64)
-        held = meta.get("best_gait_cycle_rmse_sd_per_seed", [None] * seeds)
-        self.gait_rmse = np.array([np.inf if x is None else x for x in held], np.float64)
+        self.gait_rmse = _inf_for_none(meta.get("best_gait_cycle_rmse_sd_per_seed", [None] * seeds))
         self.chunks: list[int | None] = list(meta.get("best_chunk_per_seed", [None] * seeds))
 
     def improved(self, record: dict[str, Any]) -> np.ndarray:
@@ -132,13 +136,8 @@ class BestPolicies:
         if self.config.train.best_by == "return":
             return returns > self.returns
         walked = np.asarray(record["eval/walked_per_seed"], np.float64)
-        rmse = self._cycle_rmse(record)
+        rmse = _inf_for_none(record["eval/gait_cycle_rmse_sd_per_seed"])
         return (walked > self.walked) | ((walked == self.walked) & (rmse < self.gait_rmse))
-
-    @staticmethod
-    def _cycle_rmse(record: dict[str, Any]) -> np.ndarray:
-        """The evaluation's cycle RMSE per seed, inf for a seed without a complete cycle."""
-        return np.array([np.inf if x is None else x for x in record["eval/gait_cycle_rmse_sd_per_seed"]], np.float64)
 
     def update(self, trainer, state, record: dict[str, Any], position, log: Callable[[str], None]) -> None:
         """Save the seeds whose evaluation in ``record`` beats their best so far."""
@@ -161,7 +160,8 @@ class BestPolicies:
         best = {"best_return_per_seed": self.returns.tolist()}
         if self.config.train.best_by == "gait":
             self.walked = np.where(improved, record["eval/walked_per_seed"], self.walked)
-            self.gait_rmse = np.where(improved, self._cycle_rmse(record), self.gait_rmse)
+            rmse = _inf_for_none(record["eval/gait_cycle_rmse_sd_per_seed"])
+            self.gait_rmse = np.where(improved, rmse, self.gait_rmse)
             held = [x if np.isfinite(x) else None for x in self.gait_rmse]
             best.update(best_walked_per_seed=self.walked.tolist(), best_gait_cycle_rmse_sd_per_seed=held)
         self.chunks = [position.chunk if up else c for up, c in zip(improved, self.chunks, strict=True)]

@@ -130,9 +130,8 @@ def test_zero_residual_walks_the_reflex_gait():
     # cycle RMSE that the evaluation's rollout gives, over the joints the planar leg moves
     trainer = Trainer(load_config(PLANAR, {**RESIDUAL, "train.eval_max_steps": 1000}))
     evaluation = trainer.evaluate(trainer.init())
-    norm = load_normative(config.env.gait_speed)
     expected = gait.cycle_rmse_sd(residual["angles"], residual["contact"], residual["alive"], trainer.base_env.dt,
-                                  norm, gait.moved_joints("planar"))  # fmt: skip
+                                  load_normative(config.env.gait_speed), gait.moved_joints("planar"))  # fmt: skip
     assert evaluation["eval/walked"][0] == 1.0 and 0.5 < expected < 3.0
     assert evaluation["eval/gait_cycle_rmse_sd"][0] == pytest.approx(expected, abs=0.05)
 
