@@ -281,7 +281,8 @@ CHECKS = (
         _gait_adjustment,
         known="measured with the residual on the reflex parameters (the 2 h budget): 88 % walk, speed met, RMSE "
         "ratios 0.79 / 0.83 / 0.98 on hip flexion, knee, ankle (v3 on the excitations: 100 % walk, 0.96-1.00; "
-        "benchmarks/RESULTS.md section 9); the planar leg's hip adduction is locked, so its RMSE cannot fall there",
+        "with a 3x R_g weight: 100 % walk, 0.94-1.00; benchmarks/RESULTS.md section 9); the planar leg's hip "
+        "adduction is locked, so its RMSE cannot fall there",
     ),
     Check(
         "paper_mode/*",
