@@ -89,7 +89,7 @@ class AgentConfig:
     base_controller: str = "none"
     # the reflex controller of base_controller: reflex and of train.warmup_actions: reflex
     base_params: str = "params_2D"  # the reflex parameters: a shipped set (atsd3_jax/data) or a file
-    base_mode: str = "2d"  # reflex controller mode: 2d (37 parameters) or 3d (46)
+    base_mode: str = "2d"  # reflex controller mode: 2d (37 parameters), 3d (46) or 3d_steer (52)
     base_fix_quirks: bool = False  # the fixed versions of osim-rl's two controller quirks
     residual_scale: float = 0.2  # largest correction per excitation (per reflex parameter with reflex_params)
     # what the residual corrects under base_controller reflex: excitations (added to the reflex
@@ -195,7 +195,8 @@ def shipped_params_path(name_or_path: str | Path) -> Path:
     return shipped if shipped.is_file() else Path(name_or_path)
 
 
-REFLEX_PARAM_COUNT = {"2d": 37, "3d": 46}  # parameters of each reflex controller mode (atsd3_jax.reflex)
+# parameters of each reflex controller mode (atsd3_jax.reflex)
+REFLEX_PARAM_COUNT = {"2d": 37, "3d": 46, "3d_steer": 52}
 BASE_CONTROLLERS = ("none", "reflex")  # agent.base_controller (atsd3_jax.residual)
 WARMUP_ACTIONS = ("uniform", "policy", "reflex")  # train.warmup_actions
 BC_LABELS = ("actions", "reflex")  # agent.bc_labels
@@ -225,11 +226,16 @@ class ESConfig:
     ``agent.algorithm`` is ``cmaes``. From ``train``: seed, num_devices, watchdog and checkpoints
     (``train.checkpoint_every_chunks`` counts generations)."""
 
-    controller: str = "3d"  # reflex controller mode: 2d (37 parameters, hip ab/adduction fixed) or 3d (46)
+    # reflex controller mode: 2d (37 parameters, hip ab/adduction fixed), 3d (46), or 3d_steer (52: 3d
+    # plus heading-error and yaw-rate feedback into the placement targets, atsd3_jax.reflex)
+    controller: str = "3d"
     fix_quirks: bool = False  # the fixed versions of osim-rl's two controller quirks (atsd3_jax.reflex)
-    # start mean: a shipped set (params_2D, params_3D_init, ...) or a file; 37 values pad to 46 with 1.0
+    # start mean: a shipped set (params_2D, params_3D_init, ...) or a file; 37 values pad to 46 with 1.0,
+    # and 46 to 3d_steer's 52 with 0.0 (no steering)
     init_params: str = "params_3D_init"
-    optimise: str = "all"  # which parameters move: all, or frontal (the 9 frontal-plane ones; the rest stay)
+    # which parameters move: all, frontal (the 9 frontal-plane ones, and with 3d_steer the 6 steering
+    # ones too), or steering (3d_steer's 6 alone); the rest stay at the start
+    optimise: str = "all"
     # one parameter set per leg (right, then left; 2x the count), both starting from init_params (or
     # a file of 2x the count): an asymmetric controller, for a patient whose legs differ
     per_leg: bool = False
@@ -482,7 +488,7 @@ def validate(config: Config) -> None:
         ("agent.observation_clip", a.observation_clip >= 0, ">= 0 (0: no clip)"),
         ("agent.freeze_obs_stats_after", a.freeze_obs_stats_after >= 0, ">= 0 (0: the statistics never freeze)"),
         ("agent.base_controller", a.base_controller in BASE_CONTROLLERS, f"one of {', '.join(BASE_CONTROLLERS)}"),
-        ("agent.base_mode", a.base_mode in ("2d", "3d"), "'2d' or '3d'"),
+        ("agent.base_mode", a.base_mode in REFLEX_PARAM_COUNT, f"one of {', '.join(REFLEX_PARAM_COUNT)}"),
         ("agent.residual_scale", 0 < a.residual_scale <= 1, "in (0, 1]"),
         ("agent.residual_space", a.residual_space in RESIDUAL_SPACES, f"one of {', '.join(RESIDUAL_SPACES)}"),
         ("agent.residual_space", a.residual_space == "excitations" or (a.base_controller == "reflex"
@@ -557,9 +563,10 @@ def validate(config: Config) -> None:
         ("ppo.policy_hidden", len(p.policy_hidden) >= 1 and min(p.policy_hidden) >= 1, "positive widths"),
         ("ppo.value_hidden", len(p.value_hidden) >= 1 and min(p.value_hidden) >= 1, "positive widths"),
         ("ppo.num_evals", p.num_evals >= 1, ">= 1"),
-        ("es.controller", e.controller in ("2d", "3d"), "'2d' or '3d'"),
-        ("es.optimise", e.optimise in ("all", "frontal") and (e.optimise == "all" or e.controller == "3d"),
-         "'all' or 'frontal' (frontal needs es.controller '3d')"),
+        ("es.controller", e.controller in REFLEX_PARAM_COUNT, f"one of {', '.join(REFLEX_PARAM_COUNT)}"),
+        ("es.optimise", e.optimise in ("all", "frontal", "steering") and (e.optimise == "all" or e.controller
+         in ("3d", "3d_steer")) and (e.optimise != "steering" or e.controller == "3d_steer"),
+         "'all', 'frontal' (needs es.controller 3d or 3d_steer) or 'steering' (needs 3d_steer)"),
         ("es.population", e.population >= 2, ">= 2"),
         ("es.sigma", e.sigma > 0, "> 0"),
         ("es.generations", e.generations >= 0, ">= 0"),

@@ -66,8 +66,10 @@ def initial_params(config: Config) -> np.ndarray:
     values = reflex.load_params(es.init_params)
     legs = 2 if es.per_leg and len(values) in (2 * reflex.NUM_PARAMS["2d"], 2 * n) else 1
     sets = values.reshape(legs, -1)
-    if sets.shape[1] == reflex.NUM_PARAMS["2d"] and n == reflex.NUM_PARAMS["3d"]:
-        sets = np.concatenate([sets, np.ones((legs, n - sets.shape[1]))], axis=1)
+    if sets.shape[1] == reflex.NUM_PARAMS["2d"] and n > sets.shape[1]:
+        sets = np.concatenate([sets, np.ones((legs, reflex.NUM_PARAMS["3d"] - sets.shape[1]))], axis=1)
+    if sets.shape[1] == reflex.NUM_PARAMS["3d"] and n > sets.shape[1]:
+        sets = np.concatenate([sets, np.zeros((legs, n - sets.shape[1]))], axis=1)
     if sets.shape[1] != n:
         counts = f"{n} (or {2 * n}, one set per leg, with es.per_leg)"
         raise ValueError(f"config key 'es.init_params': {es.init_params!r} holds {len(values)} values, "
@@ -79,7 +81,9 @@ def optimised_indices(config: Config) -> np.ndarray:
     """Which controller parameters CMA-ES moves (``es.optimise``), on both legs' sets with
     ``es.per_leg``; the others stay at the start."""
     n = reflex.NUM_PARAMS[config.es.controller]
-    one = np.array(FRONTAL if config.es.optimise == "frontal" else range(n))
+    chosen = {"all": range(n), "frontal": FRONTAL + reflex.STEERING[: n - reflex.NUM_PARAMS["3d"]],
+              "steering": reflex.STEERING}  # fmt: skip
+    one = np.array(chosen[config.es.optimise])
     return np.concatenate([one, one + n]) if config.es.per_leg else one
 
 

@@ -8,7 +8,8 @@ GLU, HAM, RF, VAS, BFSH, GAS, SOL, TA). ``tests/test_reflex.py`` checks it again
 NumPy files on recorded sequences (``benchmarks/reflex_reference.py`` makes the data).
 
 ``ReflexController(mode)`` with mode ``"2d"`` (37 parameters; HAB/HAD held at 0.1 and
-0.1 Fmax_ADD / Fmax_ABD) or ``"3d"`` (46). ``init(params) -> ReflexState`` maps osim-rl's
+0.1 Fmax_ADD / Fmax_ABD), ``"3d"`` (46), or ``"3d_steer"`` (52: this project's steering
+extension, not osim-rl's; see below). ``init(params) -> ReflexState`` maps osim-rl's
 parameter vector to physical values (``set_control_params``) and sets the reset phases (right leg
 in stance, left in swing); ``step(state, obs) -> (state, excitations)`` is one control step. Both
 are pure, so they jit and vmap over parameter sets and envs.
@@ -19,6 +20,14 @@ The quirks of osim-rl 3.0.11 are reproduced by default (``fix_quirks=False``):
 ``fix_quirks=True`` uses the hip-abduction angle and ``BFSH_8_PG``'s own parameter. osim-rl's
 other two quirks need no port: its ``mode is '2D'`` identity tests (Python strings) and its reward
 crash at the 10 s limit are not controller behaviour.
+
+Steering (``"3d_steer"``): osim-rl's controller senses no yaw, and the 3-D leg (no hip rotation)
+drifts off its heading and falls. The six extra parameters feed the heading error ``e`` (the
+angle of the target velocity at the pelvis in the body frame: the centre of the observed map) and
+the yaw rate ``w`` (pelvis ``vel[5]``) into the three frontal/sagittal placement targets, with
+opposite signs on the two legs: the swing leg angle target ``alpha_tgt += sign * (k_P e - k_D w)``,
+the frontal placement target ``alpha_tgt_f`` likewise, and the stance roll target ``theta_tgt_f``.
+All six at 0 give the ``"3d"`` controller exactly (tested).
 """
 
 from __future__ import annotations
@@ -55,13 +64,17 @@ PARAM_MAP: tuple[tuple[str, float, float], ...] = (
     ("theta_tgt_f", 5 * _DEG, 0.0), ("c0_f", 20 * _DEG, 60 * _DEG), ("cv_f", 10 * _DEG, 0.0),
     ("HAB_3_PG", 10.0, 0.0), ("HAB_3_DG", 1.0, 0.0), ("HAB_6_PG", 2.0, 0.0),
     ("HAD_3_PG", 2.0, 0.0), ("HAD_3_DG", 0.3, 0.0), ("HAD_6_PG", 2.0, 0.0),
+    # 3d_steer: rad of target offset per rad of heading error (P) and per rad/s of yaw rate (D)
+    ("yaw_alpha_PG", 0.5, 0.0), ("yaw_alpha_DG", 0.25, 0.0), ("yaw_f_PG", 0.5, 0.0), ("yaw_f_DG", 0.25, 0.0),
+    ("yaw_roll_PG", 0.25, 0.0), ("yaw_roll_DG", 0.1, 0.0),
 )  # fmt: skip
 PARAM_NAMES = tuple(name for name, _, _ in PARAM_MAP)
 NUM_PARAMS = REFLEX_PARAM_COUNT
 PARAMS_INDEX = {name: k for k, name in enumerate(PARAM_NAMES)}
 # LocoCtrl.par_space: bounds in parameter units (what osim-rl's CMA-ES would respect).
-PARAM_LOWER = np.array([0.0, -1.0, 0.0, 0.0, -2.0, -90 / 15, -1.0] + [0.0] * 39)
-PARAM_UPPER = np.array([6.0, 3.0, 5.0, 3.0, 3.0, 20 / 15, 15 / 10] + [3.0] * 30 + [2.0] + [3.0] * 8)
+PARAM_LOWER = np.array([0.0, -1.0, 0.0, 0.0, -2.0, -90 / 15, -1.0] + [0.0] * 39 + [-3.0] * 6)
+PARAM_UPPER = np.array([6.0, 3.0, 5.0, 3.0, 3.0, 20 / 15, 15 / 10] + [3.0] * 30 + [2.0] + [3.0] * 8 + [3.0] * 6)
+STEERING = tuple(range(NUM_PARAMS["3d"], NUM_PARAMS["3d_steer"]))  # the 3d_steer extension's indices
 # OsimReflexCtrl's 2-D hip ab/adduction excitations.
 FMAX_ABD, FMAX_ADD = 4460.290481, 3931.8
 PLANAR_HAB, PLANAR_HAD = 0.1, 0.1 * FMAX_ADD / FMAX_ABD
@@ -75,7 +88,7 @@ PHASES = ("ph_st", "ph_st_csw", "ph_st_sw0", "ph_st_st", "ph_sw", "ph_sw_flex_k"
 class ReflexState:
     """Per-leg ([2]: right, left) phase flags and contact memory, plus the physical control values."""
 
-    control: jax.Array  # [2 legs, 46] set_control_params' values (the 2-D tail unused)
+    control: jax.Array  # [2 legs, 46 (52 for 3d_steer)] set_control_params' values (the 2-D tail unused)
     in_contact: jax.Array  # [2] bool: contact at the previous step
     phase: jax.Array  # [2, 9] bool, PHASES order
 
@@ -101,8 +114,10 @@ class ReflexController:
     def __init__(self, mode: str = "3d", fix_quirks: bool = False):
         mode = str(mode).lower()
         if mode not in NUM_PARAMS:
-            raise ValueError(f"reflex mode must be '2d' or '3d', got {mode!r}")
+            raise ValueError(f"reflex mode must be one of {', '.join(NUM_PARAMS)}, got {mode!r}")
         self.mode = mode
+        self.frontal = mode != "2d"  # HAB/HAD from the frontal reflexes
+        self.steering = mode == "3d_steer"
         self.num_params = NUM_PARAMS[mode]
         self.fix_quirks = fix_quirks
         n = self.num_params
@@ -113,6 +128,7 @@ class ReflexController:
             source[PARAMS_INDEX["BFSH_8_PG"]] = PARAMS_INDEX["BFSH_8_DG"]
         self._scale, self._offset = scale[:n], offset[:n]
         self._source = source[:n]
+        self._width = max(n, NUM_PARAMS["3d"])  # control values held (46 as before the steering extension)
 
     def check_params(self, params) -> None:
         """ValueError unless ``params`` holds ``num_params`` (or 2x, per leg) finite values.
@@ -130,12 +146,12 @@ class ReflexController:
                              f"{np.flatnonzero(~np.isfinite(np.asarray(params).reshape(-1))).tolist()}")  # fmt: skip
 
     def control_values(self, params) -> jax.Array:
-        """set_control_params: the physical control values [2 legs, 46] of a parameter vector
+        """set_control_params: the physical control values [2 legs, 46 or 52] of a parameter vector
         [num_params] (both legs) or [2 * num_params] (right, then left); affine in ``params``."""
         p = jnp.asarray(params, jnp.float32).reshape(-1, self.num_params)
         p = jnp.broadcast_to(p, (2, self.num_params))
         values = p[:, self._source] * self._scale + self._offset
-        return jnp.zeros((2, len(PARAM_MAP)), jnp.float32).at[:, : self.num_params].set(values)
+        return jnp.zeros((2, self._width), jnp.float32).at[:, : self.num_params].set(values)
 
     def init(self, params) -> ReflexState:
         """The reset state (LocoCtrl.reset) for a parameter vector [num_params] or [2 * num_params]."""
@@ -158,7 +174,10 @@ class ReflexController:
         dphi_knee = rate[:, 2]
         abduction = joint[:, 0] if self.fix_quirks else rate[:, 0]
         contact = load > 0.1
+        centre = MAP_SIZE // 4  # the [2, 11, 11] map's centre cell [c, 5, 5] for c = 0 (forward)
         return {
+            "heading_error": jnp.arctan2(obs[MAP_SIZE // 2 + centre], obs[centre]),  # target's angle, left +
+            "yaw_rate": obs[p + 8],
             "theta": obs[jnp.array([p + 2, p + 1])],  # roll, pitch
             "d_pos": obs[p + 3 : p + 5],  # forward, leftward
             "dtheta": obs[jnp.array([p + 7, p + 6])],  # roll rate, pitch rate
@@ -182,7 +201,7 @@ class ReflexController:
     def step(self, state: ReflexState, obs: jax.Array) -> tuple[ReflexState, jax.Array]:
         """One control step (OsimReflexCtrl.update): new state and the 22 excitations."""
         s = self.sensors(obs)
-        cp = {name: state.control[:, k] for k, name in enumerate(PARAM_NAMES)}
+        cp = {name: state.control[:, k] for k, name in enumerate(PARAM_NAMES[: self._width])}
         brain = self._brain_control(s, cp)
         in_contact, phase = self._update_phase(state.in_contact, state.phase, s, brain, cp)
         stim = self._spinal_control(phase, s, cp, brain)
@@ -193,6 +212,8 @@ class ReflexController:
         sign = jnp.array([1.0, -1.0])  # right, left (LocoCtrl's sign_frontral)
         alpha_tgt = cp["c0"] - cp["cv"] * s["d_pos"][0] - s["theta"][1]
         both = s["contact_ipsi"][0] & s["contact_ipsi"][1]
+        if self.steering:
+            alpha_tgt = alpha_tgt + sign * self._turn(s, cp, "yaw_alpha")
         delta = s["alpha"] - alpha_tgt
         right_swings = delta[0] > delta[1]
         brain = {
@@ -200,9 +221,18 @@ class ReflexController:
             "hip_tgt": alpha_tgt + 0.5 * cp["knee_tgt"],
             "swing_init": jnp.stack([both & right_swings, both & ~right_swings]),
         }
-        if self.mode == "3d":
+        if self.frontal:
             brain["alpha_tgt_f"] = cp["c0_f"] + sign * cp["cv_f"] * s["d_pos"][1] - sign * s["theta"][0]
+            brain["theta_tgt_f"] = cp["theta_tgt_f"]
+        if self.steering:
+            brain["alpha_tgt_f"] = brain["alpha_tgt_f"] + sign * self._turn(s, cp, "yaw_f")
+            brain["theta_tgt_f"] = brain["theta_tgt_f"] + sign * self._turn(s, cp, "yaw_roll")
         return brain
+
+    @staticmethod
+    def _turn(s, cp, name: str) -> jax.Array:
+        """A steering term: P on the heading error minus D on the yaw rate, per leg ([2])."""
+        return cp[f"{name}_PG"] * s["heading_error"] - cp[f"{name}_DG"] * s["yaw_rate"]
 
     def _update_phase(self, in_contact, phase, s, brain, cp):
         """LocoCtrl._update_spinal_control_phase for both legs, in its order of tests."""
@@ -247,10 +277,10 @@ class ReflexController:
         stance_hold = st_st + sw0 * (1 - load_c)  # (ph_st_st + ph_st_sw0 * (1 - load_contra))
         hold_l = f["ph_sw_hold_l"]
         stim = {}
-        if self.mode == "3d":
+        if self.frontal:
             sign = jnp.array([1.0, -1.0])
             theta_f, dtheta_f = sign * s["theta"][0], sign * s["dtheta"][0]
-            err_f = theta_f - cp["theta_tgt_f"]
+            err_f = theta_f - brain["theta_tgt_f"]
             leg_f = s["alpha_f"] - brain["alpha_tgt_f"]
             stim["HAB"] = st * load * relu(-cp["HAB_3_PG"] * err_f - cp["HAB_3_DG"] * dtheta_f) + swing_drive * relu(
                 cp["HAB_6_PG"] * leg_f

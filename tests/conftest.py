@@ -1,5 +1,14 @@
-"""Test set-up: JAX on CPU, the persistent compilation cache on, shared compiled fixtures."""
+"""Test set-up: JAX on CPU, the persistent compilation cache on, shared compiled fixtures.
 
+The suite runs on both cores through pytest-xdist (``-n 2 --dist loadfile`` in pyproject.toml):
+each file runs whole on one worker, so its module fixtures compile once. A session fixture that
+several files share and that costs minutes (``smoke_leg_run``) is made once for all workers,
+under a file lock in the run's common temporary directory (``shared_once``).
+"""
+
+import contextlib
+import fcntl
+import json
 import os
 
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
@@ -52,24 +61,47 @@ def mjx_replays(physics, rollouts):
     return {r["pattern"]: qpos[i] for i, r in enumerate(rollouts["rollouts"])}, compiled
 
 
+@contextlib.contextmanager
+def shared_once(tmp_path_factory, name: str):
+    """``(directory, done)`` under an exclusive lock: the same directory for every xdist worker of
+    this run (the workers' common temporary root), ``done`` True when a worker already made it.
+    Without xdist it is the session's own temporary directory."""
+    base = tmp_path_factory.getbasetemp()
+    root = base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base
+    directory = root / f"shared_{name}"
+    with open(root / f"shared_{name}.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        try:
+            yield directory, (directory / "done.json").is_file()
+        finally:
+            fcntl.flock(lock, fcntl.LOCK_UN)
+
+
 @pytest.fixture(scope="session")
 def smoke_leg_run(tmp_path_factory):
     """``atsd3 train --config configs/smoke.yaml`` in a fresh process (tiny AT_SD3 on the leg), run once
-    per session: (run directory, the process's output). Tests that write into it use a copy."""
+    per test run (shared by the xdist workers): (run directory, the process's output). Tests that
+    write into it use a copy."""
     import subprocess
     import sys
     from pathlib import Path
 
     root = Path(__file__).resolve().parents[1]
-    path = tmp_path_factory.mktemp("smoke_leg") / "smoke"
-    done = subprocess.run(
-        [sys.executable, "-m", "atsd3_jax.cli", "train", "--config", "configs/smoke.yaml", "--run-dir", str(path)],
-        cwd=root,
-        env={**os.environ, "PYTHONUNBUFFERED": "1"},
-        capture_output=True,
-        text=True,
-        timeout=900,
-    )
-    output = done.stdout + done.stderr
-    assert done.returncode == 0, output
+    with shared_once(tmp_path_factory, "smoke_leg") as (directory, done):
+        path = directory / "smoke"
+        if not done:
+            directory.mkdir(exist_ok=True)
+            run = subprocess.run(
+                [sys.executable, "-m", "atsd3_jax.cli", "train", "--config", "configs/smoke.yaml", "--run-dir",
+                 str(path)],
+                cwd=root,
+                env={**os.environ, "PYTHONUNBUFFERED": "1"},
+                capture_output=True,
+                text=True,
+                timeout=900,
+            )  # fmt: skip
+            output = run.stdout + run.stderr
+            assert run.returncode == 0, output
+            (directory / "done.json").write_text(json.dumps({"output": output}))
+        output = json.loads((directory / "done.json").read_text())["output"]
     return path, output

@@ -248,6 +248,24 @@ def test_per_leg_parameter_sets_start_equal_and_move_on_both_legs(tmp_path):
     np.testing.assert_array_equal(optimised_indices(three_d), [*range(37, 46), *range(83, 92)])
 
 
+def test_the_steering_controller_starts_without_steering_and_can_move_its_gains_alone():
+    """es.controller 3d_steer: a 46-value start (or 37, padded as for 3d) gets its six steering
+    gains at 0; es.optimise steering moves those six alone, frontal the frontal nine and the six."""
+    from atsd3_jax.es import initial_params, optimised_indices
+
+    steer = load_config(ROOT / "configs" / "reflex_3d_steer.yaml")
+    assert (steer.es.controller, steer.es.optimise, steer.env.model) == ("3d_steer", "steering", "3d")
+    start = initial_params(steer)
+    np.testing.assert_array_equal(start, np.r_[reflex.load_params("params_3D_cmaes"), np.zeros(6)])
+    np.testing.assert_array_equal(optimised_indices(steer), np.arange(46, 52))
+    from_2d = load_config(ROOT / "configs" / "reflex_3d_steer.yaml", {"es.init_params": "params_2D"})
+    np.testing.assert_array_equal(initial_params(from_2d), np.r_[reflex.load_params("params_3D_init"), np.zeros(6)])
+    frontal = load_config(ROOT / "configs" / "reflex_3d_steer.yaml", {"es.optimise": "frontal"})
+    np.testing.assert_array_equal(optimised_indices(frontal), np.arange(37, 52))
+    with pytest.raises(ValueError, match="es.optimise"):
+        load_config(ROOT / "configs" / "reflex_3d.yaml", {"es.optimise": "steering"})
+
+
 def test_reflex_presets_load():
     planar = load_config(PLANAR)
     assert (planar.env.model, planar.es.controller, planar.es.init_params) == ("planar", "2d", "params_2D")

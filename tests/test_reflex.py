@@ -69,7 +69,7 @@ def test_bfsh_8_pg_reads_the_bfsh_8_dg_slot_unless_fixed():
 
 def test_parameter_map_matches_set_control_params():
     state = reflex.ReflexController("3d").init(np.full(46, 2.0))
-    c = dict(zip(reflex.PARAM_NAMES, np.asarray(state.control[0]), strict=True))
+    c = dict(zip(reflex.PARAM_NAMES[:46], np.asarray(state.control[0]), strict=True))
     assert c["c0"] == pytest.approx(np.radians(2 * 20 + 55))
     assert c["knee_sw_tgt"] == pytest.approx(np.radians(2 * 20 + 120))
     assert c["theta_tgt_f"] == pytest.approx(np.radians(10.0))
@@ -102,8 +102,39 @@ def test_bad_parameters_fail_before_compiling(mode, params, match):
 
 
 def test_bad_mode():
-    with pytest.raises(ValueError, match="'2d' or '3d'"):
+    with pytest.raises(ValueError, match="one of 2d, 3d, 3d_steer"):
         reflex.ReflexController("4d")
+
+
+@pytest.mark.parametrize("fix_quirks", [False, True])
+def test_steering_at_zero_gains_is_the_3d_controller(reference, fix_quirks):
+    """3d_steer with its six steering parameters at 0 gives osim-rl's 3-D controller, bit for bit."""
+    seq = reference["3d_perturbed_fixed"]
+    plain = run_sequence(reflex.ReflexController("3d", fix_quirks), seq["params"], seq["obs"])
+    steer = reflex.ReflexController("3d_steer", fix_quirks)
+    np.testing.assert_array_equal(run_sequence(steer, np.r_[seq["params"], np.zeros(6)], seq["obs"]), plain)
+
+
+def test_steering_reads_the_heading_error_and_the_yaw_rate(reference):
+    """The heading error is the angle of the map's centre velocity (left positive), the yaw rate
+    pelvis vel[5]; each steering gain moves the muscles it feeds (HAB/HAD, and the hip for alpha)."""
+    obs = np.zeros(339, np.float32)
+    centre = 60  # map [0, 5, 5]; [1, 5, 5] is 121 further
+    obs[centre], obs[121 + centre], obs[242 + 8] = 1.0, 1.0, 0.3
+    s = reflex.ReflexController("3d_steer").sensors(obs)
+    assert float(s["heading_error"]) == pytest.approx(np.pi / 4)
+    assert float(s["yaw_rate"]) == pytest.approx(0.3)
+    seq = reference["3d_perturbed_fixed"]
+    base = np.r_[seq["params"], np.zeros(6)]
+    steer = reflex.ReflexController("3d_steer", fix_quirks=True)
+    plain = run_sequence(steer, base, seq["obs"])
+    assert np.ptp(np.arctan2(seq["obs"][:, 181], seq["obs"][:, 60])) > 0 and np.ptp(seq["obs"][:, 250]) > 0
+    hip, frontal = [2, 3, 13, 14], [0, 1, 11, 12]  # HFL, GLU / HAB, HAD of both legs
+    for k, muscles in zip(reflex.STEERING, [hip, hip, frontal, frontal, frontal, frontal], strict=True):
+        gains = base.copy()
+        gains[k] = 1.0
+        moved = np.abs(run_sequence(steer, gains, seq["obs"]) - plain).max(axis=0)
+        assert moved[muscles].max() > 1e-3, reflex.PARAM_NAMES[k]
 
 
 def test_jit_and_vmap_over_parameters_and_envs(reference):
