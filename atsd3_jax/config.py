@@ -255,6 +255,9 @@ class ESConfig:
     # minus this x time integral of the squared distance from the normative joint curves in SDs (the
     # env's metrics["gait_deviation"]; every fitness): a reflex gait closer to Schwartz 2008's
     gait_weight: float = 0.0
+    # minus this x time integral of the squared pelvis yaw rate (rad²/s; every fitness): a 3-D walker
+    # whose pelvis, which turns with the stance foot (no hip rotation), keeps still in yaw
+    yaw_weight: float = 0.0
     excitation_noise: float = 0.0  # std of white noise on every excitation in the rollouts (robustness); 0: none
     noise_free_episodes: int = 0  # of each candidate's episodes, the first this many run without that noise
 
@@ -577,6 +580,7 @@ def validate(config: Config) -> None:
         ("es.effort_weight", e.effort_weight >= 0, ">= 0"),
         ("es.metabolic_weight", e.metabolic_weight >= 0, ">= 0"),
         ("es.gait_weight", e.gait_weight >= 0, ">= 0"),
+        ("es.yaw_weight", e.yaw_weight >= 0, ">= 0"),
         ("es.excitation_noise", 0 <= e.excitation_noise <= 1, "in [0, 1]"),
         ("es.noise_free_episodes", 0 <= e.noise_free_episodes <= e.episodes, f"in [0, es.episodes ({e.episodes})]"),
         ("es.init_params", a.algorithm != "cmaes" or shipped_params_path(e.init_params).is_file(),

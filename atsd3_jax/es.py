@@ -15,7 +15,9 @@ then minus ``es.effort_weight`` x the time integral of the mean squared excitati
 ``es.metabolic_weight`` x the time integral of the env's metabolic proxy (``metrics["metabolic"]``)
 and ``es.gait_weight`` x the time integral of the squared distance from the normative joint curves
 in SDs (``metrics["gait_deviation"]``: its mean over a cycle is the squared RMSE that ``atsd3
-evaluate`` reports), which moves the reflex gait towards Schwartz 2008's.
+evaluate`` reports), which moves the reflex gait towards Schwartz 2008's, and ``es.yaw_weight`` x the
+time integral of the squared pelvis yaw rate (rad²/s: the 3-D leg has no hip rotation, so its
+pelvis turns with the stance foot, and a foot that spins on the ground ends the walk).
 
 The run directory is the trainer's (``atsd3_jax.run``): ``metrics.jsonl`` has one line per
 generation (best, mean and best-so-far fitness, survival, distance, speed, sigma, timings),
@@ -45,7 +47,9 @@ from atsd3_jax.config import Config
 from atsd3_jax.policy import Policy
 from atsd3_jax.run_dir import CHECKPOINT_FORMAT, check_same_config
 from atsd3_jax.watchdog import Watchdog
+from envs.l2m2019 import MAP_SIZE
 
+YAW_RATE = MAP_SIZE + 8  # the observation's pelvis yaw rate (rad/s)
 # The 9 frontal-plane parameters (LocoCtrl's 3-D tail: theta_tgt_f ... HAD_6_PG).
 FRONTAL = tuple(range(reflex.NUM_PARAMS["2d"], reflex.NUM_PARAMS["3d"]))
 
@@ -132,6 +136,7 @@ def rollout_stats(
                 "effort": acc["effort"] + live * jnp.mean(excitation**2, axis=-1) * env.dt,
                 "metabolic": acc["metabolic"] + live * nxt.metrics["metabolic"] * env.dt,
                 "gait_deviation": acc["gait_deviation"] + live * nxt.metrics["gait_deviation"] * env.dt,
+                "yaw_rate_sq": acc["yaw_rate_sq"] + live * nxt.obs[:, YAW_RATE] ** 2 * env.dt,
                 "distance": jnp.where(alive & finite, nxt.data.qpos[:, pelvis_x] - x0, acc["distance"]),
             }
             return t + 1, nxt, ctrl, alive & ~fell & finite, acc
@@ -142,7 +147,7 @@ def rollout_stats(
 
         zero = jnp.zeros(keys.shape[0], jnp.float32)
         acc = {"return": zero, "alive_steps": zero, "effort": zero, "metabolic": zero, "gait_deviation": zero,
-               "distance": zero}  # fmt: skip
+               "yaw_rate_sq": zero, "distance": zero}  # fmt: skip
         alive = jnp.ones(keys.shape[0], bool)
         carry = (jnp.zeros((), jnp.int32), state, init_ctrl(params), alive, acc)
         t, _, _, alive, acc = jax.lax.while_loop(cond, body, carry)
@@ -172,7 +177,7 @@ def fitness_of(config: Config, stats: dict[str, jax.Array]) -> jax.Array:
             travel = jnp.minimum(travel, pace) - jnp.maximum(travel - pace, 0.0)
         base = travel + es.alive_weight * stats["alive_s"]
     costs = es.effort_weight * stats["effort"] + es.metabolic_weight * stats["metabolic"]
-    return base - costs - es.gait_weight * stats["gait_deviation"]
+    return base - costs - es.gait_weight * stats["gait_deviation"] - es.yaw_weight * stats["yaw_rate_sq"]
 
 
 class ReflexES:
@@ -261,6 +266,9 @@ class ReflexES:
             # the RMSE (SD) from the normative curves over the alive steps (metrics["gait_deviation"])
             "gait_rmse_sd_best": jnp.sqrt(per_step(stats["gait_deviation"][best], stats["alive_s"][best])),
             "gait_rmse_sd_mean": jnp.sqrt(per_step(stats["gait_deviation"], stats["alive_s"])),
+            # the RMS pelvis yaw rate (rad/s) over the alive steps
+            "yaw_rate_rms_best": jnp.sqrt(per_step(stats["yaw_rate_sq"][best], stats["alive_s"][best])),
+            "yaw_rate_rms_mean": jnp.sqrt(per_step(stats["yaw_rate_sq"], stats["alive_s"])),
             "sigma": strategy.std,
         }
         return ESState(strategy, key, state.generation + 1), metrics

@@ -126,6 +126,7 @@ def test_cmaes_improves_on_the_planar_leg(tiny_run):
     assert all(np.isfinite(m[k]) for m in metrics for k in ("fitness_best", "sigma", "survival", "distance_best"))
     assert all(0.0 < m[k] < 1.0 for m in metrics for k in ("metabolic_best", "metabolic_mean"))  # per control step
     assert all(0.3 < m[k] < 10.0 for m in metrics for k in ("gait_rmse_sd_best", "gait_rmse_sd_mean"))  # in SDs
+    assert all(0.0 <= m[k] < 20.0 for m in metrics for k in ("yaw_rate_rms_best", "yaw_rate_rms_mean"))  # planar: 0
     assert metrics[-1]["env_steps"] == 8 * 6 * 200
     best = np.loadtxt(path / "params_best.txt")
     assert best.shape == (37,) and np.loadtxt(path / "params_mean.txt").shape == (37,)
@@ -190,7 +191,7 @@ def test_pace_fitness_credits_travel_up_to_the_target_speed_only():
     config = load_config(PLANAR, {"es.fitness": "pace", "es.alive_weight": 1.0, "env.constant_target_speed": 1.4})
     alive = np.array([10.0, 10.0, 10.0, 2.0])
     stats = {"distance": np.array([14.0, 10.0, 18.0, 2.8]), "alive_s": alive, "effort": np.zeros(4),
-             "metabolic": np.zeros(4), "gait_deviation": np.zeros(4)}  # fmt: skip
+             "metabolic": np.zeros(4), "gait_deviation": np.zeros(4), "yaw_rate_sq": np.zeros(4)}  # fmt: skip
     fitness = np.asarray(fitness_of(config, stats))
     # at the pace: 14 + 10; slower: 10 + 10; 4 m beyond the pace: 14 - 4 + 10; a fall at the pace: 2.8 + 2
     np.testing.assert_allclose(fitness, [24.0, 20.0, 20.0, 4.8], rtol=1e-6)
@@ -198,16 +199,17 @@ def test_pace_fitness_credits_travel_up_to_the_target_speed_only():
     np.testing.assert_allclose(distance, [24.0, 20.0, 28.0, 4.8], rtol=1e-6)
 
 
-def test_effort_metabolic_and_gait_weights_are_subtracted_from_the_fitness():
+def test_effort_metabolic_gait_and_yaw_weights_are_subtracted_from_the_fitness():
     from atsd3_jax.es import fitness_of
 
     stats = {"distance": np.array([14.0, 14.0]), "alive_s": np.array([10.0, 10.0]), "effort": np.array([0.5, 0.5]),
-             "metabolic": np.array([0.8, 0.6]), "gait_deviation": np.array([30.0, 8.0])}  # fmt: skip
+             "metabolic": np.array([0.8, 0.6]), "gait_deviation": np.array([30.0, 8.0]),
+             "yaw_rate_sq": np.array([4.0, 1.0])}  # fmt: skip
     config = load_config(PLANAR, {"es.fitness": "distance", "es.effort_weight": 2.0, "es.metabolic_weight": 10.0,
-                                  "es.gait_weight": 0.5})  # fmt: skip
-    np.testing.assert_allclose(np.asarray(fitness_of(config, stats)), [24.0 - 1.0 - 8.0 - 15.0, 24.0 - 1.0 - 6.0 - 4.0],
-                               rtol=1e-6)  # fmt: skip
-    for key in ("es.metabolic_weight", "es.gait_weight"):
+                                  "es.gait_weight": 0.5, "es.yaw_weight": 0.25})  # fmt: skip
+    np.testing.assert_allclose(np.asarray(fitness_of(config, stats)),
+                               [24.0 - 1.0 - 8.0 - 15.0 - 1.0, 24.0 - 1.0 - 6.0 - 4.0 - 0.25], rtol=1e-6)  # fmt: skip
+    for key in ("es.metabolic_weight", "es.gait_weight", "es.yaw_weight"):
         with pytest.raises(ValueError, match=key.replace(".", r"\.")):
             load_config(PLANAR, {key: -1.0})
 
@@ -262,7 +264,7 @@ def test_the_steering_controller_starts_without_steering_and_can_move_its_gains_
     np.testing.assert_array_equal(initial_params(from_2d), np.r_[reflex.load_params("params_3D_init"), np.zeros(6)])
     frontal = load_config(ROOT / "configs" / "reflex_3d_steer.yaml", {"es.optimise": "frontal"})
     np.testing.assert_array_equal(optimised_indices(frontal), np.arange(37, 52))
-    with pytest.raises(ValueError, match="es.optimise"):
+    with pytest.raises(ValueError, match=r"es\.optimise"):
         load_config(ROOT / "configs" / "reflex_3d.yaml", {"es.optimise": "steering"})
 
 
