@@ -23,10 +23,10 @@ import numpy as np
 
 import envs
 from atsd3_jax import gait, program_cache, runtime
+from atsd3_jax.controller import acting_env
 from atsd3_jax.errors import EvaluationError
 from atsd3_jax.policy import Policy
 from atsd3_jax.program_cache import ProgramCache
-from atsd3_jax.residual import policy_env
 from atsd3_jax.run import load_policy
 from atsd3_jax.run_dir import RunDir
 from envs.gait_reward import load_normative
@@ -37,10 +37,11 @@ ROLLOUT_STARTS = "rolling out"  # what ``evaluate_run`` logs once its rollout pr
 
 
 def gait_env(policy: Policy):
-    """The run's env, which must record gait (``l2m2019``); built once per env config in a process."""
+    """The env ``policy`` acts in, which must record gait (``l2m2019``): the bare env for a whole
+    controller (``load_policy``'s default), else the run's policy env; built once per env config."""
     if not hasattr(envs.get_default_config(policy.config.env_name), "gait_speed"):
         raise EvaluationError(f"gait evaluation needs the l2m2019 env; this run trained on {policy.config.env_name!r}")
-    return policy_env(policy.config)
+    return acting_env(policy)
 
 
 def record_rollout(
@@ -65,7 +66,7 @@ _PROGRAMS: dict[tuple, Any] = {}
 def _rollout_program(config, episodes: int, steps: int, policy: Policy):
     """The jitted rollout of one config and size, built once per process (policies of the same
     config compute the same function; their parameters are arguments)."""
-    key = (config, episodes, steps)
+    key = (config, episodes, steps, policy.bare_env)
     if key not in _PROGRAMS:
         env = gait_env(policy)
         batched = VmapWrapper(env)
@@ -96,7 +97,8 @@ def _rollout_program(config, episodes: int, steps: int, policy: Policy):
         # exported once per config and size, and reused by later processes (atsd3_jax.program_cache)
         programs = ProgramCache(runtime.program_cache_dir())
         example = (policy.params, policy.pool, jax.random.PRNGKey(0))
-        key_parts = {**program_cache.config_key(config), "episodes": episodes, "steps": steps}
+        key_parts = {**program_cache.config_key(config), "episodes": episodes, "steps": steps,
+                     "bare_env": policy.bare_env}  # fmt: skip
         _PROGRAMS[key] = programs.jit("rollout", run, example, key_parts)
     return _PROGRAMS[key]
 

@@ -46,15 +46,26 @@ class ReflexResidualWrapper(Wrapper):
         self.scale = float(scale)
         self.action_low, self.action_high = -self.scale, self.scale
 
+    def reflex_init(self):
+        """The reflex controller's state at an episode start."""
+        return self.controller.init(self.params)
+
+    def command(self, reflex_state, obs: jax.Array, action: jax.Array):
+        """What the env receives for the policy's ``action`` at ``obs``: (the reflex controller's
+        next state, the env's action, the correction applied). Pure: ``step`` and the run's whole
+        controller (``atsd3_jax.controller``) both act through it."""
+        reflex_state, base = self.controller.step(reflex_state, obs)
+        residual = jnp.clip(action, self.action_low, self.action_high)
+        return reflex_state, jnp.clip(base + residual, 0.0, 1.0), residual
+
     def reset(self, rng: jax.Array) -> State:
         state = self.env.reset(rng)
         metrics = {**state.metrics, "residual/abs_mean": jnp.zeros(())}
-        return state.replace(info={**state.info, "reflex": self.controller.init(self.params)}, metrics=metrics)
+        return state.replace(info={**state.info, "reflex": self.reflex_init()}, metrics=metrics)
 
     def step(self, state: State, action: jax.Array) -> State:
-        reflex_state, base = self.controller.step(state.info["reflex"], state.obs)
-        residual = jnp.clip(action, self.action_low, self.action_high)
-        nxt = self.env.step(state, jnp.clip(base + residual, 0.0, 1.0))
+        reflex_state, env_action, residual = self.command(state.info["reflex"], state.obs, action)
+        nxt = self.env.step(state, env_action)
         metrics = {**nxt.metrics, "residual/abs_mean": jnp.mean(jnp.abs(residual))}
         return nxt.replace(info={**nxt.info, "reflex": reflex_state}, metrics=metrics)
 
@@ -71,15 +82,11 @@ class ReflexModulationWrapper(ReflexResidualWrapper):
     def action_size(self) -> int:
         return self.params.size
 
-    def step(self, state: State, action: jax.Array) -> State:
+    def command(self, reflex_state, obs: jax.Array, action: jax.Array):
         offset = jnp.clip(action, self.action_low, self.action_high)
-        base = state.info["reflex"]
-        modulated = base.replace(control=self.controller.control_values(self.params + offset))
-        reflex_state, excitation = self.controller.step(modulated, state.obs)
-        nxt = self.env.step(state, excitation)
-        metrics = {**nxt.metrics, "residual/abs_mean": jnp.mean(jnp.abs(offset))}
-        reflex_state = reflex_state.replace(control=base.control)
-        return nxt.replace(info={**nxt.info, "reflex": reflex_state}, metrics=metrics)
+        modulated = reflex_state.replace(control=self.controller.control_values(self.params + offset))
+        nxt_state, excitation = self.controller.step(modulated, obs)
+        return nxt_state.replace(control=reflex_state.control), excitation, offset
 
 
 class ReflexExoWrapper(Wrapper):
@@ -103,22 +110,34 @@ class ReflexExoWrapper(Wrapper):
     def action_size(self) -> int:
         return self.env.exo_size + (N_MUSCLES if self.residual_scale > 0 else 0)
 
-    def reset(self, rng: jax.Array) -> State:
-        state = self.env.reset(rng)
-        if self.residual_scale > 0:
-            state = state.replace(metrics={**state.metrics, "residual/abs_mean": jnp.zeros(())})
-        return state.replace(info={**state.info, "reflex": self.controller.init(self.params)})
+    def reflex_init(self):
+        """The reflex controller's state at an episode start."""
+        return self.controller.init(self.params)
 
-    def step(self, state: State, action: jax.Array) -> State:
-        reflex_state, excitation = self.controller.step(state.info["reflex"], state.obs)
+    def command(self, reflex_state, obs: jax.Array, action: jax.Array):
+        """(the reflex controller's next state, the env's action: excitations then [0, 1] exo
+        commands, the excitation corrections: zeros unless the human adapts); see
+        ``ReflexResidualWrapper.command``."""
+        reflex_state, excitation = self.controller.step(reflex_state, obs)
         action = jnp.clip(action, self.action_low, self.action_high)
         exo = action[-self.env.exo_size :]
+        residual = jnp.zeros_like(excitation)
         if self.residual_scale > 0:
             residual = self.residual_scale * action[: -self.env.exo_size]
             excitation = jnp.clip(excitation + residual, 0.0, 1.0)
             exo = self.scale * exo
         command = (exo + 1.0) / 2.0  # the env's [0, 1] commands
-        nxt = self.env.step(state, jnp.concatenate([excitation, command]))
+        return reflex_state, jnp.concatenate([excitation, command]), residual
+
+    def reset(self, rng: jax.Array) -> State:
+        state = self.env.reset(rng)
+        if self.residual_scale > 0:
+            state = state.replace(metrics={**state.metrics, "residual/abs_mean": jnp.zeros(())})
+        return state.replace(info={**state.info, "reflex": self.reflex_init()})
+
+    def step(self, state: State, action: jax.Array) -> State:
+        reflex_state, env_action, residual = self.command(state.info["reflex"], state.obs, action)
+        nxt = self.env.step(state, env_action)
         if self.residual_scale > 0:
             nxt = nxt.replace(metrics={**nxt.metrics, "residual/abs_mean": jnp.mean(jnp.abs(residual))})
         return nxt.replace(info={**nxt.info, "reflex": reflex_state})
@@ -176,6 +195,11 @@ def policy_env(config) -> MjxEnv:
     base = (a.base_controller, a.base_params, a.base_mode, a.base_fix_quirks, a.residual_scale, a.exo_command_scale,
             a.exo_human_residual, a.residual_space)  # fmt: skip
     return _policy_env(config.env_name, config.env, base if a.base_controller != "none" else None, a.action_repeat)
+
+
+def bare_env(config) -> MjxEnv:
+    """The run's env itself, without the reflex layer or the action repeat (built once per env config)."""
+    return _policy_env(config.env_name, config.env, None, 1)
 
 
 @functools.cache

@@ -33,6 +33,7 @@ from atsd3_jax import replay_buffer as rb
 from atsd3_jax import sharding
 from atsd3_jax.checkpoint import CheckpointError, Checkpoints, abstract_like
 from atsd3_jax.config import Config
+from atsd3_jax.controller import whole_controller
 from atsd3_jax.policy import Policy
 from atsd3_jax.run_dir import CHECKPOINT_FORMAT, RunDir, RunError, StopRequest, check_same_config, resume_config
 
@@ -296,9 +297,18 @@ def resume_run(run_dir: str | Path, overrides: dict[str, Any] | None = None):
     return _execute(config, run, step)
 
 
-def load_policy(run_dir: str | Path, seed: int = 0, checkpoint: int | str | None = None) -> Policy:
+def load_policy(run_dir: str | Path, seed: int = 0, checkpoint: int | str | None = None, whole: bool = True) -> Policy:
     """The deterministic policy of seed ``seed`` at the last (or the given) checkpoint of a run;
-    ``checkpoint="best"``: the seed's best in-training evaluation (``train.keep_best``)."""
+    ``checkpoint="best"``: the seed's best in-training evaluation (``train.keep_best``).
+
+    ``whole`` (default): the run's whole controller on its bare env, the reflex base and the action
+    repeat folded in (``atsd3_jax.controller``; a stateful policy for a residual run); False: the
+    learned policy alone, acting in the env it trained in (``atsd3_jax.residual.policy_env``)."""
+    policy = _load_learned(run_dir, seed, checkpoint)
+    return whole_controller(policy) if whole else policy
+
+
+def _load_learned(run_dir: str | Path, seed: int, checkpoint: int | str | None) -> Policy:
     run = RunDir.open(run_dir)
     config = run.read_config()
     if checkpoint == BEST:
