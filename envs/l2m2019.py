@@ -109,7 +109,7 @@ class L2M2019Env(MjxEnv):
         self._assist_weight = exo.strength_assist_gain * self._lost_strength + exo.moment_assist_gain
         self._exo_leg = np.array([SIDES.index(s) for s, _ in self.config.exo.actuators], np.int32)
         self._exo_joint = np.array([EXO_JOINTS.index(j) for _, j in self.config.exo.actuators], np.int32)
-        self._field = self.config.field_params
+        self._field = target_field.field_params(self.config)
         self._qadr = {m.joint(i).name: int(m.jnt_qposadr[i]) for i in range(m.njnt)}
         self._coord_index = coordinate_index(m)  # model vector (padded) -> 14 coordinates
         self._joint_coord = joint_coordinates(m)  # 14 coordinates -> model vector

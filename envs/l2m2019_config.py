@@ -6,14 +6,11 @@ from __future__ import annotations
 import math
 import numbers
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from envs.config_utils import replace_fields
 from envs.leg_model import MODELS
 from envs.patient_config import ExoConfig, PatientConfig, validate_exo, validate_patient
-
-if TYPE_CHECKING:
-    from envs import target_field
 
 INIT_POSE_SIZE = 12  # osim-rl 3.0.11's init_pose
 DIFFICULTY_LEVELS = (0, 1, 2, 3)  # envs.target_field.DIFFICULTY's keys
@@ -107,15 +104,6 @@ class L2M2019Config:
     def episode_steps(self) -> int:
         return self.time_limit or (2500 if self.difficulty == 3 else 1000)
 
-    @property
-    def field_params(self) -> target_field.FieldParams:
-        from envs import target_field
-
-        return target_field.FieldParams(
-            self.sink_distance_min, self.sink_distance_max, self.target_speed_min, self.target_speed_max,
-            self.slow_down_radius, self.reach_radius, self.reach_time_min, self.reach_time_max,
-            self.constant_target_speed,
-        )  # fmt: skip
 
     @property
     def velocity_penalty(self) -> float:

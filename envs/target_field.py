@@ -45,6 +45,14 @@ class FieldParams(NamedTuple):
 L2M2019_FIELD = FieldParams()
 
 
+def field_params(config) -> FieldParams:
+    """The field parameters of an ``L2M2019Config`` (its sink, speed and reach fields)."""
+    c = config
+    return FieldParams(c.sink_distance_min, c.sink_distance_max, c.target_speed_min, c.target_speed_max,
+                       c.slow_down_radius, c.reach_radius, c.reach_time_min, c.reach_time_max,
+                       c.constant_target_speed)  # fmt: skip
+
+
 class FieldState(NamedTuple):
     sink: jax.Array  # [2]
     map_center: jax.Array  # [2] agent position when the sink was made

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import envs
-from envs import gait_reward
+from envs import gait_reward, target_field
 from envs.l2m2019 import BODY_OBS_SIZE, MAP_SIZE, L2M2019Config, basic_reward, leg_length, new_footstep
 from envs.leg_model import COORDINATES, PLANAR_LOCKED_COORDINATES
 from envs.model.osim_reference import load_reference
@@ -76,7 +76,7 @@ def test_config_overrides_are_checked():
             envs.load("l2m2019", {"init_pose": bad})
     with pytest.raises(ValueError, match="init_pose and reset_from_gait"):
         envs.load("l2m2019", {"init_pose": list(POSE), "reset_from_gait": True})
-    assert envs.load("l2m2019", {"reach_radius": 0.5}).config.field_params.reach_radius == 0.5
+    assert target_field.field_params(envs.load("l2m2019", {"reach_radius": 0.5}).config).reach_radius == 0.5
     c = envs.get_default_config("l2m2019")
     assert c.episode_steps == 1000 and c.replace(difficulty=3).episode_steps == 2500
     assert c.velocity_penalty == 1.0 and c.replace(difficulty=3).velocity_penalty == 3.0
