@@ -61,7 +61,7 @@ class AgentConfig:
     attention_shared_pairs: bool = True  # one set of pairs for a whole minibatch / env batch, else per state
     attention_critic: int = 0  # which critic scores (0: Q_1, as SPEC.md)
     # the actor acts on phi(s'') as the paper's (true), or on phi(s) (false: s'' only in the critics
-    # and their targets, so that the added states do not disturb the actions; RESULTS.md section 9)
+    # and their targets, so that the added states do not disturb the actions; benchmarks/HISTORY.md section 9)
     attention_actor: bool = True
     # running mean / std of the observations (in the learner state, checkpointed): acting, learning,
     # the attention pairs and the autoencoder all see normalised observations

@@ -261,7 +261,7 @@ CHECKS = (
         "learner_speed.json",
         "issue 4: SD3 updates/s >= 5x the PyTorch peer, side by side",
         _sd3_vs_torch,
-        known="measured SD3 JAX / PyTorch = 2.6x (benchmarks/RESULTS.md section 4), target 5x: "
+        known="measured SD3 JAX / PyTorch = 2.6x (benchmarks/HISTORY.md section 4), target 5x: "
         "the K = 50 target is float32 matmul-bound on 2 cores",
     ),
     Check(
@@ -281,7 +281,7 @@ CHECKS = (
         _gait_adjustment,
         known="measured with the residual on the reflex parameters (the 2 h budget): 88 % walk, speed met, RMSE "
         "ratios 0.79 / 0.83 / 0.98 on hip flexion, knee, ankle (v3 on the excitations: 100 % walk, 0.96-1.00; "
-        "with a 3x R_g weight: 100 % walk, 0.94-1.00; benchmarks/RESULTS.md section 9); the planar leg's hip "
+        "with a 3x R_g weight: 100 % walk, 0.94-1.00; benchmarks/HISTORY.md section 9); the planar leg's hip "
         "adduction is locked, so its RMSE cannot fall there",
     ),
     Check(
@@ -297,7 +297,7 @@ CHECKS = (
         _exo_weak_plantarflexors,
         known="measured (the record: checkpoint 229, 59 min of the 2 h): 88 % walk (the strength-restoring base "
         "alone: 88 %), ankle RMSE 1.16x unassisted (base 1.28x); at the 2 h budget's end 75 % walk, 1.17x "
-        "(benchmarks/RESULTS.md section 10); the unassisted RMSE is over 1.6 s of falling gait",
+        "(benchmarks/HISTORY.md section 10); the unassisted RMSE is over 1.6 s of falling gait",
     ),
     Check(
         "patients/*",
@@ -305,7 +305,7 @@ CHECKS = (
         "the leg without the device, at its speed +/-0.1 m/s, joint RMSE no worse",
         _exo_hip_healthy,
         known="measured (68 min of the 2 h): 0.1 % above unassisted, speed -0.05 m/s, RMSE 0.94-1.00x, 1 of 16 "
-        "falls (benchmarks/RESULTS.md section 10); the reflex walker drives the muscles unchanged, so assistance "
+        "falls (benchmarks/HISTORY.md section 10); the reflex walker drives the muscles unchanged, so assistance "
         "saves only what the walker's feedback gives back",
     ),
     Check(
@@ -314,7 +314,7 @@ CHECKS = (
         "assistance: metabolic proxy >= 15 % below the same adaptation without the device, +/-0.1 m/s, RMSE no worse",
         _exo_hip_coadapt,
         known="measured (60 generations per arm, seeds 0 / 1): +6.5 % / +11.5 % with the device's 8.5 kg, -5.6 % / "
-        "-4.7 % massless, RMSE hip flexion 1.01x / 1.10x (benchmarks/RESULTS.md section 10); the search without "
+        "-4.7 % massless, RMSE hip flexion 1.01x / 1.10x (benchmarks/HISTORY.md section 10); the search without "
         "the device alone cuts the proxy 43-48 % below params_2D_pace",
     ),
     Check(
@@ -323,7 +323,7 @@ CHECKS = (
         ">= 50 % lower than the patient's own walker without the device, no more falls",
         _exo_hemiparetic_right,
         known="measured (65 min of the 2 h): symmetry index 17.3 % against 1.5 % unassisted (11.7x), 3 of 16 "
-        "fall (unassisted 6, the device unpowered 8; benchmarks/RESULTS.md section 10); the patient's own per-leg "
+        "fall (unassisted 6, the device unpowered 8; benchmarks/HISTORY.md section 10); the patient's own per-leg "
         "walker already steps symmetrically, so the target asks for <= 0.74 %",
     ),
     Check(
@@ -331,15 +331,15 @@ CHECKS = (
         "issue 16: `atsd3 train` (the default run) shows its first progress line within 10 s warm, 90 s cold",
         _warm_start,
         known="measured 2026-12-18 with the new default run (gait adjustment): cold 108.6 s; the former default "
-        "in the same session 107.4 s, 83.4 s on 2026-12-16 (time_to_first_chunk_at_sd3.json; RESULTS section 6): "
-        "the machine was about 30 % slower",
+        "in the same session 107.4 s, 83.4 s on 2026-12-16 (time_to_first_chunk_at_sd3.json; benchmarks/HISTORY.md "
+        "section 6): the machine was about 30 % slower",
     ),
     Check(
         "time_to_first_chunk.json",
         "issue 16: load_policy and the start of `atsd3 evaluate` within 5 s warm",
         _policy_start,
         known="measured 2026-12-18: the rollout starts after 5.9 s; the former default in the same session "
-        "5.5 s, 4.2 s on 2026-12-16 (RESULTS section 6): the machine was about 30 % slower",
+        "5.5 s, 4.2 s on 2026-12-16 (benchmarks/HISTORY.md section 6): the machine was about 30 % slower",
     ),
 )
 

@@ -1,5 +1,5 @@
 """What undoes a clone of the reflex walker once it acts: its actor, or the drift of the running
-observation statistics? (issue 14, paper mode; RESULTS.md section 9)
+observation statistics? (issue 14, paper mode; benchmarks/HISTORY.md section 9)
 
 Two checkpoints of SD3 runs in excitations: the clone at the end of the cloning warm-up, and a
 later one of the same set-up after the clone had acted. Each actor is rolled out (deterministic,

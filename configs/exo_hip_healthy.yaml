@@ -34,7 +34,7 @@ agent:
   base_controller: reflex     # with env.exo: the reflex drives the muscles, the policy the exoskeleton
   base_params: params_2D_pace
   base_mode: 2d
-  residual_penalty: 0.4       # the pull towards no torque (TD3+BC form; at 0.1 the walker fell, RESULTS section 10)
+  residual_penalty: 0.4       # the pull towards no torque (TD3+BC form; at 0.1 the walker fell, benchmarks/HISTORY.md section 10)
   exo_command_scale: 0.25     # commands up to 0.25 x 60 = 15 N m: corrections small enough for the reflex walker
   actor_warmup_updates: 5000  # the critics learn the unassisted gait's values before the actor moves
 train:

@@ -39,7 +39,7 @@ agent:
   base_controller: reflex     # with env.exo: the reflex drives the muscles, the policy the exoskeleton
   base_params: params_2D_pace
   base_mode: 2d
-  residual_penalty: 0.4       # the actor's pull towards the base assistance (TD3+BC's form; 0.1 fell more often, RESULTS section 10)
+  residual_penalty: 0.4       # the actor's pull towards the base assistance (TD3+BC's form; 0.1 fell more often, benchmarks/HISTORY.md section 10)
   actor_warmup_updates: 5000  # the critics learn the unassisted gait's values before the actor moves
 train:
   num_envs: 32

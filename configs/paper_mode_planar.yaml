@@ -7,7 +7,7 @@
 # (benchmarks/reflex_cloning.py): the encoder is 256-128 to a latent of 64, not 256-128-64-32-16
 # to 3, and the actor's loss trains it too. Exploration: Gaussian action noise of 0.01 (the pace walker walks under 0.01 of
 # excitation noise; Table 2's parameter noise saturates the excitations).
-# Measured (RESULTS.md section 9, "Paper mode"): the clone does not walk, because the attention's
+# Measured (benchmarks/HISTORY.md section 9, "Paper mode"): the clone does not walk, because the attention's
 # added states hide the state it needs, and the run falls within 1 s (32.8 min). Without attention
 # and autoencoder (agent.attention=false agent.autoencoder=false) the clone walks, and the Q term
 # undoes it once the policy acts.

@@ -3,7 +3,7 @@
 # with init_qpos_noise 0.02 so the gait must be robust to the start. Fitness: L2M2019's episode
 # return (R_b: alive, footsteps, velocity error against 1.4 m/s, effort) over 10 s, the mean of
 # 2 episodes per candidate. The controller's two quirks are fixed (fix_quirks): with them, the
-# same search reached a third lower survival in 40 generations. benchmarks/RESULTS.md section 8
+# same search reached a third lower survival in 40 generations. benchmarks/HISTORY.md section 8
 # gives the measured run (this preset, stopped before es.generations).
 #   atsd3 train --config configs/reflex_3d.yaml --run-dir runs/reflex_3d
 #   atsd3 train --resume runs/reflex_3d                         # continue after a stop

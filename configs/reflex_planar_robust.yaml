@@ -4,7 +4,7 @@
 # This searches from params_2D for a set that walks with 0.01 of excitation noise and the gait
 # adjustment preset's reset noise (0.02 rad), fitness = distance + 1 m per second alive. Half of
 # each candidate's episodes run without the noise: a first run with noise in every episode found a
-# set that walks under noise but falls without it (benchmarks/RESULTS.md section 9).
+# set that walks under noise but falls without it (benchmarks/HISTORY.md section 9).
 #   atsd3 train --config configs/reflex_planar_robust.yaml --run-dir runs/reflex_planar_robust
 env_name: l2m2019
 env:

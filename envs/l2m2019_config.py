@@ -104,7 +104,6 @@ class L2M2019Config:
     def episode_steps(self) -> int:
         return self.time_limit or (2500 if self.difficulty == 3 else 1000)
 
-
     @property
     def velocity_penalty(self) -> float:
         if self.velocity_weight >= 0:

@@ -211,7 +211,7 @@ def test_the_actor_can_act_on_s_while_the_critics_see_the_reconstruction(buffer)
         make_config({"agent.attention": False, "agent.attention_actor": False})
 
 
-# ----- training with the AT_SD3 parts (measured learning curves: benchmarks/RESULTS.md section 5)
+# ----- training with the AT_SD3 parts (measured learning curves: benchmarks/HISTORY.md section 5)
 @pytest.mark.parametrize("preset", ["at_sd3", "sd3_ae"])
 def test_trains_on_the_pendulum_without_nan(preset):
     from pathlib import Path

@@ -12,11 +12,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from stand_in_env import StandInEnv
 
 from atsd3_jax.config import load_config
 from atsd3_jax.controller import layers, whole_controller
 from atsd3_jax.policy import Policy
-from envs.mjx_env import MjxEnv, State
+from envs.mjx_env import State
 from envs.wrappers import ActionRepeatWrapper
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -31,14 +32,14 @@ CASES = {
 }  # fmt: skip
 
 
-class _Moving(MjxEnv):
+class _Moving(StandInEnv):
     """A stand-in env: observation t is the recorded one plus a trace of every action received."""
 
     def __init__(self, action_size: int, exo_size: int):
-        self._size, self.exo_size = action_size, exo_size
+        self._action_size, self.exo_size = action_size, exo_size
 
     def reset(self, rng):
-        metrics, info = {"received": jnp.zeros(self._size)}, {"t": jnp.zeros((), jnp.int32)}
+        metrics, info = {"received": jnp.zeros(self._action_size)}, {"t": jnp.zeros((), jnp.int32)}
         return State(None, jnp.asarray(RECORDED[0]), jnp.zeros(()), jnp.zeros(()), metrics, info)
 
     def step(self, state, action):
@@ -46,22 +47,6 @@ class _Moving(MjxEnv):
         trace = jnp.zeros(RECORDED.shape[1]).at[242:264].set(0.01 * jnp.resize(action, 22))
         obs = jnp.asarray(RECORDED)[t] + trace
         return state.replace(obs=obs, info={**state.info, "t": t}, metrics={**state.metrics, "received": action})
-
-    @property
-    def action_size(self):
-        return self._size
-
-    @property
-    def observation_size(self):
-        return RECORDED.shape[1]
-
-    @property
-    def mj_model(self):
-        raise NotImplementedError
-
-    @property
-    def mjx_model(self):
-        raise NotImplementedError
 
 
 def _learned(config, action_size: int) -> Policy:

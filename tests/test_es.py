@@ -278,9 +278,9 @@ def test_reflex_presets_load():
 
 
 THREE_D = ROOT / "configs" / "reflex_3d.yaml"
-THREE_D_PARAMS = "params_3D_cmaes"  # the best 3-D set CMA-ES has found (benchmarks/RESULTS.md, section 8)
+THREE_D_PARAMS = "params_3D_cmaes"  # the best 3-D set CMA-ES has found (benchmarks/HISTORY.md, section 8)
 THREE_D_XFAIL = (
-    "measured: the best set of 512 CMA-ES generations (100 min, benchmarks/RESULTS.md section 8) walks 10 s "
+    "measured: the best set of 512 CMA-ES generations (100 min, benchmarks/HISTORY.md section 8) walks 10 s "
     "in 0 of 16 episodes (4.2 s mean survival, 1.01 m/s); target: >= 90 % of 16 episodes at 1.2-1.5 m/s"
 )
 

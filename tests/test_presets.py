@@ -185,11 +185,11 @@ def test_ppo_preset_and_the_agent_shorthand():
 
 
 @pytest.mark.parametrize("path", sorted(CONFIGS.glob("*.yaml")), ids=lambda p: p.stem)
-def test_every_preset_loads_and_is_in_the_readme(path):
-    """Every file in configs/ is a valid config (its keys and values checked) and the README's
-    config table names it."""
+def test_every_preset_loads_and_is_in_the_cli_docs(path):
+    """Every file in configs/ is a valid config (its keys and values checked) and the presets table
+    of docs/cli.md names it."""
     load_config(path)
-    rows = [line.split("|")[1] for line in (CONFIGS.parent / "README.md").read_text().splitlines()
+    rows = [line.split("|")[1] for line in (CONFIGS.parent / "docs" / "cli.md").read_text().splitlines()
             if line.startswith("| `")]  # fmt: skip
     assert any(f"`{path.stem}`" in first_cell for first_cell in rows), path.name
 

@@ -9,13 +9,14 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from stand_in_env import StandInEnv
 
 from atsd3_jax import gait, reflex
 from atsd3_jax.config import load_config, make_config
 from atsd3_jax.residual import ReflexPriorWrapper, ReflexResidualWrapper, policy_env
 from atsd3_jax.train import Trainer
 from envs.gait_reward import load_normative
-from envs.mjx_env import MjxEnv, State
+from envs.mjx_env import State
 
 ROOT = Path(__file__).resolve().parents[1]
 PLANAR = ROOT / "configs" / "reflex_planar.yaml"
@@ -28,10 +29,8 @@ RESIDUAL = {
 }  # fmt: skip
 
 
-class _Recorder(MjxEnv):
+class _Recorder(StandInEnv):
     """A stand-in env: a fixed 339-d observation; each step's action is returned in metrics."""
-
-    action_low, action_high = 0.0, 1.0
 
     def __init__(self, obs):
         self._obs = jnp.asarray(obs, jnp.float32)
@@ -41,22 +40,6 @@ class _Recorder(MjxEnv):
 
     def step(self, state, action):
         return state.replace(metrics={"received": action})
-
-    @property
-    def action_size(self):
-        return 22
-
-    @property
-    def observation_size(self):
-        return 339
-
-    @property
-    def mj_model(self):
-        raise NotImplementedError
-
-    @property
-    def mjx_model(self):
-        raise NotImplementedError
 
 
 def test_excitations_are_the_reflex_plus_the_bounded_correction():

@@ -35,7 +35,7 @@ def test_learns_the_pendulum(algorithm):
     """Both seeds' deterministic return (16 fixed episodes), averaged over the last 3 evaluations
     (one per chunk: single evaluations dip now and then while the policy still changes), after
     25,600 transitions (at 19,200, TD3's second seed was still in such a dip with and without
-    observation normalisation: RESULTS.md section 9)."""
+    observation normalisation: benchmarks/HISTORY.md section 9)."""
     config = make_config({**PENDULUM, "agent.algorithm": algorithm, "train.total_env_steps": 25_600})
     result = train(config, progress=_quiet)
     last = np.array([r["eval/episode_return_per_seed"] for r in result.history[-3:]])  # [3, seeds]
