@@ -64,9 +64,9 @@ _PROGRAMS: dict[tuple, Any] = {}
 
 
 def _rollout_program(config, episodes: int, steps: int, policy: Policy):
-    """The jitted rollout of one config and size, built once per process (policies of the same
-    config compute the same function; their parameters are arguments)."""
-    key = (config, episodes, steps, policy.bare_env)
+    """The jitted rollout of one config, size and parameter structure, built once per process
+    (policies of the same config compute the same function; their parameters are arguments)."""
+    key = (config, episodes, steps, policy.bare_env, jax.tree.structure((policy.params, policy.pool)))
     if key not in _PROGRAMS:
         env = gait_env(policy)
         batched = VmapWrapper(env)

@@ -6,7 +6,8 @@ A run directory holds ``config.yaml`` and ``config.json`` (the resolved config),
 
 ``start_run(config, run_dir)`` trains a new run, ``resume_run(run_dir, overrides)`` continues the
 last checkpoint with the saved config (only ``config.RESUME_KEYS`` may change), and
-``load_policy(run_dir)`` gives the trained deterministic policy. SIGINT and SIGTERM finish the
+``load_policy(run_dir)`` gives the trained deterministic policy (a shipped record's
+``policy.msgpack`` where it has no checkpoints: ``atsd3_jax.agents.sd3.checkpoint``). SIGINT and SIGTERM finish the
 chunk in flight, save a checkpoint and end the run (a second SIGINT aborts at once).
 
 With ``train.keep_best`` an off-policy run also keeps ``best/``: one checkpoint (without the
@@ -31,6 +32,7 @@ import numpy as np
 from atsd3_jax import config as config_lib
 from atsd3_jax import replay_buffer as rb
 from atsd3_jax import sharding
+from atsd3_jax.agents.sd3 import checkpoint as sd3_checkpoint
 from atsd3_jax.checkpoint import CheckpointError, Checkpoints, abstract_like
 from atsd3_jax.config import Config
 from atsd3_jax.controller import whole_controller
@@ -311,6 +313,11 @@ def load_policy(run_dir: str | Path, seed: int = 0, checkpoint: int | str | None
 def _load_learned(run_dir: str | Path, seed: int, checkpoint: int | str | None) -> Policy:
     run = RunDir.open(run_dir)
     config = run.read_config()
+    shipped = run.path / sd3_checkpoint.POLICY_FILE
+    if checkpoint is None and shipped.is_file() and not run.checkpoint_dir.is_dir():  # a shipped record
+        if not 0 <= seed < config.train.num_seeds:
+            raise ValueError(f"seed {seed} is not in this run (train.num_seeds = {config.train.num_seeds})")
+        return sd3_checkpoint.load_policy(config, shipped, seed)
     if checkpoint == BEST:
         if not (run.path / BEST).is_dir():
             raise CheckpointError(f"run {str(run.path)!r} kept no best policy (train it with train.keep_best=true)")

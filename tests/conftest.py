@@ -1,9 +1,11 @@
 """Test set-up: JAX on CPU, the persistent compilation cache on, shared compiled fixtures.
 
-The suite runs on both cores through pytest-xdist (``-n 2 --dist loadfile`` in pyproject.toml):
-each file runs whole on one worker, so its module fixtures compile once. A session fixture that
-several files share and that costs minutes (``smoke_leg_run``) is made once for all workers,
-under a file lock in the run's common temporary directory (``shared_once``).
+The suite runs on both cores through pytest-xdist (``-n 2 --dist loadgroup`` in pyproject.toml):
+each file is one group that runs whole on one worker, so its module fixtures compile once; the
+files that share the minutes-long ``smoke_leg_run`` are one group (no worker waits for the other's
+smoke run), and the groups go out longest first (``GROUP_ORDER``, from a cold run's durations), so
+neither worker is left with a long file at the end. ``shared_once`` makes a session fixture once
+for all workers, under a file lock in the run's common temporary directory.
 """
 
 import contextlib
@@ -59,6 +61,27 @@ def mjx_replays(physics, rollouts):
     actions = np.stack([np.asarray(r["actions"])[:n] for r in rollouts["rollouts"]])
     qpos, compiled = replay_mjx(physics, actions)
     return {r["pattern"]: qpos[i] for i, r in enumerate(rollouts["rollouts"])}, compiled
+
+
+SMOKE_LEG_FILES = ("test_runs.py", "test_evaluation.py", "test_notebooks.py")  # the users of smoke_leg_run
+# groups by cold-run cost, longest first (2026-12-21, empty compilation cache); the rest follow in file order
+GROUP_ORDER = ("smoke_leg", "test_patients.py", "test_residual.py", "test_es.py", "test_train.py", "test_at_sd3.py",
+               "test_env.py", "test_fidelity.py", "test_param_noise.py")  # fmt: skip
+
+
+def _group(item) -> str:
+    name = item.path.name
+    return "smoke_leg" if name in SMOKE_LEG_FILES else name
+
+
+def pytest_collection_modifyitems(config, items):
+    """Each test in its xdist group (its file, or the smoke-leg files together), groups longest first."""
+    rank = {name: k for k, name in enumerate(GROUP_ORDER)}
+    first_seen: dict[str, int] = {}
+    for item in items:
+        first_seen.setdefault(_group(item), len(first_seen))
+        item.add_marker(pytest.mark.xdist_group(_group(item)))
+    items.sort(key=lambda item: (rank.get(_group(item), len(rank)), first_seen[_group(item)]))
 
 
 @contextlib.contextmanager

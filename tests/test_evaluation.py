@@ -44,12 +44,13 @@ def test_evaluate_writes_gait_metrics_and_the_recorded_rollout(evaluated_run, ca
     assert record["contact"][0, 0].all() and record["grf"][0, 0].sum() > 0.5  # both feet loaded at first
 
 
-def test_a_shipped_record_holds_the_evaluated_policy_without_the_buffer(evaluated_run, tmp_path):
-    """benchmarks/ship_record.py: config, metrics, gait table and a buffer-less checkpoint that
-    loads as the same policy; it refuses to overwrite a record."""
+def test_a_shipped_record_holds_the_evaluated_policy_and_nothing_to_train_on(evaluated_run, tmp_path):
+    """benchmarks/ship_record.py: config, metrics, gait table and policy.msgpack (the acting
+    parameters alone, far smaller than the buffer-less checkpoint), which loads without a trainer
+    as the same policy; it refuses to overwrite a record; --slim converts an older record (a
+    buffer-less checkpoint) in place to the same policy."""
     import importlib.util
 
-    from atsd3_jax.checkpoint import Checkpoints
     from atsd3_jax.run import load_policy
 
     spec = importlib.util.spec_from_file_location("ship_record", ROOT / "benchmarks" / "ship_record.py")
@@ -58,18 +59,25 @@ def test_a_shipped_record_holds_the_evaluated_policy_without_the_buffer(evaluate
     dest = tmp_path / "record"
     step = ship_record.ship(evaluated_run, dest)
     assert {p.name for p in dest.iterdir()} == {"config.json", "config.yaml", "metrics.jsonl", "gait_metrics.json",
-                                                "checkpoints"}  # fmt: skip
-    shipped = Checkpoints(dest / "checkpoints", create=False)
-    try:
-        assert shipped.steps() == [step] and "buffer" not in shipped.meta(step)["items"]
-    finally:
-        shipped.close()
-    original, copy = load_policy(evaluated_run), load_policy(dest)
-    for a, b in zip(jax.tree.leaves((original.params, original.pool)), jax.tree.leaves((copy.params, copy.pool)),
-                    strict=True):  # fmt: skip
-        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+                                                "policy.msgpack", "policy.json"}  # fmt: skip
+    assert json.loads((dest / "policy.json").read_text())["checkpoint"] == step
+    checkpoint_bytes = sum(
+        p.stat().st_size for p in (evaluated_run / "checkpoints" / str(step)).rglob("*") if p.is_file()
+    )
+    assert (dest / "policy.msgpack").stat().st_size < checkpoint_bytes / 2
+
+    def same_actions(a, b):
+        obs = np.asarray(jax.random.normal(jax.random.PRNGKey(3), (5, 339)))
+        np.testing.assert_array_equal(np.asarray(a(obs)), np.asarray(b(obs)))
+
+    original = load_policy(evaluated_run, whole=False)
+    same_actions(original, load_policy(dest, whole=False))
     with pytest.raises(SystemExit, match="exists"):
         ship_record.ship(evaluated_run, dest)
+    older = tmp_path / "older"
+    shutil.copytree(evaluated_run, older)
+    assert ship_record.slim(older) == step and not (older / "checkpoints").exists()
+    same_actions(original, load_policy(older, whole=False))
 
 
 class _Tables(HTMLParser):
