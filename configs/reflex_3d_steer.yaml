@@ -4,10 +4,11 @@
 # rotation and osim-rl's controller senses no yaw: params_3D_cmaes drifts off its heading and falls
 # (benchmarks/HISTORY.md section 8). Start: params_3D_cmaes with the six gains at 0 (that is the 3d
 # controller exactly). Stage 1 (this preset) moves the six gains alone; stage 2 moves all 52 from
-# stage 1's best:
+# stage 1's mean (measured 2026-12-21: 0 of 16 walk, 4.54 s mean survival; benchmarks/HISTORY.md section 11):
 #   atsd3 train --cpu-devices 2 --config configs/reflex_3d_steer.yaml --run-dir runs/r3d_steer1
 #   atsd3 train --cpu-devices 2 --config configs/reflex_3d_steer.yaml --run-dir runs/r3d_steer2 \
-#       es.init_params=runs/r3d_steer1/params_best.txt es.optimise=all es.sigma=0.03 es.generations=2000
+#       es.init_params=runs/r3d_steer1/params_mean.txt es.optimise=all es.sigma=0.05 es.population=32 \
+#       es.episodes=4 es.yaw_weight=0.3 es.generations=2000
 #   atsd3 train --cpu-devices 2 --resume runs/r3d_steer2             # continue after a stop
 env_name: l2m2019
 env:

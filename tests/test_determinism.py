@@ -11,18 +11,16 @@ from pathlib import Path
 
 import jax
 import numpy as np
+from sizes import SMALL_AT_SD3
 
 from atsd3_jax.run import load_policy
 
 ROOT = Path(__file__).resolve().parents[1]
 # configs/default.yaml at a test's size; the actor moves (actor_warmup_updates) before the end
 SMALL = {
-    "agent.actor_hidden": [32, 32], "agent.critic_hidden": [32, 32], "agent.batch_size": 32,
-    "agent.attention_pairs": 4, "agent.ae_encoder_hidden": [32, 16], "agent.ae_decoder_hidden": [32],
-    "agent.actor_warmup_updates": 20, "agent.param_noise_interval": 5, "train.num_envs": 4,
-    "train.steps_per_chunk": 10, "train.total_env_steps": 480, "train.replay_ratio": 0.25,
-    "train.warmup_transitions": 80, "train.buffer_capacity": 1000, "train.eval_envs": 2,
-    "train.eval_max_steps": 30, "train.eval_every_chunks": 4, "train.checkpoint_every_chunks": 0,
+    **SMALL_AT_SD3, "agent.actor_warmup_updates": 20, "agent.param_noise_interval": 5, "train.steps_per_chunk": 10,
+    "train.total_env_steps": 480, "train.eval_envs": 2, "train.eval_max_steps": 30, "train.eval_every_chunks": 4,
+    "train.checkpoint_every_chunks": 0,
 }  # fmt: skip
 CLOCK_KEYS = ("wall_s", "chunk_s", "sps", "eta_s", "compile_s", "eval_s", "update_s", "env_s")
 

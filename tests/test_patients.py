@@ -8,6 +8,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from sizes import SMALL_AT_SD3
 
 from atsd3_jax.config import from_dict as config_from_dict
 from atsd3_jax.config import load_config, make_config, to_dict
@@ -334,13 +335,9 @@ def test_the_exo_controller_trains_over_the_impaired_reflex_walker(tmp_path):
     from atsd3_jax.run import load_policy, start_run
 
     small = {
-        "agent.actor_hidden": [32, 32], "agent.critic_hidden": [32, 32], "agent.batch_size": 32,
-        "agent.attention_pairs": 4, "agent.ae_encoder_hidden": [32, 16], "agent.ae_decoder_hidden": [32],
-        "agent.actor_warmup_updates": 0, "train.num_envs": 4, "train.steps_per_chunk": 20,
-        "train.total_env_steps": 240, "train.replay_ratio": 0.25, "train.warmup_transitions": 80,
-        "train.buffer_capacity": 1000, "train.eval_envs": 1, "train.eval_max_steps": 20,
-        "train.eval_every_chunks": 3, "train.checkpoint_every_chunks": 3, "train.time_budget_s": 0,
-        "env.w_metabolic": 0.5,
+        **SMALL_AT_SD3, "agent.actor_warmup_updates": 0, "train.steps_per_chunk": 20, "train.total_env_steps": 240,
+        "train.eval_envs": 1, "train.eval_max_steps": 20, "train.eval_every_chunks": 3,
+        "train.checkpoint_every_chunks": 3, "train.time_budget_s": 0, "env.w_metabolic": 0.5,
     }  # fmt: skip
     config = load_config(ROOT / "configs" / "exo_weak_plantarflexors.yaml", small)
     result, code = start_run(config, tmp_path / "run")
