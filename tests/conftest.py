@@ -74,6 +74,7 @@ def _group(item) -> str:
     return "smoke_leg" if name in SMOKE_LEG_FILES else name
 
 
+@pytest.hookimpl(tryfirst=True)  # before xdist's own hook, which reads the groups into the node ids
 def pytest_collection_modifyitems(config, items):
     """Each test in its xdist group (its file, or the smoke-leg files together), groups longest first."""
     rank = {name: k for k, name in enumerate(GROUP_ORDER)}
