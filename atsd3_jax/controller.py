@@ -5,7 +5,7 @@ controller (``atsd3_jax.residual``), and with ``agent.action_repeat`` k > 1 each
 k control steps. ``whole_controller(policy)`` folds those layers into the policy: a stateful
 ``Policy`` (``initial_carry`` / ``step``) that maps the bare env's observation [B, 339] to its action
 [B, 22] (excitations; with an exoskeleton, then its [0, 1] commands), carrying the reflex
-controller's state, the held action and the attention pairs' step index. Rolling the bare env with
+controller's state, the held action and the step count (the attention pairs' index). Rolling the bare env with
 it is rolling the run's own env with the residual policy (``tests/test_controller.py``: bit for
 bit; with an action repeat, XLA fuses the held-action program differently and single
 excitations differ by 1 ulp), so the controller can be deployed outside this project's env.
@@ -24,16 +24,16 @@ from atsd3_jax.policy import Policy
 from atsd3_jax.residual import ReflexExoWrapper, ReflexResidualWrapper, bare_env, policy_env
 from envs.wrappers import ActionRepeatWrapper
 
+PAIRS_KEY = jax.random.PRNGKey(0)  # step i draws its attention pairs with fold_in(PAIRS_KEY, i)
+
 
 @struct.dataclass
 class ControllerCarry:
     """The whole controller's state for B envs."""
 
     reflex: Any  # the reflex controller's state per env (None without a base controller)
-    inner: Any  # the policy's own carry (a stateful policy), else None
     held: jax.Array  # [B, A] the policy's last action (held for agent.action_repeat control steps)
     t: jax.Array  # control steps since the episode start
-    key: jax.Array  # the attention pairs' key: step i draws with fold_in(key, i), as the evaluation does
 
 
 def layers(config) -> tuple[int, ReflexResidualWrapper | ReflexExoWrapper | None]:
@@ -45,48 +45,39 @@ def layers(config) -> tuple[int, ReflexResidualWrapper | ReflexExoWrapper | None
     return repeat, env if isinstance(env, ReflexResidualWrapper | ReflexExoWrapper) else None
 
 
-def is_whole(policy: Policy) -> bool:
-    """Whether ``policy`` already acts on the bare env (no reflex layer, no action repeat)."""
-    return layers(policy.config) == (1, None)
-
-
 def whole_controller(policy: Policy) -> Policy:
     """The run's whole controller on the bare env (``policy`` itself when it already is one). With
     attention, step i of the policy draws its pairs with ``fold_in(PRNGKey(0), i)``, as ``atsd3
     evaluate`` with seed 0 did in the run's env."""
-    if is_whole(policy):
-        return policy
     repeat, reflex_layer = layers(policy.config)
+    if repeat == 1 and reflex_layer is None:
+        return policy
+    if policy.stateful:
+        raise ValueError("a stateful policy under a reflex layer or an action repeat is not a configuration")
     action_size = policy_env(policy.config).action_size
 
-    def act(params, inner, key, t, obs):
+    def act(params, t, obs):
         """The policy's own action for its step ``t`` (the wrapped env's step index)."""
         policy_params, pool = params
-        if policy.step_fn is not None:
-            return policy.step_fn(policy_params, inner, obs)
-        pairs = None if policy.sampler is None else policy.sampler(pool, jax.random.fold_in(key, t), obs.shape[0])
-        return inner, policy.apply(policy_params, obs, pairs)
+        pairs = None if policy.sampler is None else policy.sampler(pool, jax.random.fold_in(PAIRS_KEY, t), obs.shape[0])
+        return policy.apply(policy_params, obs, pairs)
 
     def init_carry(params, batch: int) -> ControllerCarry:
         reflex = None
         if reflex_layer is not None:
             one = reflex_layer.reflex_init()
             reflex = jax.tree.map(lambda x: jnp.broadcast_to(x, (batch, *jnp.shape(x))), one)
-        inner = policy.init_carry(params[0], batch) if policy.step_fn is not None else None
-        held = jnp.zeros((batch, action_size), jnp.float32)
-        return ControllerCarry(reflex, inner, held, jnp.zeros((), jnp.int32), jax.random.PRNGKey(0))
+        return ControllerCarry(reflex, jnp.zeros((batch, action_size), jnp.float32), jnp.zeros((), jnp.int32))
 
     def step_fn(params, carry: ControllerCarry, obs):
         def fresh():
-            return act(params, carry.inner, carry.key, carry.t // repeat, obs)
+            return act(params, carry.t // repeat, obs).astype(jnp.float32)
 
-        inner, action = fresh() if repeat == 1 else jax.lax.cond(carry.t % repeat == 0, fresh,
-                                                                   lambda: (carry.inner, carry.held))  # fmt: skip
+        action = fresh() if repeat == 1 else jax.lax.cond(carry.t % repeat == 0, fresh, lambda: carry.held)
         reflex, env_action = carry.reflex, action
         if reflex_layer is not None:
             reflex, env_action, _ = jax.vmap(reflex_layer.command)(carry.reflex, obs, action)
-        carry = carry.replace(reflex=reflex, inner=inner, held=action.astype(jnp.float32), t=carry.t + 1)
-        return carry, env_action
+        return carry.replace(reflex=reflex, held=action, t=carry.t + 1), env_action
 
     return dataclasses.replace(policy, params=(policy.params, policy.pool), apply=None, pool=None, sampler=None,
                                init_carry=init_carry, step_fn=step_fn, bare_env=True)  # fmt: skip

@@ -35,20 +35,27 @@ from envs.patient_config import exo_enabled
 from envs.wrappers import ActionRepeatWrapper, Wrapper
 
 
-class ReflexResidualWrapper(Wrapper):
-    """One env whose actions are corrections to the reflex controller's excitations."""
+class ReflexLayer(Wrapper):
+    """An env with osim-rl's reflex controller (``controller`` at ``params``) running beside it."""
 
-    def __init__(self, env: MjxEnv, controller, params, scale: float):
+    def __init__(self, env: MjxEnv, controller, params):
         super().__init__(env)
         controller.check_params(params)
         self.controller = controller
         self.params = np.asarray(params, np.float32)
-        self.scale = float(scale)
-        self.action_low, self.action_high = -self.scale, self.scale
 
     def reflex_init(self):
         """The reflex controller's state at an episode start."""
         return self.controller.init(self.params)
+
+
+class ReflexResidualWrapper(ReflexLayer):
+    """One env whose actions are corrections to the reflex controller's excitations."""
+
+    def __init__(self, env: MjxEnv, controller, params, scale: float):
+        super().__init__(env, controller, params)
+        self.scale = float(scale)
+        self.action_low, self.action_high = -self.scale, self.scale
 
     def command(self, reflex_state, obs: jax.Array, action: jax.Array):
         """What the env receives for the policy's ``action`` at ``obs``: (the reflex controller's
@@ -75,8 +82,8 @@ class ReflexModulationWrapper(ReflexResidualWrapper):
     controller's parameters for that step (``agent.residual_space: reflex_params``): the policy
     modulates the spinal reflexes' gains, offsets and targets (as Song & Geyer 2015's supraspinal
     layer does) instead of adding to their excitations, so every correction still passes through
-    the reflex loops. The reflex state keeps its base parameters between steps; construction and
-    reset are ``ReflexResidualWrapper``'s."""
+    the reflex loops. The reflex state keeps its base parameters between steps; construction, reset
+    and step are ``ReflexResidualWrapper``'s (only ``command`` differs)."""
 
     @property
     def action_size(self) -> int:
@@ -89,7 +96,7 @@ class ReflexModulationWrapper(ReflexResidualWrapper):
         return nxt_state.replace(control=reflex_state.control), excitation, offset
 
 
-class ReflexExoWrapper(Wrapper):
+class ReflexExoWrapper(ReflexLayer):
     """One env where the reflex controller sends the 22 excitations and the policy's actions, in
     [-scale, scale], are the exoskeleton's torque commands (x each torque's peak).
 
@@ -98,10 +105,7 @@ class ReflexExoWrapper(Wrapper):
     commands (x ``scale``)."""
 
     def __init__(self, env: MjxEnv, controller, params, scale: float = 1.0, residual_scale: float = 0.0):
-        super().__init__(env)
-        controller.check_params(params)
-        self.controller = controller
-        self.params = np.asarray(params, np.float32)
+        super().__init__(env, controller, params)
         self.scale, self.residual_scale = float(scale), float(residual_scale)
         bound = 1.0 if self.residual_scale > 0 else self.scale
         self.action_low, self.action_high = -bound, bound
@@ -109,10 +113,6 @@ class ReflexExoWrapper(Wrapper):
     @property
     def action_size(self) -> int:
         return self.env.exo_size + (N_MUSCLES if self.residual_scale > 0 else 0)
-
-    def reflex_init(self):
-        """The reflex controller's state at an episode start."""
-        return self.controller.init(self.params)
 
     def command(self, reflex_state, obs: jax.Array, action: jax.Array):
         """(the reflex controller's next state, the env's action: excitations then [0, 1] exo
@@ -143,25 +143,19 @@ class ReflexExoWrapper(Wrapper):
         return nxt.replace(info={**nxt.info, "reflex": reflex_state})
 
 
-class ReflexPriorWrapper(Wrapper):
+class ReflexPriorWrapper(ReflexLayer):
     """The env unchanged (actions are excitations), with the reflex walker run alongside: at reset
     and after every step ``info["reflex_action"]`` holds the reflex controller's excitations for
     the state's observation (its own state in ``info["reflex"]``, moved by every step whatever the
     action was). The trainer acts with them during the warm-up (``train.warmup_actions: reflex``):
     the reflex walker's transitions as prior data in the replay buffer."""
 
-    def __init__(self, env: MjxEnv, controller, params):
-        super().__init__(env)
-        controller.check_params(params)
-        self.controller = controller
-        self.params = np.asarray(params, np.float32)
-
     def _with_reflex(self, state: State, reflex_state) -> State:
         reflex_state, action = self.controller.step(reflex_state, state.obs)
         return state.replace(info={**state.info, "reflex": reflex_state, "reflex_action": action})
 
     def reset(self, rng: jax.Array) -> State:
-        return self._with_reflex(self.env.reset(rng), self.controller.init(self.params))
+        return self._with_reflex(self.env.reset(rng), self.reflex_init())
 
     def step(self, state: State, action: jax.Array) -> State:
         return self._with_reflex(self.env.step(state, action), state.info["reflex"])
