@@ -7,7 +7,7 @@ A run directory holds ``config.yaml`` and ``config.json`` (the resolved config),
 ``start_run(config, run_dir)`` trains a new run, ``resume_run(run_dir, overrides)`` continues the
 last checkpoint with the saved config (only ``config.RESUME_KEYS`` may change), and
 ``load_policy(run_dir)`` gives the trained deterministic policy (a shipped record's
-``policy.msgpack`` where it has no checkpoints: ``atsd3_jax.agents.sd3.checkpoint``). SIGINT and SIGTERM finish the
+``policy.msgpack.gz`` where it has no checkpoints: ``atsd3_jax.agents.sd3.checkpoint``). SIGINT and SIGTERM finish the
 chunk in flight, save a checkpoint and end the run (a second SIGINT aborts at once).
 
 With ``train.keep_best`` an off-policy run also keeps ``best/``: one checkpoint (without the
@@ -368,10 +368,6 @@ def _load_off_policy(config: Config, checkpoints: Checkpoints, step: int, seed: 
 
     trainer = Trainer(config)
     restored = restore_policy_items(config, checkpoints, step, trainer)
-    learner_state = jax.tree.map(lambda x: np.asarray(x)[seed], restored["state"].learner)
-    learner = trainer.learner
-    pool, sampler = None, None
-    if config.agent.attention:
-        pool = jax.tree.map(lambda x: np.asarray(x)[seed], restored["policy_pool"])
-        sampler = jax.jit(learner.representation.sample_pairs, static_argnums=2)
-    return Policy(config, learner_state, jax.jit(learner.policy), pool, sampler)
+    learner_state, pool = jax.tree.map(lambda x: np.asarray(x)[seed], (restored["state"].learner,
+                                                                        restored.get("policy_pool")))  # fmt: skip
+    return sd3_checkpoint.acting_policy(config, trainer.learner, learner_state, pool)

@@ -7,6 +7,7 @@ command line checks a ``--resume`` here before JAX starts.
 from __future__ import annotations
 
 import contextlib
+import gzip
 import json
 import signal
 import sys
@@ -91,11 +92,17 @@ class RunDir:
             self._writer.flush()
 
     def read_metrics(self) -> list[dict[str, Any]]:
-        """The records of metrics.jsonl (a line cut short by a kill is skipped)."""
-        if not self.metrics.is_file():
+        """The records of metrics.jsonl, or of a shipped record's ``metrics.jsonl.gz`` (a line cut
+        short by a kill is skipped)."""
+        packed = self.metrics.with_name(self.metrics.name + ".gz")
+        if self.metrics.is_file():
+            text = self.metrics.read_text()
+        elif packed.is_file():
+            text = gzip.decompress(packed.read_bytes()).decode()
+        else:
             return []
         out = []
-        for line in self.metrics.read_text().splitlines():
+        for line in text.splitlines():
             with contextlib.suppress(ValueError):
                 out.append(json.loads(line))
         return out

@@ -45,26 +45,27 @@ def test_evaluate_writes_gait_metrics_and_the_recorded_rollout(evaluated_run, ca
 
 
 def test_a_shipped_record_holds_the_evaluated_policy_and_nothing_to_train_on(evaluated_run, tmp_path):
-    """benchmarks/ship_record.py: config, metrics, gait table and policy.msgpack (the acting
-    parameters alone, far smaller than the buffer-less checkpoint), which loads without a trainer
-    as the same policy; it refuses to overwrite a record; --slim converts an older record (a
-    buffer-less checkpoint) in place to the same policy."""
+    """benchmarks/ship_record.py: config, metrics (packed, read back the same), gait table and
+    policy.msgpack.gz (the acting parameters alone, far smaller than the buffer-less checkpoint),
+    which loads without a trainer as the same policy; it refuses to overwrite a record; --slim
+    converts an older record (a buffer-less checkpoint) in place to the same policy."""
     import importlib.util
 
-    from atsd3_jax.run import load_policy
+    from atsd3_jax.run import RunDir, load_policy
 
     spec = importlib.util.spec_from_file_location("ship_record", ROOT / "benchmarks" / "ship_record.py")
     ship_record = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(ship_record)
     dest = tmp_path / "record"
     step = ship_record.ship(evaluated_run, dest)
-    assert {p.name for p in dest.iterdir()} == {"config.json", "config.yaml", "metrics.jsonl", "gait_metrics.json",
-                                                "policy.msgpack", "policy.json"}  # fmt: skip
+    assert {p.name for p in dest.iterdir()} == {"config.json", "config.yaml", "metrics.jsonl.gz", "gait_metrics.json",
+                                                "policy.msgpack.gz", "policy.json"}  # fmt: skip
+    assert RunDir(dest).read_metrics() == RunDir(evaluated_run).read_metrics()
     assert json.loads((dest / "policy.json").read_text())["checkpoint"] == step
     checkpoint_bytes = sum(
         p.stat().st_size for p in (evaluated_run / "checkpoints" / str(step)).rglob("*") if p.is_file()
     )
-    assert (dest / "policy.msgpack").stat().st_size < checkpoint_bytes / 2
+    assert (dest / "policy.msgpack.gz").stat().st_size < checkpoint_bytes / 2
 
     def same_actions(a, b):
         obs = np.asarray(jax.random.normal(jax.random.PRNGKey(3), (5, 339)))
@@ -74,6 +75,7 @@ def test_a_shipped_record_holds_the_evaluated_policy_and_nothing_to_train_on(eva
     same_actions(original, load_policy(dest, whole=False))
     with pytest.raises(SystemExit, match="exists"):
         ship_record.ship(evaluated_run, dest)
+    assert not ship_record.pack(evaluated_run) and (evaluated_run / "metrics.jsonl").is_file()  # it holds checkpoints
     older = tmp_path / "older"
     shutil.copytree(evaluated_run, older)
     assert ship_record.slim(older) == step and not (older / "checkpoints").exists()

@@ -1,6 +1,6 @@
 """A shipped SD3-family policy: its parameters and its config, nothing to train on.
 
-``save_policy(run_dir, config, learner_state, pool)`` writes ``<run>/policy.msgpack``: per seed,
+``save_policy(run_dir, learner_state, pool)`` writes ``<run>/policy.msgpack.gz`` (gzip'd msgpack): per seed,
 what acting needs (the actors, the critics that pick SD3's actor and score AT_SD3's attention
 pairs, the autoencoder, the observation statistics, and with attention the pairs' pool of 1,024
 transitions, its states in float16 where that is exact), without the optimiser states, the target
@@ -11,6 +11,7 @@ env program) and gives the same ``Policy`` that the run's checkpoint gives (test
 
 from __future__ import annotations
 
+import gzip
 from pathlib import Path
 from typing import Any
 
@@ -24,13 +25,13 @@ from atsd3_jax.learner import LearnerState, make_learner
 from atsd3_jax.policy import Policy
 from atsd3_jax.residual import policy_env
 
-POLICY_FILE = "policy.msgpack"
+POLICY_FILE = "policy.msgpack.gz"
 ACTING_FIELDS = ("actor_params", "critic_params", "ae_params", "obs_stats")  # what LearnerState acting reads
 FORMAT = 1
 
 
 def save_policy(run_dir: str | Path, learner_state: LearnerState, pool: rb.ReplayBufferState | None) -> Path:
-    """Write ``policy.msgpack`` into ``run_dir``: the acting fields of ``learner_state`` (all seeds,
+    """Write ``policy.msgpack.gz`` into ``run_dir``: the acting fields of ``learner_state`` (all seeds,
     leading axis [num_seeds]) and, with attention, the pool's observations, actions and sizes."""
     tree: dict[str, Any] = {"format": FORMAT}
     tree["learner"] = {f: serialization.to_state_dict(getattr(learner_state, f)) for f in ACTING_FIELDS
@@ -39,7 +40,8 @@ def save_policy(run_dir: str | Path, learner_state: LearnerState, pool: rb.Repla
         tree["pool"] = {"obs": _half_if_exact(pool.data.obs), "action": pool.data.action, "size": pool.size}
     path = Path(run_dir) / POLICY_FILE
     tmp = path.with_suffix(".tmp")
-    tmp.write_bytes(serialization.msgpack_serialize(jax.tree.map(np.asarray, jax.device_get(tree))))
+    data = serialization.msgpack_serialize(jax.tree.map(np.asarray, jax.device_get(tree)))
+    tmp.write_bytes(gzip.compress(data, compresslevel=9, mtime=0))  # mtime 0: the same bytes for the same policy
     tmp.replace(path)
     return path
 
@@ -52,8 +54,8 @@ def _half_if_exact(x) -> np.ndarray:
 
 
 def load_policy(config: Config, path: str | Path, seed: int = 0) -> Policy:
-    """The deterministic policy of seed ``seed`` in a ``policy.msgpack`` (acting in the run's env)."""
-    tree = serialization.msgpack_restore(Path(path).read_bytes())
+    """The deterministic policy of seed ``seed`` in a ``policy.msgpack.gz`` (acting in the run's env)."""
+    tree = serialization.msgpack_restore(gzip.decompress(Path(path).read_bytes()))
     if tree.get("format") != FORMAT:
         raise ValueError(f"{path}: not a policy file of format {FORMAT} (format {tree.get('format')!r})")
     one = jax.tree.map(lambda x: np.asarray(x)[seed], {k: v for k, v in tree.items() if k != "format"})
@@ -65,9 +67,14 @@ def load_policy(config: Config, path: str | Path, seed: int = 0) -> Policy:
               if getattr(template, f) is not None else None for f in ACTING_FIELDS}  # fmt: skip
     state = LearnerState(target_actor_params=None, target_critic_params=None, actor_opt_state=None,
                          critic_opt_state=None, num_updates=None, ae_opt_state=None, **acting)  # fmt: skip
-    pool, sampler = None, None
+    pool = None
     if config.agent.attention:
         p = one["pool"]
         pool = rb.ReplayBufferState(rb.Transition(p["obs"], p["action"], None, None, None), np.int32(0), p["size"])
-        sampler = jax.jit(learner.representation.sample_pairs, static_argnums=2)
-    return Policy(config, state, jax.jit(learner.policy), pool, sampler)
+    return acting_policy(config, learner, state, pool)
+
+
+def acting_policy(config: Config, learner, learner_state: LearnerState, pool) -> Policy:
+    """The deterministic ``Policy`` of one seed's learner state (and, with attention, its pool)."""
+    sampler = jax.jit(learner.representation.sample_pairs, static_argnums=2) if config.agent.attention else None
+    return Policy(config, learner_state, jax.jit(learner.policy), pool if config.agent.attention else None, sampler)
