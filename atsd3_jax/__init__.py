@@ -10,14 +10,17 @@ from __future__ import annotations
 from typing import Any
 
 import envs  # noqa: F401  (light; installs envs.quiet_mjx's hook before brax or an env imports MJX)
+from atsd3_jax._moved import install as _install_moved_modules
 
 __version__ = "0.1.0"
 __all__ = ["evaluate_run", "load_config", "load_policy", "softmax_operator"]
 
+_install_moved_modules()
+
 
 def load_policy(run_dir, seed: int = 0, checkpoint: int | None = None):
-    """The trained deterministic policy of a run directory (``atsd3_jax.run.load_policy``)."""
-    from atsd3_jax.run import load_policy as load
+    """The trained deterministic policy of a run directory (``atsd3_jax.training.run.load_policy``)."""
+    from atsd3_jax.training.run import load_policy as load
 
     return load(run_dir, seed, checkpoint)
 
@@ -28,11 +31,11 @@ def __getattr__(name: str) -> Any:
 
         return load_config
     if name == "softmax_operator":
-        from atsd3_jax.softmax import softmax_operator
+        from atsd3_jax.agents.sd3.softmax import softmax_operator
 
         return softmax_operator
     if name == "evaluate_run":
-        from atsd3_jax.evaluation import evaluate_run
+        from atsd3_jax.analysis.evaluation import evaluate_run
 
         return evaluate_run
     raise AttributeError(f"module 'atsd3_jax' has no attribute {name!r}")

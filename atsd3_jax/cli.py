@@ -85,7 +85,7 @@ def config_reference() -> str:
 
 
 def _start_jax(args: argparse.Namespace) -> None:
-    from atsd3_jax import runtime
+    from atsd3_jax.training import runtime
 
     if args.cpu_devices > 1:
         runtime.set_host_device_count(args.cpu_devices)
@@ -95,7 +95,7 @@ def _start_jax(args: argparse.Namespace) -> None:
 
 
 def _train(args: argparse.Namespace) -> int:
-    from atsd3_jax.run_dir import resume_config
+    from atsd3_jax.training.run_dir import resume_config
 
     overrides = _config_step(parse_overrides, args.overrides)
     if args.resume is not None:
@@ -103,7 +103,7 @@ def _train(args: argparse.Namespace) -> int:
             raise UsageError("--resume continues a run with its saved config: it does not take --config/--run-dir")
         _config_step(resume_config, args.resume, overrides)  # refuse bad overrides before JAX starts
         _start_jax(args)
-        from atsd3_jax.run import resume_run
+        from atsd3_jax.training.run import resume_run
 
         _, code = resume_run(args.resume, overrides)
         return code
@@ -113,7 +113,7 @@ def _train(args: argparse.Namespace) -> int:
         name = args.config.stem if args.config is not None else "default"
         run_dir = Path("runs") / f"{name}-{time.strftime('%Y%m%d-%H%M%S')}"
     _start_jax(args)
-    from atsd3_jax.run import start_run
+    from atsd3_jax.training.run import start_run
 
     _, code = start_run(config, run_dir)
     return code
@@ -123,7 +123,7 @@ def _show_config(args: argparse.Namespace) -> int:
     from atsd3_jax.config import to_dict
 
     if args.resume is not None:
-        from atsd3_jax.run_dir import resume_config
+        from atsd3_jax.training.run_dir import resume_config
 
         config = _config_step(resume_config, args.resume, _config_step(parse_overrides, args.overrides))
     else:
@@ -147,7 +147,7 @@ def _fidelity(args: argparse.Namespace) -> int:
 
 def _open_run(path: Path) -> None:
     """Refuse a path that is not a run directory before JAX starts."""
-    from atsd3_jax.run_dir import RunDir
+    from atsd3_jax.training.run_dir import RunDir
 
     RunDir.open(path)
 
@@ -155,21 +155,21 @@ def _open_run(path: Path) -> None:
 def _evaluate(args: argparse.Namespace) -> int:
     _open_run(args.run_dir)
     _start_jax(args)
-    from atsd3_jax.evaluation import evaluate_run
+    from atsd3_jax.analysis.evaluation import evaluate_run
 
     evaluate_run(args.run_dir, args.episodes, args.seconds, args.seed, args.checkpoint, args.speed)
     return 0
 
 
 def _compare(args: argparse.Namespace) -> int:
-    from atsd3_jax.compare import compare_runs
+    from atsd3_jax.analysis.compare import compare_runs
 
     compare_runs(args.run_dirs, args.out, args.label, args.smooth)
     return 0
 
 
 def _compare_gait(args: argparse.Namespace) -> int:
-    from atsd3_jax.compare import compare_gait, format_gait_comparison
+    from atsd3_jax.analysis.compare import compare_gait, format_gait_comparison
 
     rows = compare_gait(args.run_dirs, args.label)
     print(format_gait_comparison(rows))
@@ -183,7 +183,7 @@ def _compare_gait(args: argparse.Namespace) -> int:
 def _report(args: argparse.Namespace) -> int:
     _open_run(args.run_dir)
     _start_jax(args)
-    from atsd3_jax.report import write_report
+    from atsd3_jax.analysis.report import write_report
 
     write_report(args.run_dir, args.out, episodes=args.episodes, seconds=args.seconds)
     return 0
@@ -192,9 +192,9 @@ def _report(args: argparse.Namespace) -> int:
 def _render(args: argparse.Namespace) -> int:
     _open_run(args.run_dir)
     _start_jax(args)
-    from atsd3_jax import render
-    from atsd3_jax.evaluation import gait_env, record_rollout
-    from atsd3_jax.run import load_policy
+    from atsd3_jax.analysis import render
+    from atsd3_jax.analysis.evaluation import gait_env, record_rollout
+    from atsd3_jax.training.run import load_policy
 
     policy = load_policy(args.run_dir, seed=args.seed, checkpoint=args.checkpoint)
     env = gait_env(policy)
@@ -396,7 +396,7 @@ def main(argv: list[str] | None = None) -> int:
     from atsd3_jax.errors import CheckpointError, EvaluationError, RenderError, RunError
 
     if args.command == "render":  # MuJoCo reads MUJOCO_GL when it is first imported
-        from atsd3_jax.render import choose_gl_backend
+        from atsd3_jax.analysis.render import choose_gl_backend
 
         try:
             print(f"OpenGL backend: {choose_gl_backend()}", file=sys.stderr)

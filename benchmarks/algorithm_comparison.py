@@ -117,8 +117,8 @@ def evaluate_all(
 ) -> dict:
     """``evaluate_run`` for every seed of every finished run; per group (the algorithm variant, or
     with ``by_run`` the run directory) the gait summary (mean over seeds)."""
-    from atsd3_jax import evaluation
-    from atsd3_jax.runtime import enable_compilation_cache
+    from atsd3_jax.analysis import evaluation
+    from atsd3_jax.training.runtime import enable_compilation_cache
 
     enable_compilation_cache()
     groups: dict[str, list[dict]] = {}

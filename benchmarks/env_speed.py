@@ -34,7 +34,7 @@ def main() -> int:
     args = parser.parse_args()
 
     sys.path.insert(0, str(ROOT))
-    from atsd3_jax.runtime import start_jax
+    from atsd3_jax.training.runtime import start_jax
 
     jax = start_jax(args.devices)
     import numpy as np

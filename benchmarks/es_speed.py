@@ -4,7 +4,7 @@ In one process, on the env of a reflex preset (``--config``), three jit-compiled
 ``population x episodes`` envs and ``--seconds`` of control steps, each timed best of ``--repeats``:
 - ``env``: the wrapped env as ``benchmarks/env_speed.py`` runs it (auto-reset, NaN guard), uniform
   random excitations, one ``lax.scan``;
-- ``reflex``: the same envs driven by the reflex controller (``atsd3_jax.es.rollout_stats``, the
+- ``reflex``: the same envs driven by the reflex controller (``atsd3_jax.agents.cmaes.es.rollout_stats``, the
   fitness statistics accumulated);
 - ``generation``: a whole CMA-ES generation (``ReflexES.generation``: ask, that rollout, tell).
 The target (issue 13): a generation costs at most 1.2x the ``env`` rollout.
@@ -48,15 +48,15 @@ def main() -> int:
     args = parser.parse_args()
 
     sys.path.insert(0, str(ROOT))
-    from atsd3_jax.runtime import start_jax
+    from atsd3_jax.training.runtime import start_jax
 
     jax = start_jax(args.devices)
     import jax.numpy as jnp
 
+    from atsd3_jax.agents.cmaes.es import ReflexES
     from atsd3_jax.cli import parse_overrides
     from atsd3_jax.config import load_config
-    from atsd3_jax.es import ReflexES
-    from atsd3_jax.sharding import split_axis
+    from atsd3_jax.training.sharding import split_axis
     from envs.wrappers import wrap_for_training
 
     overrides = {**parse_overrides(args.overrides), "es.episode_seconds": args.seconds}

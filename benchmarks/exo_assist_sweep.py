@@ -8,7 +8,7 @@ An exo config (``configs/exo_*.yaml``) gives the patient, the exoskeleton and th
 every episode runs the deterministic closed loop (its reset noise, fixed seeds). Gain 0 is the
 patient wearing the exoskeleton unpowered. Reports the metabolic proxy per control step (mean over
 the steps alive) too: ``--config configs/exo_hip_healthy.yaml --gains 0`` is the healthy walker
-in the unpowered hip exoskeleton, and the step-length symmetry index (``atsd3_jax.gait``'s
+in the unpowered hip exoskeleton, and the step-length symmetry index (``atsd3_jax.analysis.gait``'s
 analysis of the same rollout). Prints a table and writes JSON.
 
     python benchmarks/exo_assist_sweep.py --json benchmarks/results/patients/assist_sweep_weak_plantarflexors.json
@@ -41,9 +41,9 @@ def main() -> None:
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args()
 
+    from atsd3_jax.agents.residual import policy_env
+    from atsd3_jax.analysis.evaluation import analyse_record
     from atsd3_jax.config import load_config
-    from atsd3_jax.evaluation import analyse_record
-    from atsd3_jax.residual import policy_env
 
     steps = round(args.seconds / 0.01)
     rows = []

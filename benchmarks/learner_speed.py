@@ -41,7 +41,7 @@ def main() -> int:
     args = parser.parse_args()
 
     sys.path.insert(0, str(ROOT))
-    from atsd3_jax.runtime import start_jax
+    from atsd3_jax.training.runtime import start_jax
 
     jax = start_jax(args.devices)
     results: dict = {
@@ -110,10 +110,10 @@ def _compiled_updates(algorithm: str, n: int, devices: int):
     import jax
     import jax.numpy as jnp
 
-    from atsd3_jax import replay_buffer as rb
+    from atsd3_jax.agents.sd3 import replay_buffer as rb
+    from atsd3_jax.agents.sd3.learner import make_learner
     from atsd3_jax.config import AgentConfig
-    from atsd3_jax.learner import make_learner
-    from atsd3_jax.sharding import make_mesh, replicated, split_axis
+    from atsd3_jax.training.sharding import make_mesh, replicated, split_axis
 
     agent = AgentConfig(**VARIANTS[algorithm])
     mesh = make_mesh(devices)
@@ -165,8 +165,8 @@ def _chunk(overrides: list[str]) -> dict:
     import jax
     import yaml
 
+    from atsd3_jax.agents.sd3.train import Trainer
     from atsd3_jax.config import make_config
-    from atsd3_jax.train import Trainer
 
     values = {"train.num_envs": 32, "train.steps_per_chunk": 50, "train.replay_ratio": 1 / 32,
               "train.warmup_transitions": 0}  # fmt: skip

@@ -37,9 +37,9 @@ def main() -> int:
 
     import numpy as np
 
-    from atsd3_jax.evaluation import analyse_record, gait_env, record_rollout
-    from atsd3_jax.run import load_policy
-    from atsd3_jax.runtime import enable_compilation_cache
+    from atsd3_jax.analysis.evaluation import analyse_record, gait_env, record_rollout
+    from atsd3_jax.training.run import load_policy
+    from atsd3_jax.training.runtime import enable_compilation_cache
 
     enable_compilation_cache()
     start = time.perf_counter()

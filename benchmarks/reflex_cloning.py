@@ -6,7 +6,7 @@ buffer), fits each network below to its excitations by behaviour cloning on norm
 observations (Adam, minibatches of 256, the mean squared error), and lets each clone walk from
 fresh resets in place of the reflex controller. The observations are normalised by the collected
 data's own mean and std (floor 1e-3), fixed, not by the trainer's running statistics. The networks are the project's own
-(``atsd3_jax.networks``): the actor of Table 2 (256-128-64, layer norm) on s, or on the latent of
+(``atsd3_jax.agents.sd3.networks``): the actor of Table 2 (256-128-64, layer norm) on s, or on the latent of
 an autoencoder's encoder trained through the cloning loss, and the same with s replaced by
 s + the mean of 10 random buffer states (AT_SD3's attention reconstruction with uniform weights).
 
@@ -29,9 +29,9 @@ import optax
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from atsd3_jax.agents.residual import training_env  # noqa: E402
+from atsd3_jax.agents.sd3.networks import MLP, Actor  # noqa: E402
 from atsd3_jax.config import load_config  # noqa: E402
-from atsd3_jax.networks import MLP, Actor  # noqa: E402
-from atsd3_jax.residual import training_env  # noqa: E402
 from envs.wrappers import wrap_for_training  # noqa: E402
 
 # (name, encoder hidden widths, latent size or 0 for no encoder, attention-like mixing)

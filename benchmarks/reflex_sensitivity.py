@@ -43,9 +43,9 @@ def main() -> None:
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args()
 
+    from atsd3_jax.agents.reflex import PARAM_NAMES
+    from atsd3_jax.agents.residual import policy_env
     from atsd3_jax.config import load_config
-    from atsd3_jax.reflex import PARAM_NAMES
-    from atsd3_jax.residual import policy_env
     from envs.l2m2019 import L2M_MUSCLE_LABELS
     from envs.wrappers import VmapWrapper
 

@@ -27,14 +27,14 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def worker(batch: int, steps: int, devices: int, watchdog_s: float) -> None:
-    from atsd3_jax.runtime import enable_compilation_cache, set_host_device_count
+    from atsd3_jax.training.runtime import enable_compilation_cache, set_host_device_count
 
     if devices > 1:
         set_host_device_count(devices)
     import jax
     import jax.numpy as jnp
 
-    from atsd3_jax.watchdog import Watchdog
+    from atsd3_jax.training.watchdog import Watchdog
     from envs import coordinates_to_qpos, load_mj_model
     from envs.physics import LegPhysics
 

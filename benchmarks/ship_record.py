@@ -52,7 +52,7 @@ def ship(run_dir: Path, dest: Path, step: int | None = None) -> int:
 
 def slim(record: Path) -> int:
     """Convert a record shipped with a buffer-less checkpoint to ``policy.msgpack.gz``, in place."""
-    from atsd3_jax.run_dir import RunDir
+    from atsd3_jax.training.run_dir import RunDir
 
     learner, pool, step = _policy_items(record, None)
     _write_policy(record, learner, pool, step)
@@ -78,9 +78,9 @@ def pack(record: Path) -> bool:
 def _policy_items(run_dir: Path, step: int | None):
     """(the learner state of every seed, the attention pool or None, the step) at checkpoint ``step``
     (None: the latest) of an off-policy run."""
-    from atsd3_jax.checkpoint import Checkpoints
-    from atsd3_jax.run import restore_policy_items
-    from atsd3_jax.run_dir import RunDir
+    from atsd3_jax.agents.sd3.checkpoint import read_acting
+    from atsd3_jax.training.checkpoint import Checkpoints
+    from atsd3_jax.training.run_dir import RunDir
 
     run = RunDir.open(run_dir)
     config = run.read_config()
@@ -91,10 +91,10 @@ def _policy_items(run_dir: Path, step: int | None):
         step = source.latest() if step is None else step
         if step not in source.steps():
             raise SystemExit(f"{run_dir} has no checkpoint {step} (it has {source.steps()})")
-        items = restore_policy_items(config, source, step)
+        _, learner, pool = read_acting(config, source, step)
     finally:
         source.close()
-    return items["state"].learner, items.get("policy_pool"), step
+    return learner, pool, step
 
 
 def _write_policy(dest: Path, learner, pool, step: int) -> None:

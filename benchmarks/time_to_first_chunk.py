@@ -2,7 +2,7 @@
 
 `atsd3 train`: seconds from launching the process to its first progress line, in a fresh run
 directory. "cold" uses an empty cache directory (it fills JAX's compilation cache and the program
-cache, atsd3_jax.program_cache); "warm, compilation cache only" runs with ATSD3_JAX_PROGRAM_CACHE=off,
+cache, atsd3_jax.training.program_cache); "warm, compilation cache only" runs with ATSD3_JAX_PROGRAM_CACHE=off,
 so it traces and lowers every program again and only the XLA compiles come from the cache (the warm
 start before the program cache); "warm" loads the exported programs too. After the first progress
 line the run is stopped with SIGTERM (it saves a checkpoint and exits 143).
@@ -38,7 +38,7 @@ PROGRESS = re.compile(r"^steps\s+[\d,]+ \|")
 LOAD_POLICY = """
 import sys, time
 start = time.perf_counter()
-from atsd3_jax.runtime import enable_compilation_cache
+from atsd3_jax.training.runtime import enable_compilation_cache
 enable_compilation_cache(sys.argv[2])
 import atsd3_jax
 t0 = time.perf_counter()

@@ -69,7 +69,7 @@ def main() -> int:
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args()
 
-    from atsd3_jax.runtime import enable_compilation_cache
+    from atsd3_jax.training.runtime import enable_compilation_cache
     from envs import load_mj_model
     from envs.model import fidelity
 

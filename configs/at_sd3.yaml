@@ -5,9 +5,9 @@
 # stopped) + the autoencoder + parameter-space noise (layer norm in the actor, sigma_0 1.55,
 # delta 0.001, alpha 1.05: Table 2), which replaces the Gaussian action noise. Learner settings:
 # Table 2. Train sizes: the project's CPU budget (about 30 min on 2 cores), not the paper's: 500,000
-# transitions with a 500,000-transition buffer instead of Table 2's 5e6 (atsd3_jax.config.
-# PRESET_TRAIN_SIZES). Every algorithm preset (sd3_ae, sd3, td3, ddpg, ppo) and the default run
-# use these train sizes too; at_sd3_paper.yaml is the longer run
+# transitions with a 500,000-transition buffer instead of Table 2's 5e6 (this file's train section
+# is the presets' train sizes, atsd3_jax.config.presets). Every algorithm preset (sd3_ae, sd3, td3,
+# ddpg, ppo) and the default run use these train sizes too; at_sd3_paper.yaml is the longer run
 # with Table 2's buffer.
 env_name: l2m2019
 agent:

@@ -1,5 +1,5 @@
-# The default run: `atsd3 train` with no --config runs exactly this (atsd3_jax.config.DEFAULT_RUN;
-# tests/test_presets.py checks that the two agree). Gait adjustment, the best set-up that fits the
+# The default run: `atsd3 train` with no --config runs exactly this file (the code reads it:
+# atsd3_jax.config.presets). Gait adjustment, the best set-up that fits the
 # 35-minute budget on 2 CPU cores: Table 2's AT_SD3 (SD3 + key-value attention state reconstruction
 # with 10 pairs + the autoencoder + parameter-space noise; batch 256, Adam 1e-4, hidden 256-128-64)
 # as a residual over osim-rl's reflex walker on the planar leg. The reflex controller

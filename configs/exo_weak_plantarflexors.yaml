@@ -5,7 +5,7 @@
 # exoskeleton (peak 80 N m, 1000 N m/s, 2.0 kg per shank and 0.5 kg per foot). Each exo torque
 # starts from 0.8 x the ankle moment the lost strength would add (env.exo.strength_assist_gain;
 # alone it keeps 14 of 16 episodes walking 10 s, benchmarks/exo_assist_sweep.py). AT_SD3 commands
-# the two exo torques on top (agent.base_controller: reflex with env.exo: atsd3_jax.residual),
+# the two exo torques on top (agent.base_controller: reflex with env.exo: atsd3_jax.agents.residual),
 # starting at 0, and learns from R_b + R_g which assistance keeps the patient walking and brings
 # the ankle towards the Schwartz 2008 curves.
 #   atsd3 train --config configs/exo_weak_plantarflexors.yaml --run-dir runs/exo_weak_plantarflexors

@@ -1,6 +1,6 @@
 # Gait adjustment (issue 14) by modulating the reflex walker: AT_SD3 over params_2D_pace as in
 # configs/gait_adjust_planar.yaml, but its actions offset the reflex controller's 37 parameters at
-# every step (agent.residual_space: reflex_params, atsd3_jax.residual.ReflexModulationWrapper; the
+# every step (agent.residual_space: reflex_params, atsd3_jax.agents.residual.ReflexModulationWrapper; the
 # supraspinal layer of Song & Geyer 2015 modulates the same reflexes) instead of adding to the 22
 # excitations. The walker tolerates far more here: it walks 10 s under white noise of std 0.1 on
 # every parameter at every step, and under a constant offset of +/-0.1 on any one parameter but

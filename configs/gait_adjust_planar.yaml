@@ -4,7 +4,7 @@
 # noise and the pace fitness (records in benchmarks/results/reflex/planar_pace): 16 of 16 episodes
 # walk 10 s at 1.39 m/s, and it walks under 0.01 of excitation noise, where params_2D falls within
 # 2 s (benchmarks/HISTORY.md section 9). The policy adds corrections in [-0.1, 0.1] to its 22
-# excitations (atsd3_jax.residual), starting at 0, and learns from R_b + R_g which corrections bring
+# excitations (atsd3_jax.agents.residual), starting at 0, and learns from R_b + R_g which corrections bring
 # the joint angles towards the Schwartz 2008 curves (Table 4). Reset: osim-rl's example pose with
 # joint-angle noise (std 0.02 rad), so evaluation episodes differ. The planar leg's hip adduction
 # is locked at 0: its curve cannot be adjusted here.

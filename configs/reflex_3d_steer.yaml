@@ -1,6 +1,6 @@
 # CMA-ES over the steering extension of the 3-D reflex controller (es.controller 3d_steer: osim-rl's
 # 46 parameters plus 6 gains of heading-error and yaw-rate feedback into the swing leg's sagittal and
-# frontal placement targets and the stance roll target; atsd3_jax.reflex). The 3-D leg has no hip
+# frontal placement targets and the stance roll target; atsd3_jax.agents.reflex). The 3-D leg has no hip
 # rotation and osim-rl's controller senses no yaw: params_3D_cmaes drifts off its heading and falls
 # (benchmarks/HISTORY.md section 8). Start: params_3D_cmaes with the six gains at 0 (that is the 3d
 # controller exactly). Stage 1 (this preset) moves the six gains alone; stage 2 moves all 52 from

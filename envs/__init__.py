@@ -8,7 +8,7 @@ import sys
 from typing import Any
 
 # MuJoCo reads MUJOCO_GL once, at import. Without a display its default (GLFW) cannot render;
-# EGL renders offscreen (also in software, through Mesa). See atsd3_jax.render.
+# EGL renders offscreen (also in software, through Mesa). See atsd3_jax.analysis.render.
 if "mujoco" not in sys.modules and sys.platform.startswith("linux") and not os.environ.get("DISPLAY"):
     os.environ.setdefault("MUJOCO_GL", "egl")
 

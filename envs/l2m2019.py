@@ -392,7 +392,7 @@ class L2M2019Env(MjxEnv):
 
     # -- evaluation -------------------------------------------------------------------------
     def gait_record(self, state: State) -> dict[str, jax.Array]:
-        """What gait analysis (``atsd3_jax.gait``) records after a step, for one env.
+        """What gait analysis (``atsd3_jax.analysis.gait``) records after a step, for one env.
 
         angles [2 legs, 4 joints]: clinical degrees in ``gait_reward.JOINTS`` order (flexion,
         adduction, knee flexion, dorsiflexion +); grf [2]: vertical GRF in body weights; contact

@@ -93,7 +93,7 @@ class L2M2019Config:
     # step-length symmetry: at each heel strike (a foot's contact onset) the step length is the
     # distance between the heels on the ground plane; the reward term step_symmetry = -w x the
     # symmetry index |L - L_other| / mean(L, L_other) of it and the other leg's last step (as
-    # atsd3_jax.gait reports it; 0 until both legs have stepped)
+    # atsd3_jax.analysis.gait reports it; 0 until both legs have stepped)
     w_step_symmetry: float = 0.0
     impl: str = "jax"  # MJX implementation (only jax: the force laws are JAX)
 

@@ -17,7 +17,7 @@ os.environ.setdefault("JAX_PLATFORMS", "cpu")
 
 import pytest
 
-from atsd3_jax.runtime import enable_compilation_cache
+from atsd3_jax.training.runtime import enable_compilation_cache
 
 enable_compilation_cache()
 

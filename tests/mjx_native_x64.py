@@ -12,7 +12,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from atsd3_jax.runtime import enable_compilation_cache
+from atsd3_jax.training.runtime import enable_compilation_cache
 from envs import coordinates_to_qpos, load_mj_model
 from envs.physics import LegPhysics, NativeLegPhysics
 

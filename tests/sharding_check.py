@@ -10,12 +10,12 @@ os.environ.setdefault("JAX_PLATFORMS", "cpu")
 import jax
 import numpy as np
 
-from atsd3_jax.runtime import enable_compilation_cache
+from atsd3_jax.training.runtime import enable_compilation_cache
 
 enable_compilation_cache()
 
+from atsd3_jax.agents.sd3.train import train  # noqa: E402
 from atsd3_jax.config import make_config  # noqa: E402
-from atsd3_jax.train import train  # noqa: E402
 
 OVERRIDES = {
     "env_name": "pendulum", "agent.actor_hidden": [32, 32], "agent.critic_hidden": [32, 32], "agent.batch_size": 32,

@@ -6,10 +6,10 @@ import numpy as np
 import optax
 import pytest
 
-from atsd3_jax import replay_buffer as rb
+from atsd3_jax.agents.sd3 import replay_buffer as rb
+from atsd3_jax.agents.sd3.learner import make_learner
+from atsd3_jax.agents.sd3.representation import Representation
 from atsd3_jax.config import AgentConfig, make_config
-from atsd3_jax.learner import make_learner
-from atsd3_jax.representation import Representation
 
 OBS, ACT = 6, 2
 
@@ -172,8 +172,8 @@ def test_attention_acting_uses_the_pairs(buffer):
 def test_the_actor_can_act_on_s_while_the_critics_see_the_reconstruction(buffer):
     """``agent.attention_actor=false``: the actor acts on phi(s), so the pairs do not change its
     action, while the critics score phi(s''); the actor's loss and target pair them the same way."""
-    from atsd3_jax import losses
-    from atsd3_jax.networks import member
+    from atsd3_jax.agents.sd3 import losses
+    from atsd3_jax.agents.sd3.networks import member
 
     agent = _agent(algorithm="td3", attention=True, autoencoder=True, attention_actor=False)
     learner = make_learner(OBS, ACT, agent, 0.0, 1.0)
@@ -219,7 +219,7 @@ def test_trains_on_the_pendulum_without_nan(preset):
     from test_train import PENDULUM
 
     from atsd3_jax import load_config
-    from atsd3_jax.train import train
+    from atsd3_jax.agents.sd3.train import train
 
     configs = Path(__file__).resolve().parents[1] / "configs"
     overrides = {**PENDULUM, "train.total_env_steps": 3200, "train.eval_every_chunks": 2}  # 1 warm-up chunk, 1 training
@@ -242,7 +242,7 @@ def test_smoke_preset_trains_the_leg_without_nan(variant):
     from pathlib import Path
 
     from atsd3_jax import load_config
-    from atsd3_jax.train import train
+    from atsd3_jax.agents.sd3.train import train
 
     overrides = {"train.eval_envs": 0, **(SD3_AE if variant == "sd3_ae" else {})}
     config = load_config(Path(__file__).resolve().parents[1] / "configs" / "smoke.yaml", overrides)

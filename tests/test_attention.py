@@ -4,10 +4,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from atsd3_jax import replay_buffer as rb
-from atsd3_jax.attention import reconstruct, sample_pairs
+from atsd3_jax.agents.sd3 import replay_buffer as rb
+from atsd3_jax.agents.sd3.attention import reconstruct, sample_pairs
+from atsd3_jax.agents.sd3.networks import make_networks, member
 from atsd3_jax.config import AgentConfig
-from atsd3_jax.networks import make_networks, member
 
 
 def _linear_score(w):

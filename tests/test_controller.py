@@ -1,4 +1,4 @@
-"""A run's whole controller on the bare env (``atsd3_jax.controller``): rolling the bare env with it
+"""A run's whole controller on the bare env (``atsd3_jax.agents.controller``): rolling the bare env with it
 is rolling the run's own env (reflex layer, action repeat) with the learned policy, step for step.
 
 The env here is a stand-in whose observations follow osim-rl's recorded walk and move with every
@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 from stand_in_env import StandInEnv
 
+from atsd3_jax.agents.controller import layers, whole_controller
+from atsd3_jax.agents.policy import Policy
 from atsd3_jax.config import load_config
-from atsd3_jax.controller import layers, whole_controller
-from atsd3_jax.policy import Policy
 from envs.mjx_env import State
 from envs.wrappers import ActionRepeatWrapper
 
@@ -122,8 +122,8 @@ def test_the_shipped_modulation_records_whole_controller_walks_as_its_policy_did
     its own env, every recorded array bit for bit (measured 2026-12-21: 13 of 16 alive at 10 s)."""
     import shutil
 
-    from atsd3_jax.evaluation import record_rollout
-    from atsd3_jax.run import load_policy
+    from atsd3_jax.analysis.evaluation import record_rollout
+    from atsd3_jax.training.run import load_policy
 
     run = tmp_path / "modulation"
     shutil.copytree(ROOT / "benchmarks" / "results" / "gait_adjust" / "modulation", run)

@@ -13,7 +13,7 @@ import jax
 import numpy as np
 from sizes import SMALL_AT_SD3
 
-from atsd3_jax.run import load_policy
+from atsd3_jax.training.run import load_policy
 
 ROOT = Path(__file__).resolve().parents[1]
 # configs/default.yaml at a test's size; the actor moves (actor_warmup_updates) before the end

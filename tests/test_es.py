@@ -7,9 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from atsd3_jax import reflex
+from atsd3_jax.agents import reflex
 from atsd3_jax.config import OSIM_RL_INIT_POSE, load_config
-from atsd3_jax.run import RunDir, load_policy, resume_run, start_run
+from atsd3_jax.training.run import RunDir, load_policy, resume_run, start_run
 
 ROOT = Path(__file__).resolve().parents[1]
 PLANAR = ROOT / "configs" / "reflex_planar.yaml"
@@ -39,7 +39,7 @@ def tiny_run(tmp_path_factory, ones_start):
 @pytest.fixture(scope="module")
 def planar_walk(tmp_path_factory):
     """``configs/reflex_planar.yaml`` as shipped (params_2D, no optimisation), evaluated for 10 s."""
-    from atsd3_jax.evaluation import evaluate_run
+    from atsd3_jax.analysis.evaluation import evaluate_run
 
     path = tmp_path_factory.mktemp("reflex") / "planar"
     _, code = start_run(load_config(PLANAR), path)
@@ -86,7 +86,7 @@ def test_reflex_policy_is_stateful(planar_walk):
 
 @pytest.mark.slow
 def test_report_of_a_reflex_run(planar_walk):
-    from atsd3_jax.report import write_report
+    from atsd3_jax.analysis.report import write_report
 
     path, _, _ = planar_walk
     html = write_report(path).read_text()
@@ -100,7 +100,8 @@ def test_render_a_reflex_walk(planar_walk, tmp_path):
 
     import imageio_ffmpeg
 
-    from atsd3_jax import cli, render
+    from atsd3_jax import cli
+    from atsd3_jax.analysis import render
 
     backend = os.environ.get("MUJOCO_GL", "egl")
     if not render.probe_backend(backend):
@@ -139,7 +140,7 @@ def test_compare_and_report_of_a_cmaes_run(tiny_run, planar_walk, tmp_path):
     import shutil
 
     from atsd3_jax import cli
-    from atsd3_jax.report import write_report
+    from atsd3_jax.analysis.report import write_report
 
     path = tmp_path / "tiny"
     shutil.copytree(tiny_run[0], path)
@@ -186,7 +187,7 @@ def test_bad_es_configs_are_named(overrides, match):
 
 
 def test_pace_fitness_credits_travel_up_to_the_target_speed_only():
-    from atsd3_jax.es import fitness_of
+    from atsd3_jax.agents.cmaes.es import fitness_of
 
     config = load_config(PLANAR, {"es.fitness": "pace", "es.alive_weight": 1.0, "env.constant_target_speed": 1.4})
     alive = np.array([10.0, 10.0, 10.0, 2.0])
@@ -200,7 +201,7 @@ def test_pace_fitness_credits_travel_up_to_the_target_speed_only():
 
 
 def test_effort_metabolic_gait_and_yaw_weights_are_subtracted_from_the_fitness():
-    from atsd3_jax.es import fitness_of
+    from atsd3_jax.agents.cmaes.es import fitness_of
 
     stats = {"distance": np.array([14.0, 14.0]), "alive_s": np.array([10.0, 10.0]), "effort": np.array([0.5, 0.5]),
              "metabolic": np.array([0.8, 0.6]), "gait_deviation": np.array([30.0, 8.0]),
@@ -220,7 +221,7 @@ def test_cmaes_needs_the_leg():
 
 
 def test_init_params_of_the_wrong_size_are_refused(tmp_path):
-    from atsd3_jax.es import initial_params
+    from atsd3_jax.agents.cmaes.es import initial_params
 
     path = tmp_path / "short.txt"
     reflex.save_params(path, np.ones(20))
@@ -233,7 +234,7 @@ def test_init_params_of_the_wrong_size_are_refused(tmp_path):
 def test_per_leg_parameter_sets_start_equal_and_move_on_both_legs(tmp_path):
     """``es.per_leg``: one set per leg (right, then left) from a single set or a file of two; with
     ``es.optimise: frontal`` the frontal parameters of both legs move."""
-    from atsd3_jax.es import initial_params, optimised_indices
+    from atsd3_jax.agents.cmaes.es import initial_params, optimised_indices
 
     pace = reflex.load_params("params_2D_pace")
     config = load_config(PLANAR, {"es.init_params": "params_2D_pace", "es.per_leg": True})
@@ -253,7 +254,7 @@ def test_per_leg_parameter_sets_start_equal_and_move_on_both_legs(tmp_path):
 def test_the_steering_controller_starts_without_steering_and_can_move_its_gains_alone():
     """es.controller 3d_steer: a 46-value start (or 37, padded as for 3d) gets its six steering
     gains at 0; es.optimise steering moves those six alone, frontal the frontal nine and the six."""
-    from atsd3_jax.es import initial_params, optimised_indices
+    from atsd3_jax.agents.cmaes.es import initial_params, optimised_indices
 
     steer = load_config(ROOT / "configs" / "reflex_3d_steer.yaml")
     assert (steer.es.controller, steer.es.optimise, steer.env.model) == ("3d_steer", "steering", "3d")
@@ -292,7 +293,7 @@ def test_a_3d_parameter_set_walks_10_s_at_1_2_to_1_5_m_s():
     at 1.2-1.5 m/s."""
     import jax
 
-    from atsd3_jax.es import ReflexES
+    from atsd3_jax.agents.cmaes.es import ReflexES
 
     config = load_config(THREE_D, {"es.init_params": THREE_D_PARAMS, "es.generations": 0})
     assert config.env.init_qpos_noise == 0.02
@@ -312,7 +313,7 @@ def test_excitation_noise_is_common_to_the_candidates_and_topples_params_2d():
     import jax
     import jax.numpy as jnp
 
-    from atsd3_jax.es import ReflexES
+    from atsd3_jax.agents.cmaes.es import ReflexES
 
     params = jnp.asarray(reflex.load_params("params_2D"), jnp.float32)
     keys = jax.random.split(jax.random.PRNGKey(0), 2)

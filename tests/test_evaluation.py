@@ -11,9 +11,10 @@ import jax
 import numpy as np
 import pytest
 
-from atsd3_jax import cli, evaluation, render
+from atsd3_jax import cli
+from atsd3_jax.analysis import evaluation, render
 from atsd3_jax.config import make_config
-from atsd3_jax.run import Policy
+from atsd3_jax.training.run import Policy
 
 SECONDS = "0.3"
 ROOT = Path(__file__).resolve().parents[1]
@@ -51,7 +52,7 @@ def test_a_shipped_record_holds_the_evaluated_policy_and_nothing_to_train_on(eva
     converts an older record (a buffer-less checkpoint) in place to the same policy."""
     import importlib.util
 
-    from atsd3_jax.run import RunDir, load_policy
+    from atsd3_jax.training.run import RunDir, load_policy
 
     spec = importlib.util.spec_from_file_location("ship_record", ROOT / "benchmarks" / "ship_record.py")
     ship_record = importlib.util.module_from_spec(spec)

@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from atsd3_jax import compare, figures, gait
+from atsd3_jax.analysis import compare, figures, gait
 from envs.gait_reward import JOINTS, load_normative
 
 DT = 0.01
@@ -197,7 +197,7 @@ def test_band_is_the_mean_and_sd_over_seeds_on_a_common_grid():
 
 def _fake_run(path, variant_overrides, seeds, returns):
     from atsd3_jax import config as config_lib
-    from atsd3_jax.run import RunDir
+    from atsd3_jax.training.run import RunDir
 
     config = config_lib.make_config({"env_name": "pendulum", "train.num_seeds": seeds, **variant_overrides})
     run = RunDir.create(path, config)

@@ -7,11 +7,11 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from atsd3_jax import losses
-from atsd3_jax import replay_buffer as rb
+from atsd3_jax.agents.sd3 import losses
+from atsd3_jax.agents.sd3 import replay_buffer as rb
+from atsd3_jax.agents.sd3.learner import Learner
+from atsd3_jax.agents.sd3.networks import Critic, make_networks, member
 from atsd3_jax.config import AgentConfig
-from atsd3_jax.learner import Learner
-from atsd3_jax.networks import Critic, make_networks, member
 
 OBS, ACT, B = 5, 3, 6
 

@@ -4,8 +4,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from atsd3_jax.agents.sd3.networks import Actor, Critic, make_networks, member
 from atsd3_jax.config import AgentConfig
-from atsd3_jax.networks import Actor, Critic, make_networks, member
 
 
 def test_actor_maps_to_the_action_bounds():

@@ -4,8 +4,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from atsd3_jax.networks import Actor
-from atsd3_jax.param_noise import action_distance, adapt_sigma, perturb
+from atsd3_jax.agents.sd3.networks import Actor
+from atsd3_jax.agents.sd3.param_noise import action_distance, adapt_sigma, perturb
 
 
 def test_sigma_adapts_in_the_right_direction():
@@ -32,9 +32,9 @@ def test_perturbation_changes_the_acting_actor_and_spares_layer_norm():
 
 
 def test_per_env_perturbed_actors_act_differently_from_the_clean_policy():
-    from atsd3_jax import param_noise
+    from atsd3_jax.agents.sd3 import param_noise
+    from atsd3_jax.agents.sd3.learner import make_learner
     from atsd3_jax.config import AgentConfig
-    from atsd3_jax.learner import make_learner
 
     agent = AgentConfig(actor_hidden=(16,), critic_hidden=(16,), actor_layer_norm=True, param_noise=True)
     learner = make_learner(5, 2, agent, 0.0, 1.0)
@@ -48,8 +48,8 @@ def test_per_env_perturbed_actors_act_differently_from_the_clean_policy():
 
 
 def _small_learner(**kw):
+    from atsd3_jax.agents.sd3.learner import make_learner
     from atsd3_jax.config import AgentConfig
-    from atsd3_jax.learner import make_learner
 
     agent = AgentConfig(actor_hidden=(32, 32), critic_hidden=(16,), actor_layer_norm=True, param_noise=True, **kw)
     learner = make_learner(6, 3, agent, 0.0, 1.0)
@@ -61,7 +61,7 @@ def test_sigma_settles_where_the_distance_is_about_delta():
     Table 2's sigma_0 = 1.55 sigma falls while d > delta, then moves up and down around the sigma
     whose perturbations stray by delta (every adaptation shrank it before: d was measured against
     perturbations of older parameters)."""
-    from atsd3_jax import param_noise
+    from atsd3_jax.agents.sd3 import param_noise
 
     delta = 0.01
     learner, state = _small_learner(param_noise_delta=delta)
@@ -89,7 +89,7 @@ def test_sigma_settles_where_the_distance_is_about_delta():
 def test_the_distance_compares_the_same_actor_the_clean_policy_selects():
     """SD3 acts with one of two actors per state; a perturbation that flips that choice must not
     count as distance: with sigma -> 0 the distance goes to 0 even where the actors disagree."""
-    from atsd3_jax.param_noise import perturb
+    from atsd3_jax.agents.sd3.param_noise import perturb
 
     learner, state = _small_learner()
     states = jax.random.normal(jax.random.PRNGKey(1), (256, 6))
@@ -106,8 +106,8 @@ def test_sigma_settles_inside_the_training_loop():
     perturbation of the current actors strays by about delta = 0.05 (and stays there)."""
     from test_train import PENDULUM
 
+    from atsd3_jax.agents.sd3.train import train
     from atsd3_jax.config import make_config
-    from atsd3_jax.train import train
 
     delta = 0.05
     overrides = {

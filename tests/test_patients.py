@@ -60,7 +60,7 @@ def test_muscle_selectors():
 
 
 def test_the_exo_command_scale_bounds_the_policy():
-    from atsd3_jax.residual import ReflexExoWrapper, policy_env
+    from atsd3_jax.agents.residual import ReflexExoWrapper, policy_env
 
     config = load_config(ROOT / "configs" / "exo_weak_plantarflexors.yaml", {"agent.exo_command_scale": 0.25})
     env = policy_env(config)
@@ -73,7 +73,7 @@ def test_the_exo_command_scale_bounds_the_policy():
 def test_the_adapting_humans_pull_weighs_the_excitations_and_the_exo_commands_as_their_own_set_ups():
     """With agent.exo_human_residual the residual penalty's D is the 22 corrections' mean squared
     deviation plus the exo commands' (each as in its own set-up), not their mean over all 24."""
-    from atsd3_jax.learner import residual_penalty_scale
+    from atsd3_jax.agents.sd3.learner import residual_penalty_scale
 
     config = load_config(ROOT / "configs" / "exo_hip_healthy.yaml", {"agent.exo_human_residual": True})
     action = np.random.default_rng(0).uniform(-1, 1, (16, N_MUSCLES + 2))
@@ -87,8 +87,8 @@ def test_the_adapting_humans_pull_weighs_the_excitations_and_the_exo_commands_as
 def test_the_adapting_human_corrects_the_reflex_excitations_beside_the_exo_commands(patient_env):
     """agent.exo_human_residual: actions in [-1, 1] are 22 excitation corrections (x residual_scale)
     then the exo commands (x exo_command_scale), the same step as the env given their sum."""
-    from atsd3_jax.reflex import ReflexController, load_params
-    from atsd3_jax.residual import ReflexExoWrapper, policy_env
+    from atsd3_jax.agents.reflex import ReflexController, load_params
+    from atsd3_jax.agents.residual import ReflexExoWrapper, policy_env
 
     config = load_config(ROOT / "configs" / "exo_weak_plantarflexors.yaml",
                          {"agent.exo_human_residual": True, "agent.exo_command_scale": 0.25})  # fmt: skip
@@ -311,8 +311,8 @@ def test_impaired_env_with_exoskeleton_steps(patient_env):
 
 def test_the_step_symmetry_term_is_the_symmetry_index_at_each_heel_strike():
     """A strike records the heel distance as that leg's step length; the index counts once the other
-    leg has stepped, as atsd3_jax.gait's |R - L| / mean(R, L); the weight must be >= 0."""
-    from atsd3_jax.gait import symmetry_index
+    leg has stepped, as atsd3_jax.analysis.gait's |R - L| / mean(R, L); the weight must be >= 0."""
+    from atsd3_jax.analysis.gait import symmetry_index
     from envs.l2m2019 import step_asymmetry
 
     heels = jnp.array([[1.0, 0.0], [0.4, 0.0]])  # 0.6 m apart
@@ -331,8 +331,8 @@ def test_the_exo_controller_trains_over_the_impaired_reflex_walker(tmp_path):
     """CI size: AT_SD3 commands the ankle exoskeleton of the weak-plantarflexor patient under the
     reflex walker for a few chunks; no NaN, commands in [-1, 1], exo terms logged, the policy
     loads and evaluates with exo torque profiles in its rollout."""
-    from atsd3_jax.evaluation import evaluate_run
-    from atsd3_jax.run import load_policy, start_run
+    from atsd3_jax.analysis.evaluation import evaluate_run
+    from atsd3_jax.training.run import load_policy, start_run
 
     small = {
         **SMALL_AT_SD3, "agent.actor_warmup_updates": 0, "train.steps_per_chunk": 20, "train.total_env_steps": 240,
@@ -361,7 +361,7 @@ def test_render_marks_the_exo_torques(patient_env):
     """``atsd3 render``'s frames carry a marker per exo torque, coloured by torque / peak."""
     import os
 
-    from atsd3_jax import render
+    from atsd3_jax.analysis import render
 
     np.testing.assert_allclose(render.torque_colors(np.array([0.0]))[0], [0.6, 0.6, 0.6, 0.9])
     np.testing.assert_allclose(render.torque_colors(np.array([1.0, -2.0]))[:, :3], [[1.0, 0.55, 0.0], [0.55, 0.1, 0.8]])
@@ -385,7 +385,7 @@ def test_render_marks_the_exo_torques(patient_env):
 def test_gait_analysis_reports_symmetry_metabolic_cost_and_exo_profiles():
     """Step length per leg and its symmetry index, the metabolic proxy, and exo torque profiles over
     the gait cycle, on a synthetic 2-episode recording with a known gait."""
-    from atsd3_jax import gait
+    from atsd3_jax.analysis import gait
     from envs.gait_reward import load_normative
 
     assert gait.symmetry_index(0.6, 0.4) == pytest.approx(0.4) and gait.symmetry_index(0.5, 0.5) == 0.0
@@ -428,7 +428,7 @@ def test_compare_gait_sets_patients_side_by_side(tmp_path, capsys):
     import shutil
 
     from atsd3_jax import cli
-    from atsd3_jax.compare import compare_gait
+    from atsd3_jax.analysis.compare import compare_gait
 
     runs = []
     for name in ("unassisted_weak_plantarflexors", "assist_only_weak_plantarflexors", "unassisted_healthy"):

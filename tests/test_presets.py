@@ -6,7 +6,7 @@ import pytest
 import yaml
 
 from atsd3_jax import load_config
-from atsd3_jax.config import AT_SD3_RUN, DEFAULT_RUN, PRESET_TRAIN_SIZES, differences, flatten, make_config
+from atsd3_jax.config import DEFAULT_RUN, PRESET_TRAIN_SIZES, differences, flatten, make_config, presets
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 # the paper's six algorithms (Fig. 8), one preset each
@@ -61,10 +61,9 @@ def test_the_default_preset_is_the_default_run():
     from atsd3_jax.cli import resolve_config
 
     preset = CONFIGS / "default.yaml"
-    assert differences(load_config(preset), make_config(DEFAULT_RUN)) == {}
     assert differences(resolve_config(preset, {}), resolve_config(None, {})) == {}
-    stated = flatten(yaml.safe_load(preset.read_text()))
-    assert {key: stated.get(key) for key in DEFAULT_RUN} == DEFAULT_RUN  # every key, train sizes included
+    assert DEFAULT_RUN == flatten(yaml.safe_load(preset.read_text()))  # the code reads the preset itself
+    assert presets.presets_dir() == CONFIGS
 
 
 def test_the_default_run_on_another_env_drops_its_leg_only_keys():
@@ -75,7 +74,6 @@ def test_the_default_run_on_another_env_drops_its_leg_only_keys():
     config = resolve_config(None, {"env_name": "pendulum"})
     at_sd3 = yaml.safe_load((CONFIGS / "at_sd3.yaml").read_text())
     assert differences(config, make_config({**flatten(at_sd3), "env_name": "pendulum"})) == {}
-    assert differences(load_config(CONFIGS / "at_sd3.yaml"), make_config(AT_SD3_RUN)) == {}
     assert (config.agent.variant, config.agent.base_controller) == ("AT_SD3", "none")
     assert differences(resolve_config(None, {"env_name": "l2m2019"}), make_config(DEFAULT_RUN)) == {}
 

@@ -1,4 +1,4 @@
-"""Exported programs kept across processes (``atsd3_jax.program_cache``): a later cache hit computes
+"""Exported programs kept across processes (``atsd3_jax.training.program_cache``): a later cache hit computes
 what the traced program computes, and no stale, foreign or damaged entry is ever run."""
 
 import jax
@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 from flax import struct
 
-from atsd3_jax import program_cache
 from atsd3_jax.config import make_config
-from atsd3_jax.program_cache import ProgramCache
+from atsd3_jax.training import program_cache
+from atsd3_jax.training.program_cache import ProgramCache
 
 
 @struct.dataclass
@@ -114,8 +114,8 @@ def test_config_key_covers_the_config_and_the_parameter_files_it_names(tmp_path)
 def test_a_trainer_from_the_cache_runs_the_same_chunk(tmp_path, monkeypatch):
     """Two trainers of one config: the second loads init, chunk and evaluation from the cache and
     gives bit-identical results."""
-    from atsd3_jax import runtime
-    from atsd3_jax.train import Trainer
+    from atsd3_jax.agents.sd3.train import Trainer
+    from atsd3_jax.training import runtime
 
     monkeypatch.setattr(runtime, "program_cache_dir", lambda: tmp_path)
     config = make_config({"env_name": "pendulum", "agent.algorithm": "td3", "agent.actor_hidden": [16, 16],
@@ -139,8 +139,8 @@ def test_the_chunk_program_builds_while_the_initial_state_does(tmp_path, monkeyp
     """``prepare_chunk`` builds the chunk in the background; a ``chunk`` call after the build has
     finished waits for nothing, so the train loop subtracts that wait (``compile_wait_s``), not the
     build's own time (``compile_s``), from the first chunk's time."""
-    from atsd3_jax import runtime
-    from atsd3_jax.train import Trainer
+    from atsd3_jax.agents.sd3.train import Trainer
+    from atsd3_jax.training import runtime
 
     monkeypatch.setattr(runtime, "program_cache_dir", lambda: tmp_path)
     config = make_config({"env_name": "pendulum", "agent.algorithm": "ddpg", "agent.actor_hidden": [8],

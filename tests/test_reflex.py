@@ -11,7 +11,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from atsd3_jax import reflex
+from atsd3_jax.agents import reflex
 
 REFERENCE = Path(__file__).parent / "data" / "reflex_reference.npz"
 

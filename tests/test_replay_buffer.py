@@ -5,7 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from atsd3_jax import replay_buffer as rb
+from atsd3_jax.agents.sd3 import replay_buffer as rb
 
 
 def _example(obs_size=3, act_size=2):

@@ -6,7 +6,7 @@ import io
 
 import pytest
 
-from atsd3_jax import gait, report
+from atsd3_jax.analysis import gait, report
 
 JOINTS = gait.TABLE_JOINTS
 

@@ -11,10 +11,11 @@ import numpy as np
 import pytest
 from stand_in_env import StandInEnv
 
-from atsd3_jax import gait, reflex
+from atsd3_jax.agents import reflex
+from atsd3_jax.agents.residual import ReflexPriorWrapper, ReflexResidualWrapper, policy_env
+from atsd3_jax.agents.sd3.train import Trainer
+from atsd3_jax.analysis import gait
 from atsd3_jax.config import load_config, make_config
-from atsd3_jax.residual import ReflexPriorWrapper, ReflexResidualWrapper, policy_env
-from atsd3_jax.train import Trainer
 from envs.gait_reward import load_normative
 from envs.mjx_env import State
 
@@ -63,7 +64,7 @@ def test_reflex_modulation_steps_the_reflex_with_its_parameters_offset():
     """agent.residual_space=reflex_params: each action, clipped to +/-scale, offsets the reflex
     parameters for that step; the excitations are the reflex controller's with those parameters,
     and the reflex state keeps its base parameters for the next step."""
-    from atsd3_jax.residual import ReflexModulationWrapper
+    from atsd3_jax.agents.residual import ReflexModulationWrapper
 
     obs = np.load(ROOT / "tests" / "data" / "reflex_reference.npz")["planar_params_2D/obs"][100]
     controller, params = reflex.ReflexController("2d"), reflex.load_params("params_2D")
@@ -87,10 +88,10 @@ def test_reflex_modulation_steps_the_reflex_with_its_parameters_offset():
 def test_zero_residual_walks_the_reflex_gait():
     """At the start the policy is the reflex walker: the actor's last layer is 0, and the planar
     walk under it equals the reflex controller's own walk (10 s, every step)."""
-    from atsd3_jax.es import reflex_policy
-    from atsd3_jax.evaluation import record_rollout
-    from atsd3_jax.learner import make_learner
-    from atsd3_jax.run import Policy
+    from atsd3_jax.agents.cmaes.checkpoint import reflex_policy
+    from atsd3_jax.agents.sd3.learner import make_learner
+    from atsd3_jax.analysis.evaluation import record_rollout
+    from atsd3_jax.training.run import Policy
 
     config = load_config(PLANAR, RESIDUAL)
     env = policy_env(config)
@@ -122,8 +123,8 @@ def test_zero_residual_walks_the_reflex_gait():
 def test_training_a_residual_policy(tmp_path):
     """A tiny TD3 residual run: the learner acts in [-scale, scale], the corrections are logged,
     and the run's policy loads and evaluates under the reflex controller."""
-    from atsd3_jax.evaluation import evaluate_run
-    from atsd3_jax.run import load_policy, start_run
+    from atsd3_jax.analysis.evaluation import evaluate_run
+    from atsd3_jax.training.run import load_policy, start_run
 
     config = load_config(PLANAR, RESIDUAL)
     result, code = start_run(config, tmp_path / "run")
@@ -158,7 +159,7 @@ def test_reflex_prior_data_behaviour_cloning_and_dagger_labels(tmp_path):
     warm-up); the policy acts directly in excitations and its cloning loss falls. With
     ``agent.bc_labels: reflex`` every stored state, the policy's after the warm-up included, carries
     the reflex walker's excitations for it (DAgger's labels), and they survive a checkpoint and resume."""
-    from atsd3_jax.run import resume_run, start_run
+    from atsd3_jax.training.run import resume_run, start_run
 
     overrides = {
         **{k: v for k, v in RESIDUAL.items() if k not in ("agent.base_controller",)},

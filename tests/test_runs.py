@@ -1,5 +1,6 @@
 """Runs on disk: run directory, exact resume, kill and resume, signals, bad input, load_policy, the CLI."""
 
+import dataclasses
 import json
 import os
 import shutil
@@ -15,9 +16,11 @@ import pytest
 import yaml
 
 from atsd3_jax import cli
-from atsd3_jax import run as runs
-from atsd3_jax.checkpoint import CheckpointError, Checkpoints
+from atsd3_jax.agents.sd3.best import BestPolicies
+from atsd3_jax.agents.sd3.checkpoint import ACTING_FIELDS
 from atsd3_jax.config import make_config
+from atsd3_jax.training import run as runs
+from atsd3_jax.training.checkpoint import CheckpointError, Checkpoints
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -124,7 +127,7 @@ def test_keep_best_keeps_each_seeds_best_evaluation_across_a_resume(full_run, tm
     """train.keep_best: best/ holds, per seed, the state of its highest in-training evaluation
     return (the same parameters as that chunk's checkpoint); a resume continues from it, and a seed
     that does not improve keeps its earlier best."""
-    from atsd3_jax.train import Position
+    from atsd3_jax.agents.sd3.train import Position
 
     path = tmp_path / "run"
     best_run = {**RUN, "train.num_seeds": 2, "train.keep_best": True, "train.eval_every_chunks": 1,
@@ -146,12 +149,14 @@ def test_keep_best_keeps_each_seeds_best_evaluation_across_a_resume(full_run, tm
 
     # seed 0 improves, seed 1 does not: seed 1's best comes back from disk unchanged
     config = make_config({**best_run, "train.total_env_steps": 500})
-    keeper = runs.BestPolicies(runs.RunDir.open(path), config)
+    keeper = BestPolicies(runs.RunDir.open(path), config)
     record = {"eval/episode_return_per_seed": [np.inf, -np.inf], "wall_s": 0.0}
     keeper.update(result.trainer, result.state, record, Position(chunk=99), lambda _: None)
     keeper.close()
     assert best.latest() == 99 and best.meta(99)["best_chunk_per_seed"] == [99, chunks[1]]
-    final = jax.tree.leaves(jax.tree.map(lambda x: np.asarray(x)[0], jax.device_get(result.state.learner)))
+    learner = result.state.learner  # what a loaded policy holds: its acting fields
+    acting = learner.replace(**{f.name: None for f in dataclasses.fields(learner) if f.name not in ACTING_FIELDS})
+    final = jax.tree.leaves(jax.tree.map(lambda x: np.asarray(x)[0], jax.device_get(acting)))
     _assert_same(_policy_params(path, 0, "best"), final)
     _assert_same(_policy_params(path, 1, "best"), _policy_params(path, 1, chunks[1]))
     best.close()
@@ -171,14 +176,14 @@ def test_best_by_gait_ranks_walking_first_then_the_gait_rmse(tmp_path):
     higher return alone does not count."""
     config = make_config({**RUN, "train.num_seeds": 5, "train.keep_best": True, "train.best_by": "gait"})
     run = runs.RunDir.create(tmp_path / "run", config)
-    keeper = runs.BestPolicies(run, config)
+    keeper = BestPolicies(run, config)
     keeper.walked, keeper.gait_rmse = np.array([1.0, 0.5, 1.0, 1.0, 0.0]), np.array([1.5, 1.0, 1.5, 1.5, np.inf])
     record = {"eval/episode_return_per_seed": [0.0, 0.0, 0.0, 1e6, 1e6],
               "eval/walked_per_seed": [1.0, 0.75, 0.75, 1.0, 0.0],
               "eval/gait_cycle_rmse_sd_per_seed": [1.2, 3.0, 0.5, 1.5, None]}  # fmt: skip
     np.testing.assert_array_equal(keeper.improved(record), [True, True, False, False, False])
     keeper.close()
-    by_return = runs.BestPolicies(run, make_config({**RUN, "train.num_seeds": 5, "train.keep_best": True}))
+    by_return = BestPolicies(run, make_config({**RUN, "train.num_seeds": 5, "train.keep_best": True}))
     np.testing.assert_array_equal(by_return.improved(record), [True] * 5)  # from -inf
     by_return.close()
     with pytest.raises(ValueError, match=r"train\.best_by"):

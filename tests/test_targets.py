@@ -21,7 +21,7 @@ pytestmark = pytest.mark.extended
 def _evaluate_shipped(record: str, reference: str | None, tmp_path: Path) -> tuple[dict, dict | None]:
     """``evaluate_run`` on a copy of a committed run record (it writes ``eval/`` into the run), and
     the committed gait table of the reference it is measured against (None without one)."""
-    from atsd3_jax.evaluation import evaluate_run
+    from atsd3_jax.analysis.evaluation import evaluate_run
 
     run = tmp_path / Path(record).name
     shutil.copytree(RESULTS / record, run)

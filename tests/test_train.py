@@ -9,8 +9,8 @@ import jax
 import numpy as np
 import pytest
 
+from atsd3_jax.agents.sd3.train import train
 from atsd3_jax.config import make_config
-from atsd3_jax.train import train
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -137,7 +137,7 @@ def test_the_chunk_never_copies_the_replay_buffer():
         "agent.num_noise_samples": 4, "train.num_envs": 4, "train.steps_per_chunk": 4,
         "train.buffer_capacity": 12_344, "train.eval_envs": 0,
     })  # fmt: skip
-    from atsd3_jax.train import Trainer
+    from atsd3_jax.agents.sd3.train import Trainer
 
     trainer = Trainer(config)
     hlo = trainer.chunk_hlo()  # the program the run executes (exported, from the program cache)
@@ -164,7 +164,7 @@ def test_the_chunk_never_copies_the_replay_buffer():
 def test_bad_config_is_refused_with_the_key_named(overrides, error, words):
     with pytest.raises(error) as info:
         config = make_config(overrides)
-        from atsd3_jax.train import Trainer
+        from atsd3_jax.agents.sd3.train import Trainer
 
         Trainer(config)
     for word in words:
@@ -209,7 +209,7 @@ def test_replay_ratios_that_do_not_fit_the_env_batch_are_refused():
 
 
 def test_a_time_budget_ends_the_run_with_a_checkpoint_and_resume_continues(tmp_path):
-    from atsd3_jax.run import resume_run, start_run
+    from atsd3_jax.training.run import resume_run, start_run
 
     config = make_config({
         "env_name": "pendulum", "agent.algorithm": "td3", "agent.batch_size": 16, "agent.actor_hidden": [8],
@@ -236,7 +236,7 @@ def test_policy_warmup_acts_with_the_initial_policy():
         "train.warmup_transitions": 120, "train.warmup_actions": "policy", "train.buffer_obs_dtype": "float32",
         "train.buffer_capacity": 1000, "train.total_env_steps": 80, "train.eval_envs": 0,
     })  # fmt: skip
-    from atsd3_jax.train import Trainer
+    from atsd3_jax.agents.sd3.train import Trainer
 
     initial = jax.tree.map(lambda x: x[0], Trainer(config).init().learner)
     result = train(config, progress=_quiet)

@@ -4,11 +4,11 @@ import subprocess
 import sys
 import textwrap
 
-from atsd3_jax.watchdog import WATCHDOG_EXIT_CODE
+from atsd3_jax.training.watchdog import WATCHDOG_EXIT_CODE
 
 
 def _run(body: str) -> subprocess.CompletedProcess:
-    code = "import time\nfrom atsd3_jax.watchdog import Watchdog\n" + textwrap.dedent(body)
+    code = "import time\nfrom atsd3_jax.training.watchdog import Watchdog\n" + textwrap.dedent(body)
     return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
 
 

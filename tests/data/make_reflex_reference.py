@@ -3,7 +3,7 @@
 osim-rl's NumPy controller files (``osim/control/osim_loco_reflex_song2019.py`` over
 ``envs/control/loco_reflex_song2019.py``, from the 3.0.11 sdist, run unmodified) drive the MJX
 leg in closed loop; every step's observation and the controller's 22 excitations are recorded.
-``tests/test_reflex.py`` feeds the same observations to ``atsd3_jax.reflex`` and compares.
+``tests/test_reflex.py`` feeds the same observations to ``atsd3_jax.agents.reflex`` and compares.
 
 osim-rl's wheel installs a top-level package ``envs`` that would shadow this project's, so nothing
 is installed: the two files are loaded by path, and the controller's one import
@@ -102,8 +102,8 @@ def record(osim_ctrl_cls, model: str, params: np.ndarray, steps: int, fixed: boo
     import jax
 
     import envs
+    from atsd3_jax.agents.reflex import PARAMS_INDEX
     from atsd3_jax.config import OSIM_RL_INIT_POSE
-    from atsd3_jax.reflex import PARAMS_INDEX
 
     env = envs.load("l2m2019", {"difficulty": 0, "model": model, "init_pose": OSIM_RL_INIT_POSE})
     reset, step = jax.jit(env.reset), jax.jit(env.step)
@@ -135,7 +135,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--osim-rl", type=Path, help="an extracted osim-rl 3.0.11 sdist (default: pip download)")
     parser.add_argument("--out", type=Path, default=OUT)
     args = parser.parse_args(argv)
-    from atsd3_jax.reflex import load_params
+    from atsd3_jax.agents.reflex import load_params
 
     with tempfile.TemporaryDirectory() as tmp:
         sdist = args.osim_rl or fetch_sdist(Path(tmp))

@@ -1,35 +1,104 @@
-"""A shipped SD3-family policy: its parameters and its config, nothing to train on.
+"""SD3-family checkpoints and policies: what a checkpoint holds, and the policy it gives.
 
-``save_policy(run_dir, learner_state, pool)`` writes ``<run>/policy.msgpack.gz`` (gzip'd msgpack): per seed,
-what acting needs (the actors, the critics that pick SD3's actor and score AT_SD3's attention
-pairs, the autoencoder, the observation statistics, and with attention the pairs' pool of 1,024
+A run's checkpoint holds the training state (learner, env states, PRNG, parameter noise), with
+``train.checkpoint_buffer`` the replay buffer, and with attention the policy pool (``POLICY_POOL``
+transitions per seed drawn from the buffer: what acting samples its pairs from).
+``load_policy(config, checkpoints, step, seed)`` reads from a checkpoint only the leaves acting
+needs (orbax's partial restore) and rebuilds the networks from the config: no trainer, no env
+program.
+
+A shipped policy: ``save_policy(run_dir, learner_state, pool)`` writes ``<run>/policy.msgpack.gz``
+(gzip'd msgpack): per seed, what acting needs (the actors, the critics that pick SD3's actor and
+score AT_SD3's attention pairs, the autoencoder, the observation statistics, and with attention the pairs' pool of 1,024
 transitions, its states in float16 where that is exact), without the optimiser states, the target
 networks or the replay buffer.
-``load_policy(config, path, seed)`` rebuilds the networks from the config alone (no trainer, no
-env program) and gives the same ``Policy`` that the run's checkpoint gives (tested).
+``load_shipped(config, path, seed)`` rebuilds the networks from the config alone and gives the
+same ``Policy`` that the run's checkpoint gives (tested).
 """
 
 from __future__ import annotations
 
+import functools
 import gzip
 from pathlib import Path
 from typing import Any
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 from flax import serialization
 
-from atsd3_jax import replay_buffer as rb
+from atsd3_jax.agents.policy import Policy
+from atsd3_jax.agents.residual import policy_env
+from atsd3_jax.agents.sd3 import replay_buffer as rb
+from atsd3_jax.agents.sd3.learner import LearnerState, make_learner
 from atsd3_jax.config import Config
-from atsd3_jax.learner import LearnerState, make_learner
-from atsd3_jax.policy import Policy
-from atsd3_jax.residual import policy_env
+from atsd3_jax.errors import CheckpointError
+from atsd3_jax.training import sharding
+from atsd3_jax.training.checkpoint import Checkpoints, abstract_like, leaf_paths
 
+POLICY_POOL = 1024  # transitions per seed kept with each checkpoint for acting with attention
 POLICY_FILE = "policy.msgpack.gz"
 ACTING_FIELDS = ("actor_params", "critic_params", "ae_params", "obs_stats")  # what LearnerState acting reads
 FORMAT = 1
 
 
+# ----- a run's checkpoints ----------------------------------------------------------------------
+def state_items(trainer, state, save_buffer: bool) -> dict[str, Any]:
+    items = {"state": state.replace(buffer=None), "buffer": state.buffer if save_buffer else None}
+    if trainer.config.agent.attention:
+        items["policy_pool"] = _policy_pool(trainer, state.buffer)
+    return items
+
+
+def _policy_pool(trainer, buffer):
+    """Per seed, POLICY_POOL transitions drawn from the buffer: what ``load_policy`` samples its
+    attention pairs from when the buffer itself is not loaded."""
+    keys = jax.vmap(lambda k: jax.random.fold_in(k, 3))(trainer.seed_keys())
+    return _pool_sampler(trainer.config.train.buffer_capacity)(buffer, keys)
+
+
+@functools.cache
+def _pool_sampler(capacity: int):
+    """The jitted, seed-vmapped pool draw (built once per buffer capacity, not per checkpoint)."""
+    size = min(POLICY_POOL, capacity)
+
+    def one(buffer, key):
+        data = rb.sample(buffer, key, size)
+        count = jnp.minimum(buffer.size, size).astype(jnp.int32)
+        return rb.ReplayBufferState(data, jnp.zeros((), jnp.int32), count)
+
+    return jax.jit(jax.vmap(one))
+
+
+def env_metric(path: str) -> bool:
+    """Whether a training state's leaf is one of the env's per-step metrics, which every step
+    overwrites: a checkpoint from before a metric was added restores with it zero."""
+    return ".env_state.metrics[" in path
+
+
+def abstract_items(trainer, with_buffer: bool) -> dict[str, Any]:
+    full = trainer.abstract_state()
+    shardings = trainer.state_shardings()
+    targets = {"state": abstract_like(full.replace(buffer=None), shardings.replace(buffer=None))}
+    if with_buffer:
+        targets["buffer"] = abstract_like(full.buffer, shardings.buffer)
+    return targets
+
+
+def restore_policy_items(config: Config, checkpoints: Checkpoints, step: int, trainer) -> dict[str, Any]:
+    """An off-policy checkpoint's items less the replay buffer, placed as ``trainer`` places them:
+    the training state and, with attention, the policy pool (what ``train.keep_best`` merges)."""
+    targets = abstract_items(trainer, with_buffer=False)
+    if config.agent.attention:
+        abstract_buffer = trainer.abstract_state().buffer
+        pool = jax.eval_shape(lambda b: _policy_pool(trainer, b), abstract_buffer)
+        rep = sharding.replicated(trainer.mesh)
+        targets["policy_pool"] = jax.tree.map(lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=rep), pool)
+    return checkpoints.restore(step, targets, fillable=env_metric)
+
+
+# ----- shipped policies -------------------------------------------------------------------------
 def save_policy(run_dir: str | Path, learner_state: LearnerState, pool: rb.ReplayBufferState | None) -> Path:
     """Write ``policy.msgpack.gz`` into ``run_dir``: the acting fields of ``learner_state`` (all seeds,
     leading axis [num_seeds]) and, with attention, the pool's observations, actions and sizes."""
@@ -53,25 +122,70 @@ def _half_if_exact(x) -> np.ndarray:
     return half if np.array_equal(half.astype(x.dtype), x) else x
 
 
-def load_policy(config: Config, path: str | Path, seed: int = 0) -> Policy:
+def load_shipped(config: Config, path: str | Path, seed: int = 0) -> Policy:
     """The deterministic policy of seed ``seed`` in a ``policy.msgpack.gz`` (acting in the run's env)."""
     tree = serialization.msgpack_restore(gzip.decompress(Path(path).read_bytes()))
     if tree.get("format") != FORMAT:
         raise ValueError(f"{path}: not a policy file of format {FORMAT} (format {tree.get('format')!r})")
     one = jax.tree.map(lambda x: np.asarray(x)[seed], {k: v for k, v in tree.items() if k != "format"})
-    env = policy_env(config)
-    learner = make_learner(env.observation_size, env.action_size, config.agent, float(env.action_low),
-                           float(env.action_high))  # fmt: skip
+    learner = acting_learner(config)
     template = jax.eval_shape(learner.init, jax.random.PRNGKey(0))
     acting = {f: serialization.from_state_dict(getattr(template, f), one["learner"].get(f, {}))
               if getattr(template, f) is not None else None for f in ACTING_FIELDS}  # fmt: skip
-    state = LearnerState(target_actor_params=None, target_critic_params=None, actor_opt_state=None,
-                         critic_opt_state=None, num_updates=None, ae_opt_state=None, **acting)  # fmt: skip
     pool = None
     if config.agent.attention:
         p = one["pool"]
-        pool = rb.ReplayBufferState(rb.Transition(p["obs"], p["action"], None, None, None), np.int32(0), p["size"])
-    return acting_policy(config, learner, state, pool)
+        pool = _pool(p["obs"], p["action"], p["size"])
+    return acting_policy(config, learner, _acting_state(acting), pool)
+
+
+def load_policy(config: Config, checkpoints: Checkpoints, step: int, seed: int = 0) -> Policy:
+    """The deterministic policy of seed ``seed`` at checkpoint ``step`` of an SD3-family run."""
+    learner, acting, pool = read_acting(config, checkpoints, step)
+    if not 0 <= seed < config.train.num_seeds:
+        raise ValueError(f"seed {seed} is not in this run (train.num_seeds = {config.train.num_seeds})")
+    one = jax.tree.map(lambda x: x[seed], (acting, pool))
+    return acting_policy(config, learner, *one)
+
+
+def read_acting(config: Config, checkpoints: Checkpoints, step: int):
+    """(the learner, the acting fields of every seed's learner state, the policy pool or None) of
+    checkpoint ``step``: only those leaves are read (orbax's partial restore), nothing to train on."""
+    learner = acting_learner(config)
+    template = jax.eval_shape(learner.init, jax.random.PRNGKey(0))
+    abstract = _acting_state({f: getattr(template, f) for f in ACTING_FIELDS})
+    paths = [".learner" + p for p in leaf_paths(abstract)]
+    leaves, treedef = jax.tree.flatten(abstract)
+    seeds = config.train.num_seeds
+    values = []
+    for path, want, got in zip(paths, leaves, checkpoints.read_leaves(step, "state", paths), strict=True):
+        got = np.zeros((seeds, *want.shape), want.dtype) if got is None else got
+        if got.shape != (seeds, *want.shape):
+            raise CheckpointError(
+                f"checkpoint {step}: {path} has shape {got.shape}, this config's is {(seeds, *want.shape)}"
+            )
+        values.append(got)
+    pool = None
+    if config.agent.attention:
+        pool = _pool(*checkpoints.read_leaves(step, "policy_pool", [".data.obs", ".data.action", ".size"]))
+    return learner, jax.tree.unflatten(treedef, values), pool
+
+
+def acting_learner(config: Config):
+    """The run's learner (networks and acting functions) for its env's sizes, built from the config."""
+    env = policy_env(config)
+    return make_learner(env.observation_size, env.action_size, config.agent, float(env.action_low),
+                        float(env.action_high))  # fmt: skip
+
+
+def _acting_state(acting: dict[str, Any]) -> LearnerState:
+    """A learner state holding the acting fields and nothing else."""
+    return LearnerState(target_actor_params=None, target_critic_params=None, actor_opt_state=None,
+                        critic_opt_state=None, num_updates=None, ae_opt_state=None, **acting)  # fmt: skip
+
+
+def _pool(obs, action, size) -> rb.ReplayBufferState:
+    return rb.ReplayBufferState(rb.Transition(obs, action, None, None, None), np.zeros_like(size, np.int32), size)
 
 
 def acting_policy(config: Config, learner, learner_state: LearnerState, pool) -> Policy:

@@ -29,8 +29,8 @@ class Policy:
     sampler: Callable[..., Any] | None = None
     init_carry: Callable[..., Any] | None = None  # (params, batch: int) -> the policy's state for B envs
     step_fn: Callable[..., Any] | None = None  # (params, carry, obs [B, O]) -> (carry, actions [B, A])
-    # True: acts on the run's bare env (atsd3_jax.controller.whole_controller: the reflex base and the
-    # action repeat folded in); False: on the env the run trained in (atsd3_jax.residual.policy_env)
+    # True: acts on the run's bare env (atsd3_jax.agents.controller.whole_controller: the reflex base and the
+    # action repeat folded in); False: on the env the run trained in (atsd3_jax.agents.residual.policy_env)
     bare_env: bool = False
 
     @property

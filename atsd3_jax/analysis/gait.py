@@ -215,7 +215,7 @@ class GaitAnalysis:
 
 def analyse(record: dict[str, np.ndarray], dt: float, norm: NormativeGait, speed_group: str,
             cfg: SegmentationConfig | None = None) -> GaitAnalysis:  # fmt: skip
-    """Gait cycles, joint metrics and gait basics of a rollout recorded by ``atsd3_jax.evaluation``.
+    """Gait cycles, joint metrics and gait basics of a rollout recorded by ``atsd3_jax.analysis.evaluation``.
 
     ``record`` holds [T, B, ...] arrays: angles [.., 2, 4], contact [.., 2], alive, activation
     [.., 22], pelvis_xy, pelvis_velocity, target_velocity [.., 2], heel_xy [.., 2, 2].

@@ -20,9 +20,9 @@ from typing import Any
 
 import numpy as np
 
-from atsd3_jax import figures
-from atsd3_jax.figures import Curve
-from atsd3_jax.run_dir import RunDir
+from atsd3_jax.analysis import figures
+from atsd3_jax.analysis.figures import Curve
+from atsd3_jax.training.run_dir import RunDir
 
 LAST_POINTS = 5  # the final training return: mean of a seed's last this many chunk means
 

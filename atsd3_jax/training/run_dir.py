@@ -1,7 +1,7 @@
 """A run directory on disk and what reads it without JAX: the files (``RunDir``), the signals
-that stop a run (``StopRequest``), the checkpoint's config check and ``resume_config``. The
-trainers (``atsd3_jax.run``, ``atsd3_jax.ppo``, ``atsd3_jax.es``) all build on this module, and the
-command line checks a ``--resume`` here before JAX starts.
+that stop a run (``StopRequest``), the checkpoint's config check and ``resume_config``. Every
+algorithm's trainer (``atsd3_jax.agents``) builds on this module through ``atsd3_jax.training``,
+and the command line checks a ``--resume`` here before JAX starts.
 """
 
 from __future__ import annotations

@@ -18,9 +18,9 @@ import jax
 import jax.numpy as jnp
 from brax.training.acme import running_statistics
 
-from atsd3_jax import attention
-from atsd3_jax import replay_buffer as rb
-from atsd3_jax.networks import Autoencoder, Params, SD3Networks, member
+from atsd3_jax.agents.sd3 import attention
+from atsd3_jax.agents.sd3 import replay_buffer as rb
+from atsd3_jax.agents.sd3.networks import Autoencoder, Params, SD3Networks, member
 
 STD_MIN = 1e-2  # floor of the running std: features that hardly vary are not blown up
 

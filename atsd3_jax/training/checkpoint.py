@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 import jax
+import numpy as np
 import orbax.checkpoint as ocp
 
 from atsd3_jax.errors import CheckpointError
@@ -47,7 +48,7 @@ class Checkpoints:
         """Write ``items`` (pytrees of arrays, ``None`` ones skipped) and ``meta`` as checkpoint ``step``."""
         present = {k: v for k, v in items.items() if v is not None}
         args = {k: ocp.args.StandardSave(_flat(v)) for k, v in present.items()}
-        meta = {**meta, "items": sorted(present), "layout": {k: _paths(v) for k, v in present.items()}}
+        meta = {**meta, "items": sorted(present), "layout": {k: leaf_paths(v) for k, v in present.items()}}
         self._manager.save(step, args=ocp.args.Composite(meta=ocp.args.JsonSave(meta), **args), force=True)
         self._manager.wait_until_finished()
         return self.directory / str(step)
@@ -75,7 +76,7 @@ class Checkpoints:
             raise CheckpointError(f"checkpoint {self._where(step)} has no {', '.join(missing)} item")
         stored = {}  # per item: target leaf index -> the checkpoint's leaf index, None where zero-filled
         for name, target in targets.items():
-            stored[name] = _match_layout(meta.get("layout", {}).get(name), _paths(target), fillable)
+            stored[name] = _match_layout(meta.get("layout", {}).get(name), leaf_paths(target), fillable)
             if stored[name] is None:
                 raise CheckpointError(
                     f"checkpoint {self._where(step)}: item {name!r} has another structure than this config's "
@@ -98,6 +99,39 @@ class Checkpoints:
                 raise CheckpointError(f"checkpoint {self._where(step)}: item {name!r} has other shapes than expected")
         return out
 
+    def read_leaves(self, step: int, item: str, paths: list[str]) -> list[np.ndarray | None]:
+        """The leaves at key paths ``paths`` of item ``item`` of checkpoint ``step`` as saved (shape
+        and dtype), read alone (orbax's partial restore: a policy's parameters without the
+        optimiser states, the env states or the replay buffer); None for an empty leaf."""
+        meta = self.meta(step)
+        layout = meta.get("layout", {}).get(item)
+        if item not in meta.get("items", []) or layout is None:
+            raise CheckpointError(f"checkpoint {self._where(step)} has no {item} item with a layout")
+        index = {path: i for i, path in enumerate(layout)}
+        lacking = [path for path in paths if path not in index]
+        if lacking:
+            raise CheckpointError(
+                f"checkpoint {self._where(step)}: item {item!r} has no {lacking[0]} "
+                "(written by another version or config)"
+            )
+        directory = self.directory / str(step) / item
+        try:
+            checkpointer = ocp.PyTreeCheckpointer()
+            saved = checkpointer.metadata(directory).item_metadata.tree
+            names = [f"leaf_{index[path]:05d}" for path in paths]
+            present = [name for name in names if name in saved]
+            target = {name: jax.ShapeDtypeStruct(saved[name].shape, saved[name].dtype) for name in present}
+            restore_args = {name: ocp.RestoreArgs(restore_type=np.ndarray) for name in present}
+            restored = checkpointer.restore(
+                directory, args=ocp.args.PyTreeRestore(target, restore_args=restore_args, partial_restore=True)
+            )
+        except Exception as error:  # orbax raises many kinds (ValueError, FileNotFoundError, tensorstore errors)
+            first = str(error).strip().splitlines()[0][:300] if str(error).strip() else ""
+            raise CheckpointError(
+                f"checkpoint {self._where(step)} could not be read ({type(error).__name__}: {first}).{self._hint(step)}"
+            ) from None
+        return [np.asarray(restored[name]) if name in restored else None for name in names]
+
     def close(self) -> None:
         self._manager.close()
 
@@ -116,7 +150,7 @@ def abstract_like(tree: Any, shardings: Any) -> Any:
     return jax.tree.map(lambda x, s: jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=s), tree, shardings)
 
 
-def _paths(tree: Any) -> list[str]:
+def leaf_paths(tree: Any) -> list[str]:
     """The key path of every leaf (empty ones included), as text."""
     return [jax.tree_util.keystr(path) for path, _ in jax.tree_util.tree_flatten_with_path(tree)[0]]
 

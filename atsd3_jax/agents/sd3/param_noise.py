@@ -17,7 +17,7 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from atsd3_jax.networks import Params
+from atsd3_jax.agents.sd3.networks import Params
 
 
 @struct.dataclass

@@ -4,7 +4,7 @@ prior data (``training_env``, ``train.warmup_actions: reflex``).
 
 With ``agent.base_controller: reflex`` the policy does not send excitations itself: its actions are
 corrections in [-``agent.residual_scale``, +``agent.residual_scale``], added to the reflex
-controller's excitations (``atsd3_jax.reflex``, parameters ``agent.base_params``) and clipped to
+controller's excitations (``atsd3_jax.agents.reflex``, parameters ``agent.base_params``) and clipped to
 [0, 1]; with ``agent.residual_space: reflex_params`` they are offsets to the reflex parameters at
 each step instead (``ReflexModulationWrapper``). The reflex controller's own state (phases, contact
 memory) lives in the env state's ``info["reflex"]``, is reset with the episode and moves with every
@@ -60,7 +60,7 @@ class ReflexResidualWrapper(ReflexLayer):
     def command(self, reflex_state, obs: jax.Array, action: jax.Array):
         """What the env receives for the policy's ``action`` at ``obs``: (the reflex controller's
         next state, the env's action, the correction applied). Pure: ``step`` and the run's whole
-        controller (``atsd3_jax.controller``) both act through it."""
+        controller (``atsd3_jax.agents.controller``) both act through it."""
         reflex_state, base = self.controller.step(reflex_state, obs)
         residual = jnp.clip(action, self.action_low, self.action_high)
         return reflex_state, jnp.clip(base + residual, 0.0, 1.0), residual
@@ -167,7 +167,7 @@ def reflex_controller(agent):
 
 
 def _reflex(params: str, mode: str, fix_quirks: bool):
-    from atsd3_jax.reflex import ReflexController, load_params
+    from atsd3_jax.agents.reflex import ReflexController, load_params
 
     return ReflexController(mode, fix_quirks), load_params(params)
 

@@ -16,26 +16,38 @@ state, env states and PRNG, so a resumed PPO run continues, but is not the same 
 
 from __future__ import annotations
 
-import functools
 import time
 
 import jax
 import jax.numpy as jnp
 from brax.envs.base import State as BraxState
-from brax.training.acme import running_statistics, specs
-from brax.training.agents.ppo import networks as ppo_networks
 from brax.training.agents.ppo import train as brax_ppo
 
-from atsd3_jax.checkpoint import Checkpoints, abstract_like
+from atsd3_jax.agents.ppo.networks import abstract_params, network_factory, to_env_action
+from atsd3_jax.agents.residual import policy_env
 from atsd3_jax.config import Config
-from atsd3_jax.policy import Policy
-from atsd3_jax.residual import policy_env
-from atsd3_jax.run_dir import CHECKPOINT_FORMAT, check_same_config
-from atsd3_jax.watchdog import Watchdog
+from atsd3_jax.training.checkpoint import Checkpoints
+from atsd3_jax.training.loop import Position, TrainResult, checkpoint_meta, resume_position
+from atsd3_jax.training.run_dir import RunDir, StopRequest
+from atsd3_jax.training.watchdog import Watchdog
 from envs.mjx_env import MjxEnv, State
 from envs.wrappers import wrap_for_training
 
 _BRAX_INFO = ("steps", "episode_metrics", "eval_metrics")
+# the ppo.* keys that brax's ppo.train takes as they are
+BRAX_PPO_KEYS = (
+    "learning_rate",
+    "entropy_cost",
+    "discounting",
+    "gae_lambda",
+    "clipping_epsilon",
+    "unroll_length",
+    "batch_size",
+    "num_minibatches",
+    "num_updates_per_batch",
+    "normalize_observations",
+    "reward_scaling",
+)
 
 
 def _jax_compat() -> None:
@@ -77,53 +89,17 @@ class BraxTrainingEnv:
         return BraxState(state.data, state.obs, state.reward, state.done, dict(state.metrics), info)
 
 
-def to_env_action(action: jax.Array, low: float, high: float) -> jax.Array:
-    """brax's [-1, 1] actions onto the env's bounds."""
-    return low + (jnp.clip(action, -1.0, 1.0) + 1.0) * 0.5 * (high - low)
-
-
-def _network_factory(config: Config):
-    p = config.ppo
-    return functools.partial(
-        ppo_networks.make_ppo_networks,
-        policy_hidden_layer_sizes=tuple(p.policy_hidden),
-        value_hidden_layer_sizes=tuple(p.value_hidden),
-    )
-
-
-def _make_networks(config: Config, obs_size: int, action_size: int):
-    normalize = running_statistics.normalize if config.ppo.normalize_observations else (lambda x, y: x)
-    return _network_factory(config)(obs_size, action_size, preprocess_observations_fn=normalize)
-
-
-def _abstract_params(config: Config, obs_size: int, action_size: int):
-    networks = _make_networks(config, obs_size, action_size)
-
-    def init():
-        key = jax.random.PRNGKey(0)
-        normalizer = running_statistics.init_state(specs.Array((obs_size,), jnp.dtype("float32")))
-        return normalizer, networks.policy_network.init(key), networks.value_network.init(key)
-
-    abstract = jax.eval_shape(init)
-    rep = jax.sharding.SingleDeviceSharding(jax.devices()[0])
-    return abstract_like(abstract, jax.tree.map(lambda _: rep, abstract))
-
-
-def train_run(config: Config, run, resume_step: int | None, stop):
-    """brax PPO for ``config`` in run directory ``run`` (see ``atsd3_jax.run``). Returns a
+def train_run(config: Config, run: RunDir, resume_step: int | None, stop: StopRequest) -> TrainResult:
+    """brax PPO for ``config`` in run directory ``run`` (see ``atsd3_jax.training.run``). Returns a
     ``TrainResult`` whose ``state`` is the final (normaliser, policy, value) parameters."""
-    from atsd3_jax import config as config_lib
-    from atsd3_jax.train import Position, TrainResult
-
     t, p = config.train, config.ppo
     base_env = policy_env(config)
     obs_size, action_size = base_env.observation_size, base_env.action_size
     checkpoints = Checkpoints(run.checkpoint_dir, t.keep_checkpoints)
     offset, evals_done, restore_params, wall_before = 0, 0, None, 0.0
     if resume_step is not None:
-        meta = checkpoints.meta(resume_step)
-        check_same_config(checkpoints, resume_step, meta, config)
-        target = {"ppo_params": _abstract_params(config, obs_size, action_size)}
+        meta, _ = resume_position(checkpoints, resume_step, config)
+        target = {"ppo_params": abstract_params(config, obs_size, action_size)}
         restore_params = checkpoints.restore(resume_step, target)["ppo_params"]
         offset, evals_done = meta["position"]["env_steps"], meta["position"]["chunk"]
         wall_before = meta["position"]["wall_s"]
@@ -175,13 +151,7 @@ def train_run(config: Config, run, resume_step: int | None, stop):
         run.log(
             f"steps {env_steps:>9,} | eval return {record['eval/episode_return']:9.2f} | {record['sps']:,.0f} steps/s"
         )
-        meta = {
-            "format": CHECKPOINT_FORMAT,
-            "algorithm": "ppo",
-            "position": {"chunk": state["evals"], "env_steps": env_steps, "episodes_total": 0.0,
-                         "wall_s": record["wall_s"]},
-            "config": config_lib.to_dict(config),
-        }  # fmt: skip
+        meta = checkpoint_meta(config, Position(state["evals"], env_steps), record["wall_s"])
         if "params" in latest:  # brax's first evaluation (step 0) comes before any parameters are handed out
             checkpoints.save(state["evals"], {"ppo_params": latest["params"]}, meta)
             run.log(f"checkpoint {state['evals']} saved")
@@ -199,19 +169,9 @@ def train_run(config: Config, run, resume_step: int | None, stop):
             wrap_env_fn=lambda env, **_: env,
             episode_length=t.eval_max_steps or base_env.episode_steps,  # brax's evaluator only
             num_envs=t.num_envs,
-            learning_rate=p.learning_rate,
-            entropy_cost=p.entropy_cost,
-            discounting=p.discounting,
-            gae_lambda=p.gae_lambda,
-            clipping_epsilon=p.clipping_epsilon,
-            unroll_length=p.unroll_length,
-            batch_size=p.batch_size,
-            num_minibatches=p.num_minibatches,
-            num_updates_per_batch=p.num_updates_per_batch,
-            normalize_observations=p.normalize_observations,
-            reward_scaling=p.reward_scaling,
+            **{key: getattr(p, key) for key in BRAX_PPO_KEYS},
             max_grad_norm=p.max_grad_norm or None,
-            network_factory=_network_factory(config),
+            network_factory=network_factory(config),
             seed=t.seed + evals_done,
             num_evals=max(p.num_evals, 2),
             num_eval_envs=max(t.eval_envs, 1),
@@ -229,21 +189,3 @@ def train_run(config: Config, run, resume_step: int | None, stop):
         watchdog.stop()
         checkpoints.close()
     return result
-
-
-def load_policy(config: Config, checkpoints: Checkpoints, step: int):
-    """The deterministic PPO policy of checkpoint ``step`` (see ``atsd3_jax.run.load_policy``)."""
-
-    base_env = policy_env(config)
-    obs_size, action_size = base_env.observation_size, base_env.action_size
-    params = checkpoints.restore(step, {"ppo_params": _abstract_params(config, obs_size, action_size)})["ppo_params"]
-    networks = _make_networks(config, obs_size, action_size)
-    make_policy = ppo_networks.make_inference_fn(networks)
-    low, high = float(base_env.action_low), float(base_env.action_high)
-
-    @jax.jit
-    def apply(params, obs, pairs=None):
-        action, _ = make_policy(params, deterministic=True)(obs, jax.random.PRNGKey(0))
-        return to_env_action(action, low, high)
-
-    return Policy(config, params, apply)

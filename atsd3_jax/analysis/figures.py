@@ -20,7 +20,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from atsd3_jax import gait
+from atsd3_jax.analysis import gait
 from envs.gait_reward import JOINTS
 
 FORMATS = ("png", "svg")
@@ -203,7 +203,7 @@ def reward_terms(records: list[dict[str, Any]], out_stem: str | Path) -> list[Pa
 
 
 def es_curves(records: list[dict[str, Any]], out_stem: str | Path) -> list[Path]:
-    """A CMA-ES run (``atsd3_jax.es``) per generation: best, mean and best-so-far fitness; survival
+    """A CMA-ES run (``atsd3_jax.agents.cmaes.es``) per generation: best, mean and best-so-far fitness; survival
     and the share of episodes that walked the whole episode; CMA-ES's step size."""
     gen = np.array([r["generation"] for r in records])
     fig, (top, mid, low) = plt.subplots(3, 1, figsize=(7, 8), sharex=True)

@@ -24,9 +24,9 @@ from typing import Any
 
 import numpy as np
 
-from atsd3_jax import compare, figures, gait
+from atsd3_jax.analysis import compare, figures, gait
 from atsd3_jax.config import flatten, to_dict
-from atsd3_jax.run_dir import RunDir
+from atsd3_jax.training.run_dir import RunDir
 
 
 def speed_figures(run: RunDir, records: list[dict[str, Any]]) -> dict[str, Any]:
@@ -185,7 +185,7 @@ def write_report(run_dir: str | Path, out: str | Path | None = None, log=print, 
         raise FileNotFoundError(f"run {str(run.path)!r} has no metrics (metrics.jsonl is empty or missing)")
     gait_json = run.path / "eval" / "gait_metrics.json"
     if config.env_name == "l2m2019" and not gait_json.is_file():
-        from atsd3_jax.evaluation import evaluate_run
+        from atsd3_jax.analysis.evaluation import evaluate_run
 
         log(f"{gait_json} not found: evaluating the run first")
         evaluate_run(run.path, log=log, **evaluate_kwargs)

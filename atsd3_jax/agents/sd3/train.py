@@ -22,7 +22,6 @@ import sys
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
 from typing import Any
 
 import jax
@@ -30,13 +29,27 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-from atsd3_jax import gait, param_noise, program_cache, runtime, sharding
-from atsd3_jax import replay_buffer as rb
+from atsd3_jax.agents.residual import policy_env, training_env
+from atsd3_jax.agents.sd3 import param_noise
+from atsd3_jax.agents.sd3 import replay_buffer as rb
+from atsd3_jax.agents.sd3.best import BestPolicies
+from atsd3_jax.agents.sd3.checkpoint import abstract_items, env_metric, state_items
+from atsd3_jax.agents.sd3.learner import LearnerState, make_learner
+from atsd3_jax.analysis import gait
 from atsd3_jax.config import OFF_POLICY, Config
-from atsd3_jax.learner import LearnerState, make_learner
-from atsd3_jax.program_cache import CachedProgram, ProgramCache
-from atsd3_jax.residual import policy_env, training_env
-from atsd3_jax.watchdog import Watchdog
+from atsd3_jax.training import program_cache, runtime, sharding
+from atsd3_jax.training.checkpoint import Checkpoints
+from atsd3_jax.training.loop import (
+    CheckpointSchedule,
+    Chunk,
+    Position,
+    TrainResult,
+    resume_position,
+    run_chunks,
+)
+from atsd3_jax.training.program_cache import CachedProgram, ProgramCache
+from atsd3_jax.training.run_dir import RunDir, StopRequest
+from atsd3_jax.training.watchdog import Watchdog
 from envs.gait_reward import load_normative
 from envs.mjx_env import State
 from envs.wrappers import VmapWrapper, wrap_for_training
@@ -91,7 +104,7 @@ class Trainer:
         self.update_start = update_start(config)
 
         # on one device the init, chunk and evaluation programs are exported once and reused by later
-        # processes (atsd3_jax.program_cache: no tracing on a warm start); sharded runs trace them
+        # processes (atsd3_jax.training.program_cache: no tracing on a warm start); sharded runs trace them
         self.programs = ProgramCache(runtime.program_cache_dir() if self.mesh.size == 1 else None)
         self._program_key = program_cache.config_key(config)
         self._cached: dict[str, CachedProgram] = {}
@@ -432,27 +445,6 @@ class Trainer:
         return self.learner.policy
 
 
-@dataclass
-class Position:
-    """Where a run stands between chunks (what a checkpoint stores besides the state)."""
-
-    chunk: int = 0
-    env_steps: int = 0  # transitions per seed so far
-    episodes_total: float = 0.0  # finished episodes, mean over seeds
-    updates_from: int = 0  # no updates before this many transitions (a resume without the buffer refills it)
-    wall_s: float = 0.0  # training wall time before this process (resumed runs)
-
-
-@dataclass
-class TrainResult:
-    state: TrainState
-    history: list[dict[str, Any]] = field(default_factory=list)
-    trainer: Trainer | None = None
-    position: Position = field(default_factory=Position)
-    stopped: bool = False  # ended early by ``after_chunk`` (a signal)
-    budget_reached: bool = False  # ended early by ``train.time_budget_s``
-
-
 def _summary(metrics: dict[str, np.ndarray]) -> dict[str, Any]:
     """Per-seed arrays -> floats (mean over seeds) plus the per-seed lists of the returns and the
     evaluation's gait (the cycle RMSE: mean over the seeds that have one, None per seed without)."""
@@ -536,8 +528,6 @@ def train(
     log = log or (lambda msg: print(msg, file=sys.stderr, flush=True))
     train_cfg = config.train
     trainer = Trainer(config)
-    per_chunk = train_cfg.transitions_per_chunk
-    total_chunks = num_chunks(config)
     gib = trainer.buffer_bytes() / 2**30
     log(
         f"replay buffer: {train_cfg.num_seeds} x {train_cfg.buffer_capacity:,} transitions, "
@@ -545,70 +535,39 @@ def train(
     )
     _check_host_memory(trainer.buffer_bytes())
     log(describe_updates(config))
-    start_time = time.perf_counter()
     watchdog = Watchdog(train_cfg.watchdog_s).start()
-    result = TrainResult(None, [], trainer)
-    try:
+    try:  # the set-up has its own watchdog beat: the first chunk's starts in run_chunks
         watchdog.beat("initialising the envs, networks and replay buffer")
         trainer.prepare_chunk()  # the chunk program builds while the initial state does
         state, position = start(trainer) if start is not None else (trainer.init(), Position())
-        if position.chunk >= total_chunks:
-            log(
-                f"the run is complete at {position.env_steps:,} env steps "
-                f"(train.total_env_steps={train_cfg.total_env_steps:,}); raise it to train further"
-            )
-        first = position.chunk
-        for i in range(first, total_chunks):
-            watchdog.beat(f"chunk {i + 1}/{total_chunks}" + (" (compiling)" if i == first else ""))
-            if i == first:
-                log(
-                    f"compiling the training chunk ({train_cfg.steps_per_chunk} steps x {train_cfg.num_envs} envs"
-                    f" x {train_cfg.num_seeds} seeds) ..."
-                )
-            chunk_start = time.perf_counter()
-            state, metrics = trainer.chunk(state, position.env_steps, position.updates_from)
-            if i == first:
-                log(f"compiled in {trainer.compile_s:.1f} s")
-            metrics = jax.device_get(metrics)
-            chunk_s = time.perf_counter() - chunk_start - (trainer.compile_wait_s if i == first else 0.0)
-            position.chunk, position.env_steps = i + 1, position.env_steps + per_chunk
-            record = {"chunk": i + 1, "env_steps": position.env_steps, **_summary(metrics)}
-            if record["episodes"] == 0:  # no episode ended in this chunk: no mean to report
-                record["episode_return_mean"] = record["episode_length_mean"] = None
-            position.episodes_total += record["episodes"]
-            record["episodes_total"] = position.episodes_total
-            record["chunk_s"] = chunk_s
-            record["sps"] = per_chunk * train_cfg.num_seeds / max(chunk_s, 1e-9)
-            elapsed = position.wall_s + time.perf_counter() - start_time
-            over_budget = train_cfg.time_budget_s > 0 and elapsed >= train_cfg.time_budget_s
-            last = i + 1 == total_chunks or over_budget
-            every = train_cfg.eval_every_chunks
-            if train_cfg.eval_envs and (last or (every and (i + 1) % every == 0)):
-                watchdog.beat(f"evaluating after chunk {i + 1}")
-                record.update(_summary(trainer.evaluate(state)))
-            record["wall_s"] = position.wall_s + time.perf_counter() - start_time
-            record["eta_s"] = (total_chunks - i - 1) * chunk_s
-            result.history.append(record)
-            if progress is not None:
-                progress(record)
-            else:
-                log(format_progress(record))
-            if after_chunk is not None:
-                watchdog.beat(f"saving after chunk {i + 1}")
-                if after_chunk(trainer, state, record, position, last):
-                    result.stopped = True
-                    break
-            if over_budget:
-                log(
-                    f"time budget of {train_cfg.time_budget_s:,.0f} s reached after {position.env_steps:,} env steps; "
-                    "raise train.time_budget_s (and train.total_env_steps) on --resume to continue"
-                )
-                result.budget_reached = True
-                break
-        result.state, result.position = state, position
     finally:
         watchdog.stop()
-    return result
+    first = position.chunk
+
+    def chunk(state: TrainState, position: Position) -> Chunk:
+        state, metrics = trainer.chunk(state, position.env_steps, position.updates_from)
+        record = _summary(jax.device_get(metrics))
+        if record["episodes"] == 0:  # no episode ended in this chunk: no mean to report
+            record["episode_return_mean"] = record["episode_length_mean"] = None
+        compiled = position.chunk == first
+        return Chunk(state, record, train_cfg.transitions_per_chunk, record["episodes"],
+                     train_cfg.transitions_per_chunk * train_cfg.num_seeds,
+                     trainer.compile_s if compiled else 0.0, trainer.compile_wait_s if compiled else 0.0)  # fmt: skip
+
+    def evaluate(state: TrainState, chunk_index: int, last: bool) -> dict[str, Any] | None:
+        every = train_cfg.eval_every_chunks
+        if train_cfg.eval_envs and (last or (every and chunk_index % every == 0)):
+            return _summary(trainer.evaluate(state))
+        return None
+
+    return run_chunks(
+        config, state, position, num_chunks(config), chunk,
+        compiling=f"training chunk ({train_cfg.steps_per_chunk} steps x {train_cfg.num_envs} envs x "
+                  f"{train_cfg.num_seeds} seeds)",
+        log=log, progress=progress or (lambda r: log(format_progress(r))), evaluate=evaluate,
+        after_chunk=None if after_chunk is None else (lambda s, r, p, last: after_chunk(trainer, s, r, p, last)),
+        result=TrainResult(None, [], trainer),
+    )  # fmt: skip
 
 
 def _check_host_memory(nbytes: int) -> None:
@@ -624,3 +583,59 @@ def _check_host_memory(nbytes: int) -> None:
             f"the replay buffers need {nbytes / 2**30:.1f} GiB but this machine has {total / 2**30:.1f} GiB: "
             "lower train.buffer_capacity or train.num_seeds, or keep train.buffer_obs_dtype=float16"
         )
+
+
+# ----- a run -------------------------------------------------------------------------------------
+def train_run(config: Config, run: RunDir, resume_step: int | None, stop: StopRequest) -> TrainResult:
+    """An SD3-family run in run directory ``run`` (``atsd3_jax.training.run``): ``train`` with its
+    checkpoints (every ``train.checkpoint_every_chunks``, with the replay buffer where
+    ``train.checkpoint_buffer``), its metrics and, with ``train.keep_best``, its best policies."""
+    train_cfg = config.train
+    _describe_run(config, run)
+    checkpoints = Checkpoints(run.checkpoint_dir, train_cfg.keep_checkpoints)
+    schedule = CheckpointSchedule(config, checkpoints, stop, run.log)
+    best = BestPolicies(run, config) if train_cfg.keep_best else None
+
+    def start(trainer: Trainer) -> tuple[TrainState, Position]:
+        if resume_step is None:
+            return trainer.init(), Position()
+        meta, position = resume_position(checkpoints, resume_step, config)
+        with_buffer = "buffer" in meta["items"]
+        restored = checkpoints.restore(resume_step, abstract_items(trainer, with_buffer), fillable=env_metric)
+        buffer = restored["buffer"] if with_buffer else trainer.empty_buffer()
+        if not with_buffer:  # refill before updating again
+            position.updates_from = position.env_steps + min(trainer.update_start, train_cfg.buffer_capacity)
+        run.log(
+            f"resumed from checkpoint {resume_step} ({position.env_steps:,} env steps"
+            + (", replay buffer restored)" if with_buffer else "; no replay buffer saved: refilled before updating)")
+        )
+        return restored["state"].replace(buffer=buffer), position
+
+    def after_chunk(trainer: Trainer, state: TrainState, record: dict[str, Any], position: Position, last: bool):
+        run.append_metrics(record, train_cfg.tensorboard)
+        if best is not None and "eval/episode_return_per_seed" in record:
+            best.update(trainer, state, record, position, run.log)
+        if schedule.due(position.chunk, last):
+            schedule.save(position, state_items(trainer, state, train_cfg.checkpoint_buffer), record["wall_s"])
+        return stop.signal_name is not None
+
+    try:
+        return train(
+            config, progress=lambda r: run.log(format_progress(r)), log=run.log, start=start, after_chunk=after_chunk
+        )
+    finally:
+        checkpoints.close()
+        if best is not None:
+            best.close()
+
+
+def _describe_run(config: Config, run: RunDir) -> None:
+    t = config.train
+    buffer = "with the replay buffer" if t.checkpoint_buffer else "without the replay buffer (resume refills it)"
+    every = t.checkpoint_every_chunks
+    saves = f"checkpoints every {every} chunks and at the end" if every else "a checkpoint at the end"
+    run.log(
+        f"{config.agent.variant} on {config.env_name}: {num_chunks(config)} chunks of {t.transitions_per_chunk:,} "
+        f"transitions ({t.num_envs} envs x {t.steps_per_chunk} steps) x {t.num_seeds} seed(s); "
+        f"{saves}, keeping {t.keep_checkpoints}, {buffer}"
+    )

@@ -36,7 +36,7 @@ def enable_compilation_cache(path: str | Path | None = None, min_compile_time_s:
 
 
 def program_cache_dir() -> Path | None:
-    """Where exported programs live (``atsd3_jax.program_cache``): ``programs/`` inside the
+    """Where exported programs live (``atsd3_jax.training.program_cache``): ``programs/`` inside the
     compilation cache, once ``enable_compilation_cache`` has turned it on; None otherwise, or with
     ``ATSD3_JAX_PROGRAM_CACHE=off``."""
     import jax

@@ -11,9 +11,9 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from atsd3_jax.networks import Params, SD3Networks
-from atsd3_jax.replay_buffer import Transition
-from atsd3_jax.softmax import softmax_operator
+from atsd3_jax.agents.sd3.networks import Params, SD3Networks
+from atsd3_jax.agents.sd3.replay_buffer import Transition
+from atsd3_jax.agents.sd3.softmax import softmax_operator
 
 
 def noise_log_density(noise: jax.Array, std: float) -> jax.Array:

@@ -1,7 +1,7 @@
 """A run's whole controller on the bare env: what drives the leg from its observation to its action.
 
 A run with ``agent.base_controller: reflex`` trains a residual: the env it acts in wraps the reflex
-controller (``atsd3_jax.residual``), and with ``agent.action_repeat`` k > 1 each action is held for
+controller (``atsd3_jax.agents.residual``), and with ``agent.action_repeat`` k > 1 each action is held for
 k control steps. ``whole_controller(policy)`` folds those layers into the policy: a stateful
 ``Policy`` (``initial_carry`` / ``step``) that maps the bare env's observation [B, 339] to its action
 [B, 22] (excitations; with an exoskeleton, then its [0, 1] commands), carrying the reflex
@@ -20,8 +20,8 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from atsd3_jax.policy import Policy
-from atsd3_jax.residual import ReflexExoWrapper, ReflexResidualWrapper, bare_env, policy_env
+from atsd3_jax.agents.policy import Policy
+from atsd3_jax.agents.residual import ReflexExoWrapper, ReflexResidualWrapper, bare_env, policy_env
 from envs.wrappers import ActionRepeatWrapper
 
 PAIRS_KEY = jax.random.PRNGKey(0)  # step i draws its attention pairs with fold_in(PAIRS_KEY, i)

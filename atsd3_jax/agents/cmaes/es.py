@@ -2,7 +2,7 @@
 
 One generation is one jitted program: evosax's ``ask``, the rollout of every candidate in
 ``es.episodes`` envs (population x episodes env batch, sharded over the local devices, a
-``lax.while_loop`` over the control steps with ``atsd3_jax.reflex`` in the loop that ends when every
+``lax.while_loop`` over the control steps with ``atsd3_jax.agents.reflex`` in the loop that ends when every
 episode has fallen), the fitness, and ``tell``. The episodes of a generation share their reset
 keys across candidates (common random numbers), and new keys are drawn every generation.
 
@@ -19,20 +19,14 @@ evaluate`` reports), which moves the reflex gait towards Schwartz 2008's, and ``
 time integral of the squared pelvis yaw rate (rad²/s: the 3-D leg has no hip rotation, so its
 pelvis turns with the stance foot, and a foot that spins on the ground ends the walk).
 
-The run directory is the trainer's (``atsd3_jax.run``): ``metrics.jsonl`` has one line per
-generation (best, mean and best-so-far fitness, survival, distance, speed, sigma, timings),
-orbax checkpoints hold the whole ES state (exact resume), and ``params_best.txt`` /
-``params_mean.txt`` are written in osim-rl's format with every checkpoint. ``load_policy`` gives
-the best candidate seen as a stateful reflex policy.
+A run (``atsd3_jax.agents.cmaes.train``) is one generation per chunk; its policy is the best
+candidate seen, as a stateful reflex policy (``atsd3_jax.agents.cmaes.checkpoint``).
 """
 
 from __future__ import annotations
 
-import dataclasses
-import functools
 import time
 from collections.abc import Callable
-from pathlib import Path
 from typing import Any
 
 import jax
@@ -41,12 +35,10 @@ import numpy as np
 from flax import struct
 
 import envs
-from atsd3_jax import reflex, sharding
-from atsd3_jax.checkpoint import Checkpoints, abstract_like
+from atsd3_jax.agents import reflex
 from atsd3_jax.config import Config
-from atsd3_jax.policy import Policy
-from atsd3_jax.run_dir import CHECKPOINT_FORMAT, check_same_config
-from atsd3_jax.watchdog import Watchdog
+from atsd3_jax.training import sharding
+from atsd3_jax.training.checkpoint import abstract_like
 from envs.l2m2019 import MAP_SIZE
 
 YAW_RATE = MAP_SIZE + 8  # the observation's pelvis yaw rate (rad/s)
@@ -289,136 +281,3 @@ class ReflexES:
 
     def mean_params(self, state: ESState) -> np.ndarray:
         return np.asarray(self.full_params(state.strategy.mean))
-
-
-# ----- runs --------------------------------------------------------------------------------------
-def _save(run, checkpoints: Checkpoints, es: ReflexES, state: ESState, position, wall_s: float) -> Path:
-    from atsd3_jax import config as config_lib
-
-    meta = {
-        "format": CHECKPOINT_FORMAT,
-        "algorithm": "cmaes",
-        "position": {**dataclasses.asdict(position), "wall_s": wall_s},
-        "config": config_lib.to_dict(es.config),
-        "best_params": es.best_params(state).tolist(),
-    }  # fmt: skip
-    path = checkpoints.save(position.chunk, {"es_state": state}, meta)
-    for name, values in (("params_best.txt", es.best_params(state)), ("params_mean.txt", es.mean_params(state))):
-        tmp = run.path / (name + ".tmp")
-        reflex.save_params(tmp, values)
-        tmp.replace(run.path / name)
-    return path
-
-
-def train_run(config: Config, run, resume_step: int | None, stop):
-    """CMA-ES for ``config`` in run directory ``run`` (see ``atsd3_jax.run``); returns a ``TrainResult``
-    whose ``state`` is the final ``ESState``."""
-    from atsd3_jax.train import Position, TrainResult
-
-    es_cfg, t = config.es, config.train
-    es = ReflexES(config)
-    checkpoints = Checkpoints(run.checkpoint_dir, t.keep_checkpoints)
-    position = Position()
-    if resume_step is None:
-        state = es.init(t.seed)
-    else:
-        meta = checkpoints.meta(resume_step)
-        check_same_config(checkpoints, resume_step, meta, config)
-        state = checkpoints.restore(resume_step, {"es_state": es.abstract_state()})["es_state"]
-        position = Position(**meta["position"])
-        run.log(f"resumed CMA-ES from checkpoint {resume_step} (generation {position.chunk})")
-    result = TrainResult(state, [], None, position)
-    run.log(
-        f"CMA-ES over the {es_cfg.controller} reflex controller ({len(es.indices)} of {len(es.start)} parameters, "
-        f"population {es_cfg.population}, sigma {es_cfg.sigma}) on {config.env_name}"
-        f"{' (' + config.env.model + ' model)' if hasattr(config.env, 'model') else ''}: "
-        f"{es_cfg.generations} generations of {es_cfg.population} x {es_cfg.episodes} episodes x {es.steps} steps "
-        f"({es.env_steps_per_generation:,} env steps each) on {es.mesh.size} device(s)"
-    )
-    if position.chunk >= es_cfg.generations:
-        if resume_step is None:  # es.generations = 0: record the start parameters as the run's policy
-            _save(run, checkpoints, es, state, position, 0.0)
-        run.log(f"the run is complete at generation {position.chunk}; raise es.generations to continue")
-        checkpoints.close()
-        return result
-    start_time = time.perf_counter()
-    wall_before = position.wall_s
-    watchdog = Watchdog(t.watchdog_s).start()
-    every = t.checkpoint_every_chunks
-    try:
-        first = position.chunk
-        for g in range(first, es_cfg.generations):
-            watchdog.beat(f"generation {g + 1}" + (" (compiling)" if g == first else ""))
-            if g == first:
-                run.log(f"compiling the generation ({es.batch_size} envs x {es.steps} steps) ...")
-            t0 = time.perf_counter()
-            state, metrics = es.generation(state)
-            metrics = {k: float(v) for k, v in jax.device_get(metrics).items()}
-            compile_s = es.compile_s if g == first else 0.0
-            if g == first:
-                run.log(f"compiled in {compile_s:.1f} s")
-            gen_s = time.perf_counter() - t0 - compile_s
-            position.chunk = g + 1
-            position.env_steps += es.env_steps_per_generation
-            position.episodes_total += es.batch_size
-            wall_s = wall_before + time.perf_counter() - start_time
-            record = {"chunk": g + 1, "generation": g + 1, "env_steps": position.env_steps,
-                      "episodes_total": position.episodes_total, "episode_return_mean": metrics["fitness_mean"],
-                      **metrics, "generation_s": gen_s,
-                      "sps": es.env_steps_per_generation / max(gen_s, 1e-9), "wall_s": wall_s,
-                      "eta_s": (es_cfg.generations - g - 1) * gen_s}  # fmt: skip
-            result.history.append(record)
-            run.append_metrics(record, t.tensorboard)
-            run.log(format_progress(record))
-            last = g + 1 == es_cfg.generations
-            if last or stop.signal_name is not None or (every and (g + 1) % every == 0):
-                watchdog.beat(f"saving generation {g + 1}")
-                path = _save(run, checkpoints, es, state, position, wall_s)
-                run.log(f"checkpoint {path.name} saved")
-            if stop.signal_name is not None:
-                result.stopped = True
-                break
-        result.state = state
-    finally:
-        watchdog.stop()
-        checkpoints.close()
-    return result
-
-
-def format_progress(record: dict[str, Any]) -> str:
-    return (
-        f"gen {record['generation']:>4} | fitness best {record['fitness_best']:8.2f} mean {record['fitness_mean']:8.2f}"
-        f" (so far {record['fitness_best_so_far']:8.2f}) | survival {record['survival']:.2f}"
-        f" | full {record['walked_full']:.2f} | dist best {record['distance_best']:6.2f} m"
-        f" | metabolic best {record['metabolic_best']:.4f} | gait RMSE best {record['gait_rmse_sd_best']:.2f} SD"
-        f" | sigma {record['sigma']:.4f} | {record['generation_s']:.1f} s/gen"
-    )
-
-
-# ----- the policy --------------------------------------------------------------------------------
-@functools.cache
-def _policy_functions(mode: str, fix_quirks: bool):
-    controller = reflex.ReflexController(mode, fix_quirks)
-
-    def init_carry(params, batch: int):
-        return jax.vmap(controller.init)(jnp.broadcast_to(params, (batch, *params.shape)))
-
-    def step(params, carry, obs):
-        return jax.vmap(controller.step)(carry, obs)
-
-    return init_carry, step
-
-
-def reflex_policy(config: Config, params) -> Any:
-    """A stateful ``run.Policy`` for reflex parameters (``policy.initial_carry(B)``, ``policy.step``)."""
-
-    controller = make_controller(config)
-    controller.check_params(params)
-    init_carry, step = _policy_functions(controller.mode, controller.fix_quirks)
-    return Policy(config, jnp.asarray(params, jnp.float32), None, init_carry=init_carry, step_fn=step)
-
-
-def load_policy(config: Config, checkpoints: Checkpoints, step: int):
-    """The best reflex policy of checkpoint ``step`` (see ``atsd3_jax.run.load_policy``)."""
-    meta = checkpoints.meta(step)
-    return reflex_policy(config, np.asarray(meta["best_params"], np.float64))

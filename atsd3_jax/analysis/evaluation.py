@@ -22,13 +22,14 @@ import jax.numpy as jnp
 import numpy as np
 
 import envs
-from atsd3_jax import gait, program_cache, runtime
-from atsd3_jax.controller import acting_env
+from atsd3_jax.agents.controller import acting_env
+from atsd3_jax.agents.policy import Policy
+from atsd3_jax.analysis import gait
 from atsd3_jax.errors import EvaluationError
-from atsd3_jax.policy import Policy
-from atsd3_jax.program_cache import ProgramCache
-from atsd3_jax.run import load_policy
-from atsd3_jax.run_dir import RunDir
+from atsd3_jax.training import program_cache, runtime
+from atsd3_jax.training.program_cache import ProgramCache
+from atsd3_jax.training.run import load_policy
+from atsd3_jax.training.run_dir import RunDir
 from envs.gait_reward import load_normative
 from envs.wrappers import VmapWrapper
 
@@ -94,7 +95,7 @@ def _rollout_program(config, episodes: int, steps: int, policy: Policy):
             _, records = jax.lax.scan(step, init, jnp.arange(steps))
             return records
 
-        # exported once per config and size, and reused by later processes (atsd3_jax.program_cache)
+        # exported once per config and size, and reused by later processes (atsd3_jax.training.program_cache)
         programs = ProgramCache(runtime.program_cache_dir())
         example = (policy.params, policy.pool, jax.random.PRNGKey(0))
         key_parts = {**program_cache.config_key(config), "episodes": episodes, "steps": steps,

@@ -16,7 +16,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from atsd3_jax import replay_buffer as rb
+from atsd3_jax.agents.sd3 import replay_buffer as rb
 
 ScoreFn = Callable[[jax.Array, jax.Array], jax.Array]  # (obs [B, O], actions [B, n, A]) -> [B, n]
 

@@ -6,7 +6,7 @@ delayed actor and target updates); DDPG one (one actor, one critic). Parameters 
 critics are stacked on a member axis, each member with its own Adam state, so a group updates
 exactly its own members. Acting picks, per state, the actor whose own critic scores its action
 higher (SD3); with one actor, that actor. Actor and critic see the representation's features of
-the observations (``atsd3_jax.representation``), normalised by running statistics that the
+the observations (``atsd3_jax.agents.sd3.representation``), normalised by running statistics that the
 training loop updates (``update_stats``) and the learner state carries.
 """
 
@@ -19,9 +19,9 @@ import jax.numpy as jnp
 import optax
 from flax import struct
 
-from atsd3_jax import losses, param_noise, replay_buffer
-from atsd3_jax.networks import Params, SD3Networks, make_networks, member, put, stack1, take
-from atsd3_jax.representation import Representation
+from atsd3_jax.agents.sd3 import losses, param_noise, replay_buffer
+from atsd3_jax.agents.sd3.networks import Params, SD3Networks, make_networks, member, put, stack1, take
+from atsd3_jax.agents.sd3.representation import Representation
 
 
 @struct.dataclass
