@@ -1,0 +1,110 @@
+"""Why the 3-D reflex walker falls: the pelvis yaw over each stride and the yaw rate before a fall.
+
+Rolls a reflex parameter set on the 3-D leg (difficulty 0, osim-rl's example pose, 0.02 rad of
+noise on the initial joint angles, osim-rl's controller with both quirks fixed), ``--episodes``
+episodes of 10 s, and reads from each step the pelvis yaw (``pelvis_rotation``, rad) and its rate
+(rad/s, the observation's pelvis yaw rate). Per episode it prints the survival, the yaw range over
+each right-leg stride (heel strike to heel strike; mean and max over the strides), the median
+|yaw rate| while walking and the peak |yaw rate| in the last 0.5 s before the fall. Writes
+``benchmarks/results/yaw_diagnosis.json`` (or ``--out``).
+
+    python benchmarks/yaw_diagnosis.py                                    # params_3D_cmaes
+    python benchmarks/yaw_diagnosis.py --params benchmarks/results/reflex/r3d_steer2/params_best.txt \
+        --controller 3d_steer --out benchmarks/results/yaw_diagnosis_steer.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from atsd3_jax.training.runtime import enable_compilation_cache
+
+ROOT = Path(__file__).resolve().parents[1]
+BEFORE_FALL_S = 0.5
+
+
+def _config(params: str, controller: str):
+    from atsd3_jax.config import OSIM_RL_INIT_POSE, make_config
+
+    return make_config({
+        "agent.algorithm": "cmaes", "env.model": "3d", "env.difficulty": 0, "env.gait_reward": False,
+        "env.init_pose": list(OSIM_RL_INIT_POSE), "env.init_qpos_noise": 0.02,
+        "es.controller": controller, "es.fix_quirks": True, "es.init_params": params,
+    })  # fmt: skip
+
+
+def episode_figures(yaw: np.ndarray, yaw_rate: np.ndarray, heel_strike: np.ndarray, alive: np.ndarray,
+                    dt: float) -> dict:  # fmt: skip
+    """One episode's figures from its per-step yaw (rad), yaw rate (rad/s), right heel strikes and alive flags."""
+    steps = int(alive.sum())
+    fell = steps < len(alive)
+    strikes = np.flatnonzero(heel_strike[:steps])
+    ranges = [float(np.ptp(yaw[a : b + 1])) for a, b in itertools.pairwise(strikes)]
+    tail = max(0, steps - round(BEFORE_FALL_S / dt))
+    return {
+        "survival_s": steps * dt,
+        "fell": bool(fell),
+        "strides": len(ranges),
+        "yaw_range_per_stride_mean_rad": float(np.mean(ranges)) if ranges else None,
+        "yaw_range_per_stride_max_rad": float(np.max(ranges)) if ranges else None,
+        "yaw_rate_median_abs_rad_s": float(np.median(np.abs(yaw_rate[:tail]))) if tail else None,
+        "yaw_rate_peak_abs_before_fall_rad_s": float(np.max(np.abs(yaw_rate[tail:steps]))) if fell else None,
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--params", default="params_3D_cmaes", help="a shipped reflex parameter set or a file")
+    parser.add_argument("--controller", default="3d", choices=("3d", "3d_steer"))
+    parser.add_argument("--episodes", type=int, default=8)
+    parser.add_argument("--seconds", type=float, default=10.0)
+    parser.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results" / "yaw_diagnosis.json")
+    args = parser.parse_args()
+    enable_compilation_cache()
+    import jax
+
+    from atsd3_jax.agents import reflex
+    from atsd3_jax.agents.cmaes.checkpoint import reflex_policy
+    from atsd3_jax.agents.controller import acting_env
+    from atsd3_jax.analysis.evaluation import record_rollout
+
+    config = _config(args.params, args.controller)
+    policy = reflex_policy(config, reflex.load_params(args.params))
+    env = acting_env(policy)
+    t0 = time.perf_counter()
+    record = record_rollout(policy, args.episodes, args.seconds)
+    wall = time.perf_counter() - t0
+    coords = np.asarray(jax.vmap(jax.vmap(env.coordinates))(record["qpos"]))
+    yaw = coords[..., env._ci["pelvis_rotation"]]  # [T, B]
+    yaw_rate = np.gradient(np.unwrap(yaw, axis=0), env.dt, axis=0)
+    contact = record["contact"][..., 0] > 0  # right foot
+    strike = np.concatenate([contact[:1] & False, contact[1:] & ~contact[:-1]], axis=0)
+    episodes = [episode_figures(yaw[:, b], yaw_rate[:, b], strike[:, b], record["alive"][:, b] > 0, env.dt)
+                for b in range(args.episodes)]  # fmt: skip
+    print(f"{args.params} ({args.controller}), {args.episodes} x {args.seconds:g} s, rollout {wall:.1f} s")
+    print("episode | survival s | strides | yaw range/stride mean, max (rad) | median |yaw rate| | peak before fall")
+    for k, e in enumerate(episodes):
+        mean, top = e["yaw_range_per_stride_mean_rad"], e["yaw_range_per_stride_max_rad"]
+        peak = e["yaw_rate_peak_abs_before_fall_rad_s"]
+        ranges = "-" if mean is None else f"{mean:.2f}, {top:.2f}"
+        peak_text = "-" if peak is None else f"{peak:.1f} rad/s"
+        print(f"{k:7d} | {e['survival_s']:10.2f} | {e['strides']:7d} | {ranges:>32} | "
+              f"{e['yaw_rate_median_abs_rad_s'] or 0:16.2f} | {peak_text}")  # fmt: skip
+    out = {"params": args.params, "controller": args.controller, "episodes": episodes, "seconds": args.seconds,
+           "init_qpos_noise": 0.02, "rollout_wall_s": wall, "date": time.strftime("%Y-%m-%d"),
+           "command": "python benchmarks/yaw_diagnosis.py " + (f"--params {args.params} --controller "
+                                                                f"{args.controller}" if args.params != "params_3D_cmaes"
+                                                                else "").strip()}  # fmt: skip
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(out, indent=1) + "\n")
+    print(f"wrote {args.out.relative_to(ROOT) if args.out.is_relative_to(ROOT) else args.out}")
+
+
+if __name__ == "__main__":
+    main()
