@@ -133,6 +133,14 @@ def test_a_gait_that_follows_the_normative_curves_scores_zero_and_its_basics_are
     fallen["alive"][round(2.0 / DT) :, 0] = False  # the first episode falls after 2 s
     travelled = gait.analyse(fallen, DT, norm, "free").basics
     assert travelled["falls"] == 1 and travelled["distance_m_mean"] == pytest.approx(1.2 * (16.0 - 3 * DT + 2.0) / 3)
+    diverged = {k: np.array(v, np.float64) if v.dtype != bool else v.copy() for k, v in fallen.items()}
+    for key in ("pelvis_velocity", "target_velocity", "pelvis_xy", "heel_xy", "angles", "activation"):
+        diverged[key][round(2.5 / DT) :, 0] = np.nan  # a fallen leg's simulation diverging after the fall
+    diverged["metabolic"] = np.where(fallen["alive"], 0.3, np.nan)
+    after = gait.analyse(diverged, DT, norm, "free").basics
+    assert after["walking_speed_mps"] == pytest.approx(travelled["walking_speed_mps"])
+    assert after["distance_m_mean"] == pytest.approx(travelled["distance_m_mean"])
+    assert after["metabolic_proxy"] == pytest.approx(0.3) and np.isfinite(after["forward_speed_mps"])
     assert analysis.activation["right"].shape == (51, 11)
     data = json.loads(json.dumps(analysis.to_json()))  # JSON-clean
     table = gait.format_table(data)

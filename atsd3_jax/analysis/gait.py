@@ -256,13 +256,20 @@ def _mean(values) -> float | None:
     return float(np.mean(values)) if values else None
 
 
+def while_alive(x: np.ndarray, alive: np.ndarray) -> np.ndarray:
+    """``x`` [T, B, ...] as float64, 0 after each episode's end: what a fallen leg's simulation gives
+    after its fall (NaN where it diverged) counts for nothing in the sums over alive steps."""
+    mask = np.asarray(alive, bool).reshape(alive.shape + (1,) * (np.ndim(x) - 2))
+    return np.where(mask, np.asarray(x, np.float64), 0.0)
+
+
 def gait_basics(record: dict[str, np.ndarray], seg: Segmentation, dt: float) -> dict[str, Any]:
     """Walking speed vs target, step and stride length, cadence, stance fraction, survival, falls."""
     alive = np.asarray(record["alive"], bool)
     steps, episodes = alive.shape
     survived = alive.sum(axis=0)  # samples alive per episode
-    v = np.asarray(record["pelvis_velocity"], np.float64)
-    v_tgt = np.asarray(record["target_velocity"], np.float64)
+    v = while_alive(record["pelvis_velocity"], alive)
+    v_tgt = while_alive(record["target_velocity"], alive)
     speed = np.linalg.norm(v, axis=-1)
     target_speed = np.linalg.norm(v_tgt, axis=-1)
     error = np.linalg.norm(v - v_tgt, axis=-1)
@@ -316,12 +323,12 @@ def _effort_basics(record: dict[str, np.ndarray], alive: np.ndarray, distance: f
     out: dict[str, Any] = {}
     n = max(int(alive.sum()), 1)
     if "metabolic" in record:
-        metabolic = np.asarray(record["metabolic"], np.float64)
+        metabolic = while_alive(record["metabolic"], alive)
         out["metabolic_proxy"] = float((metabolic * alive).sum() / n)
         out["metabolic_proxy_per_m"] = float((metabolic * alive).sum() * dt / distance) if distance > 0 else None
     if "exo_torque" in record:
-        torque = np.asarray(record["exo_torque"], np.float64)
-        power = np.asarray(record["exo_power"], np.float64)
+        torque = while_alive(record["exo_torque"], alive)
+        power = while_alive(record["exo_power"], alive)
         mask = alive[..., None, None]
         abs_torque = (np.abs(torque) * mask).sum(axis=(0, 1)) / n  # [2 legs, 3 joints]
         positive = (np.maximum(power, 0) * mask).sum(axis=(0, 1)) / n
