@@ -6,8 +6,8 @@
 # the aim is staying up and on heading. The residual's size and its pull to the reflex gait are the
 # default run's: with [-0.2, 0.2] and a pull of 0.1 the actor toppled the walker as soon as it moved
 # (episodes of 6 s -> 0.8 s; benchmarks/HISTORY.md section 12). The critics learn 5,000 updates first.
-# Measured (2026-12-21, about 730,000 transitions, about 100 min on 2 shared cores): the best evaluation's
-# policy walks 0 of 16 episodes, 4.69 s mean survival, 1.11 m/s (the base walker alone: 4.54 s).
+# Measured (2026-12-21, 1,104,000 transitions, 6,000 s on 2 shared cores): the best evaluation's policy
+# walks 0 of 16 episodes, 4.69 s mean survival, 1.11 m/s (the base walker alone: 4.54 s); the last, 4.25 s.
 #   atsd3 train --cpu-devices 2 --config configs/residual_3d.yaml --run-dir runs/residual_3d
 #   atsd3 train --cpu-devices 2 --resume runs/residual_3d          # continue after a stop
 env_name: l2m2019
