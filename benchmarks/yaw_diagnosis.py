@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import itertools
 import json
+import sys
 import time
 from pathlib import Path
 
@@ -98,9 +99,7 @@ def main() -> None:
               f"{e['yaw_rate_median_abs_rad_s'] or 0:16.2f} | {peak_text}")  # fmt: skip
     out = {"params": args.params, "controller": args.controller, "episodes": episodes, "seconds": args.seconds,
            "init_qpos_noise": 0.02, "rollout_wall_s": wall, "date": time.strftime("%Y-%m-%d"),
-           "command": "python benchmarks/yaw_diagnosis.py " + (f"--params {args.params} --controller "
-                                                                f"{args.controller}" if args.params != "params_3D_cmaes"
-                                                                else "").strip()}  # fmt: skip
+           "command": " ".join(["python benchmarks/yaw_diagnosis.py", *sys.argv[1:]])}  # fmt: skip
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(out, indent=1) + "\n")
     print(f"wrote {args.out.relative_to(ROOT) if args.out.is_relative_to(ROOT) else args.out}")

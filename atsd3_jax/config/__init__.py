@@ -29,7 +29,15 @@ from atsd3_jax.config.agent import (
 )
 from atsd3_jax.config.es import ES_FITNESS, ESConfig
 from atsd3_jax.config.ppo import PPOConfig
-from atsd3_jax.config.presets import OSIM_RL_INIT_POSE, default_run, flatten, read_preset
+from atsd3_jax.config.presets import (
+    AT_SD3_RUN,
+    DEFAULT_RUN,
+    OSIM_RL_INIT_POSE,
+    PRESET_TRAIN_SIZES,
+    default_run,
+    flatten,
+    read_preset,
+)
 from atsd3_jax.config.train import BEST_BY, WARMUP_ACTIONS, TrainConfig
 from envs.config_utils import field_docs, replace_fields
 
@@ -162,11 +170,3 @@ def describe(config: Config | None = None) -> list[tuple[str, Any, str]]:
 
     walk(config, "")
     return rows
-
-
-def __getattr__(name: str) -> Any:
-    if name in ("DEFAULT_RUN", "AT_SD3_RUN", "PRESET_TRAIN_SIZES"):  # read from configs/ on first use
-        from atsd3_jax.config import presets
-
-        return getattr(presets, name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

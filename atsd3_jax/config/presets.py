@@ -9,7 +9,6 @@ source checkout the presets are ``configs/``; an installed wheel carries them as
 
 from __future__ import annotations
 
-import functools
 from pathlib import Path
 from typing import Any
 
@@ -60,22 +59,13 @@ def read_preset(path: str | Path) -> dict[str, Any]:
     return flatten(loaded or {})
 
 
-@functools.cache
-def _preset(name: str) -> dict[str, Any]:
-    return read_preset(presets_dir() / f"{name}.yaml")
-
-
-def __getattr__(name: str) -> Any:  # read on first use, so importing the config reads no file
-    if name == "DEFAULT_RUN":
-        return dict(_preset("default"))
-    if name == "AT_SD3_RUN":
-        return {k: v for k, v in _preset("at_sd3").items() if k != "env_name"}
-    if name == "PRESET_TRAIN_SIZES":
-        return {k: v for k, v in _preset("at_sd3").items() if k.startswith("train.")}
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+_AT_SD3 = read_preset(presets_dir() / "at_sd3.yaml")
+DEFAULT_RUN: dict[str, Any] = read_preset(presets_dir() / "default.yaml")
+AT_SD3_RUN: dict[str, Any] = {k: v for k, v in _AT_SD3.items() if k != "env_name"}
+PRESET_TRAIN_SIZES: dict[str, Any] = {k: v for k, v in _AT_SD3.items() if k.startswith("train.")}
 
 
 def default_run(env_name: str = "l2m2019") -> dict[str, Any]:
     """What the overrides apply to without --config: ``DEFAULT_RUN`` on the leg, ``AT_SD3_RUN``
     (AT_SD3 at the presets' sizes, no gait adjustment) on any other env."""
-    return __getattr__("DEFAULT_RUN" if env_name == "l2m2019" else "AT_SD3_RUN")
+    return dict(DEFAULT_RUN if env_name == "l2m2019" else AT_SD3_RUN)

@@ -86,9 +86,8 @@ class Checkpoints:
         try:
             restored = self._manager.restore(step, args=ocp.args.Composite(**args))
         except Exception as error:  # orbax raises many kinds (ValueError, FileNotFoundError, tensorstore errors)
-            first = str(error).strip().splitlines()[0][:300] if str(error).strip() else ""
             raise CheckpointError(
-                f"checkpoint {self._where(step)} could not be restored ({type(error).__name__}: {first}). "
+                f"checkpoint {self._where(step)} could not be restored ({_first_line(error)}). "
                 f"It is corrupt, or it was written for different shapes.{self._hint(step)}"
             ) from None
         out = {k: _unflat(targets[k], restored[k], stored[k]) for k in targets}
@@ -126,9 +125,8 @@ class Checkpoints:
                 directory, args=ocp.args.PyTreeRestore(target, restore_args=restore_args, partial_restore=True)
             )
         except Exception as error:  # orbax raises many kinds (ValueError, FileNotFoundError, tensorstore errors)
-            first = str(error).strip().splitlines()[0][:300] if str(error).strip() else ""
             raise CheckpointError(
-                f"checkpoint {self._where(step)} could not be read ({type(error).__name__}: {first}).{self._hint(step)}"
+                f"checkpoint {self._where(step)} could not be read ({_first_line(error)}).{self._hint(step)}"
             ) from None
         return [np.asarray(restored[name]) if name in restored else None for name in names]
 
@@ -143,6 +141,12 @@ class Checkpoints:
         if not earlier:
             return ""
         return f" Move it away to resume from the one before (chunk {earlier[-1]})."
+
+
+def _first_line(error: Exception) -> str:
+    """``Type: the first line of the message`` (orbax's messages run to pages)."""
+    text = str(error).strip()
+    return f"{type(error).__name__}: {text.splitlines()[0][:300] if text else ''}"
 
 
 def abstract_like(tree: Any, shardings: Any) -> Any:
