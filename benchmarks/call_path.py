@@ -2,9 +2,15 @@
 
 Runs ``atsd3_jax.analysis.evaluation.evaluate_run`` on a run directory (default: the shipped
 gait-adjustment record, 1 episode of 0.1 s, into a temporary copy) under ``sys.setprofile`` and
-records each change of the project file (``atsd3_jax/``, ``envs/``) that the Python frames run in.
-Prints the distinct files entered (first entry order) and the returns to a file that had been left,
-and writes ``benchmarks/results/call_path.json``. Issue 34's target: at most 8 files.
+records, in two ways, the project files (``atsd3_jax/``, ``envs/``) that Python frames run in:
+
+- **the run directory's path** (issue 34's measure, target at most 8 files): the frames that are
+  handed the run directory, as a path in it (``str`` or ``Path``) or as an object holding one
+  (``RunDir.path``, ``Checkpoints.directory``) among their arguments;
+- **every call**: each frame, whatever it is handed (the env, the networks, the config checks).
+
+Prints the distinct files of each (first entry order) and the returns to a file that had been
+left, and writes ``benchmarks/results/call_path.json``.
 
     python benchmarks/call_path.py [RUN_DIR]
 """
@@ -33,15 +39,35 @@ def _project_file(filename: str) -> str | None:
     return None
 
 
-def trace(call) -> tuple[list[str], int, list[str]]:
-    """(distinct project files in first-entry order, returns to a file left before, the file sequence)."""
+def _holds(value, run: Path) -> bool:
+    """Whether ``value`` is a path in ``run`` or an object whose ``path`` / ``directory`` is."""
+    candidates = [value]
+    for attribute in ("path", "directory"):
+        try:
+            candidates.append(getattr(value, attribute, None))
+        except Exception:  # a property that raises (an unbound flax module's path)
+            pass
+    return any(isinstance(c, (str, Path)) and str(c).startswith(str(run)) for c in candidates)
+
+
+def _handed(frame, run: Path) -> bool:
+    code = frame.f_code
+    names = code.co_varnames[: code.co_argcount + code.co_kwonlyargcount]
+    return any(_holds(frame.f_locals.get(name), run) for name in names)
+
+
+def trace(call, run: Path | None = None) -> tuple[list[str], int, list[str]]:
+    """(distinct project files in first-entry order, returns to a file left before, the file
+    sequence) of the frames ``call`` runs; with ``run``, of those handed the run directory alone."""
     sequence: list[str] = []
 
     def profile(frame, event, arg):
         if event != "call":
             return
         name = _project_file(frame.f_code.co_filename)
-        if name is not None and (not sequence or sequence[-1] != name):
+        if name is None or (run is not None and not _handed(frame, run)):
+            return
+        if not sequence or sequence[-1] != name:
             sequence.append(name)
 
     sys.setprofile(profile)
@@ -67,24 +93,30 @@ def main() -> None:
     from atsd3_jax.training.runtime import enable_compilation_cache
 
     enable_compilation_cache()
-    with tempfile.TemporaryDirectory() as tmp:
-        run = Path(tmp) / "run"
-        shutil.copytree(args.run_dir, run, ignore=shutil.ignore_patterns("eval", "checkpoint_evaluations"))
-        t0 = time.perf_counter()
-        distinct, returns, sequence = trace(lambda: evaluate_run(run, episodes=1, seconds=0.1, log=lambda *_: None))
-        wall = time.perf_counter() - t0
-    package = [name for name in distinct if name.startswith("atsd3_jax")]
-    print(
-        f"evaluate_run({args.run_dir.name}): {len(distinct)} project files entered ({len(package)} of atsd3_jax/), "
-        f"{returns} returns to a file left before, {len(sequence)} file changes ({wall:.1f} s)"
-    )
-    for name in distinct:
-        print(f"  {name}")
     out = {"run_dir": str(args.run_dir.resolve().relative_to(ROOT)) if args.run_dir.resolve().is_relative_to(ROOT)
-           else str(args.run_dir), "files": distinct, "package_files": len(package), "returns_to_a_left_file": returns,
-           "file_changes": len(sequence), "date": time.strftime("%Y-%m-%d")}  # fmt: skip
+           else str(args.run_dir), "date": time.strftime("%Y-%m-%d")}  # fmt: skip
+    for label, follow in (("every call", False), ("the run directory's path", True)):  # the first with its imports
+        with tempfile.TemporaryDirectory() as tmp:
+            run = Path(tmp) / "run"
+            shutil.copytree(args.run_dir, run, ignore=shutil.ignore_patterns("eval", "checkpoint_evaluations"))
+            t0 = time.perf_counter()
+            distinct, returns, sequence = trace(
+                lambda run=run: evaluate_run(run, episodes=1, seconds=0.1, log=lambda *_: None), run if follow else None
+            )
+            wall = time.perf_counter() - t0
+        package = [name for name in distinct if name.startswith("atsd3_jax")]
+        print(
+            f"evaluate_run({args.run_dir.name}), {label}: {len(distinct)} project files entered ({len(package)} of "
+            f"atsd3_jax/), {returns} returns to a file left before, {len(sequence)} file changes ({wall:.1f} s)"
+        )
+        for name in distinct:
+            print(f"  {name}")
+        out["run_dir_path" if follow else "every_call"] = {
+            "files": distinct, "project_files": len(distinct), "package_files": len(package),
+            "returns_to_a_left_file": returns, "file_changes": len(sequence),
+        }  # fmt: skip
     args.out.write_text(json.dumps(out, indent=1) + "\n")
-    print(f"wrote {args.out.relative_to(ROOT)}")
+    print(f"wrote {args.out}")
 
 
 if __name__ == "__main__":

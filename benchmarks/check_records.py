@@ -94,9 +94,8 @@ COMPARISON_FIGURES = ("train_return_vs_episodes", "eval_return_vs_env_steps", "e
 
 def _comparison(r: Records) -> tuple[str, bool]:
     summary = r.json("comparison/comparison.json")["summary"]
-    for stem in COMPARISON_FIGURES:
-        for suffix in ("png", "svg"):
-            r.require(f"comparison/{stem}.{suffix}")
+    for stem in COMPARISON_FIGURES:  # a record keeps its figures as PNG (ship_record.py --pack)
+        r.require(f"comparison/{stem}.png")
     gait = r.json("comparison/gait_summary.json")
     algorithms = {"AT_SD3", "SD3_AE", "SD3", "TD3", "DDPG", "PPO"}
     budgets = {s["env_steps_per_seed"] for k, s in summary.items() if k != "PPO"}

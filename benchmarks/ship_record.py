@@ -3,7 +3,8 @@ config, metrics log and evaluated gait table, and the policy of one checkpoint a
 ``policy.msgpack.gz`` (``atsd3_jax.agents.sd3.checkpoint``: the parameters acting needs, no
 optimiser state, target networks or replay buffer): what ``load_policy`` and ``atsd3 evaluate``
 read. A record cannot be resumed; the run directory can. A record is packed: ``metrics.jsonl.gz``
-(``RunDir.read_metrics`` reads it) and JSON without indentation. Absolute
+(``RunDir.read_metrics`` reads it), logs gzip'd, JSON without indentation and with floats at 9
+significant digits (every float32 exactly), figures as 256-colour PNGs (an SVG twin dropped). Absolute
 paths of this machine (the repository's, the home directory's) are rewritten.
 
     python benchmarks/ship_record.py runs/exo_hemiparetic_right benchmarks/results/patients/exo_hemiparetic_right
@@ -15,8 +16,10 @@ The checkpoint defaults to the one ``atsd3 evaluate`` used (``eval/gait_metrics.
 ``run.checkpoint``, else the run's latest); the destination must not exist yet. ``--slim``
 converts a record shipped before (a buffer-less orbax checkpoint in ``checkpoints/``) to
 ``policy.msgpack.gz``, removes the checkpoint and packs the record; the policy acts the same
-(tested). ``--pack`` packs records in place; it leaves a record that holds checkpoints (a
-CMA-ES run one resumes) as it is.
+(tested); on a record that has ``policy.msgpack.gz`` it drops what acting never reads (an
+older file's autoencoder decoder). ``--pack`` packs records in place; it leaves a record that holds
+a learner's checkpoints as it is, and packs a CMA-ES run around its small checkpoints (it resumes:
+``RunDir.unpack``).
 """
 
 from __future__ import annotations
@@ -40,44 +43,90 @@ def ship(run_dir: Path, dest: Path, step: int | None = None) -> int:
         raise SystemExit(f"{run_dir} has no eval/gait_metrics.json: run `atsd3 evaluate {run_dir}` first")
     evaluated = json.loads(gait.read_text()).get("run", {}).get("checkpoint")
     step = step if step is not None else evaluated
-    learner, pool, step = _policy_items(run_dir, step)
+    config, learner, pool, step = _policy_items(run_dir, step)
     dest.mkdir(parents=True)
     for name in RECORD_FILES:
         shutil.copy2(run_dir / name, dest / name)
     shutil.copy2(gait, dest / "gait_metrics.json")
-    _write_policy(dest, learner, pool, step)
+    _write_policy(dest, config, learner, pool, step)
     pack(dest)
     return step
 
 
 def slim(record: Path) -> int:
-    """Convert a record shipped with a buffer-less checkpoint to ``policy.msgpack.gz``, in place."""
+    """Convert a record shipped with a buffer-less checkpoint to ``policy.msgpack.gz``, in place; a
+    record that has one already loses what its acting never reads (``repack_policy``)."""
+    from atsd3_jax.agents.sd3.checkpoint import POLICY_FILE, repack_policy
     from atsd3_jax.training.run_dir import RunDir
 
-    learner, pool, step = _policy_items(record, None)
-    _write_policy(record, learner, pool, step)
+    if (record / POLICY_FILE).is_file() and not (record / "checkpoints").is_dir():
+        repack_policy(record / POLICY_FILE, RunDir.open(record).read_config())
+        return json.loads((record / "policy.json").read_text())["checkpoint"]
+    config, learner, pool, step = _policy_items(record, None)
+    _write_policy(record, config, learner, pool, step)
     shutil.rmtree(RunDir.open(record).checkpoint_dir)
     pack(record)
     return step
 
 
 def pack(record: Path) -> bool:
-    """Pack a record in place (see the module's docstring); False for one with checkpoints."""
-    if (record / "checkpoints").is_dir():
+    """Pack a record in place (see the module's docstring); False for one that holds a learner's
+    checkpoints (ship it instead). A CMA-ES run's checkpoints are small and stay: ``--resume``
+    unpacks what it appends to (``RunDir.unpack``)."""
+    if any(not _resumable_es(p.parent) for p in [record / "checkpoints", *record.rglob("checkpoints")] if p.is_dir()):
         return False
     _relative_paths(record)
-    metrics = record / "metrics.jsonl"
-    if metrics.is_file():
-        (record / "metrics.jsonl.gz").write_bytes(gzip.compress(metrics.read_bytes(), compresslevel=9, mtime=0))
-        metrics.unlink()
+    for path in [*record.rglob("metrics.jsonl"), *record.rglob("*.log")]:
+        path.with_name(path.name + ".gz").write_bytes(gzip.compress(path.read_bytes(), compresslevel=9, mtime=0))
+        path.unlink()
     for path in record.rglob("*.json"):
-        path.write_text(json.dumps(json.loads(path.read_text()), separators=(",", ":")) + "\n")
+        path.write_text(json.dumps(_float32_digits(json.loads(path.read_text())), separators=(",", ":")) + "\n")
+    for path in record.rglob("*.svg"):
+        if path.with_suffix(".png").is_file():
+            path.unlink()
+    for path in record.rglob("*.png"):
+        _palette_png(path)
     return True
 
 
+def _resumable_es(run_dir: Path) -> bool:
+    """Whether ``run_dir`` is a CMA-ES run (its config.yaml says so)."""
+    import yaml
+
+    config = run_dir / "config.yaml"
+    return config.is_file() and (yaml.safe_load(config.read_text()).get("agent") or {}).get("algorithm") == "cmaes"
+
+
+def _float32_digits(value):
+    """``value`` (parsed JSON) with each float at 9 significant digits: every float32 exactly."""
+    if isinstance(value, float):
+        return float(f"{value:.9g}")
+    if isinstance(value, list):
+        return [_float32_digits(v) for v in value]
+    if isinstance(value, dict):
+        return {k: _float32_digits(v) for k, v in value.items()}
+    return value
+
+
+def _palette_png(path: Path) -> None:
+    """Re-encode a figure as a 256-colour optimised PNG where that is smaller (a line plot's colours
+    fit a palette; about a third of matplotlib's RGBA file)."""
+    import io
+
+    from PIL import Image
+
+    with Image.open(path) as image:
+        if image.mode == "P":
+            return
+        out = io.BytesIO()
+        image.convert("RGB").quantize(256, method=Image.Quantize.MEDIANCUT).save(out, "PNG", optimize=True)
+    if out.tell() < path.stat().st_size:
+        path.write_bytes(out.getvalue())
+
+
 def _policy_items(run_dir: Path, step: int | None):
-    """(the learner state of every seed, the attention pool or None, the step) at checkpoint ``step``
-    (None: the latest) of an off-policy run."""
+    """(the run's config, the learner state of every seed, the attention pool or None, the step) at
+    checkpoint ``step`` (None: the latest) of an off-policy run."""
     from atsd3_jax.agents.sd3.checkpoint import read_acting
     from atsd3_jax.training.checkpoint import Checkpoints
     from atsd3_jax.training.run_dir import RunDir
@@ -94,13 +143,13 @@ def _policy_items(run_dir: Path, step: int | None):
         _, learner, pool = read_acting(config, source, step)
     finally:
         source.close()
-    return learner, pool, step
+    return config, learner, pool, step
 
 
-def _write_policy(dest: Path, learner, pool, step: int) -> None:
+def _write_policy(dest: Path, config, learner, pool, step: int) -> None:
     from atsd3_jax.agents.sd3.checkpoint import save_policy
 
-    save_policy(dest, learner, pool)
+    save_policy(dest, config, learner, pool)
     (dest / "policy.json").write_text(json.dumps({"checkpoint": step, "file": "policy.msgpack.gz"}) + "\n")
 
 
@@ -135,7 +184,7 @@ def main(argv: list[str] | None = None) -> None:
     elif args.slim:
         for record in args.paths:
             step = slim(record)
-            print(f"converted {record}: policy.msgpack.gz of checkpoint {step}, checkpoints/ removed, packed")
+            print(f"{record}: policy.msgpack.gz of checkpoint {step}, acting's parameters alone, packed")
     elif len(args.paths) != 2:
         parser.error("give RUN and DEST (or --slim / --pack with records)")
     else:

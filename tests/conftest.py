@@ -22,6 +22,27 @@ from atsd3_jax.training.runtime import enable_compilation_cache
 enable_compilation_cache()
 
 
+def _load_benchmark(name: str):
+    """benchmarks/<name>.py loaded as a module (benchmarks/ on sys.path, as when it runs)."""
+    import importlib.util
+    import sys
+    from pathlib import Path
+
+    benchmarks = str(Path(__file__).resolve().parents[1] / "benchmarks")
+    if benchmarks not in sys.path:  # a script may import another, as when run
+        sys.path.append(benchmarks)
+    spec = importlib.util.spec_from_file_location(name, f"{benchmarks}/{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture(scope="session")
+def benchmark_script():
+    """Loads a benchmarks/ script as a module: ``benchmark_script("ship_record")``."""
+    return _load_benchmark
+
+
 @pytest.fixture(scope="session")
 def mj_model():
     from envs import load_mj_model

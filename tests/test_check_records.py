@@ -70,8 +70,7 @@ def _records(root: Path, sd3_vs_torch: float = 2.5) -> Path:
     for name, value in files.items():
         (root / name).write_text(json.dumps(value))
     for stem in ("train_return_vs_episodes", "eval_return_vs_env_steps", "eval_return_vs_wall_s"):
-        for suffix in ("png", "svg"):
-            (root / "comparison" / f"{stem}.{suffix}").write_bytes(b"figure")
+        (root / "comparison" / f"{stem}.png").write_bytes(b"figure")
     return root
 
 

@@ -153,12 +153,15 @@ def test_compare_and_report_of_a_cmaes_run(tiny_run, planar_walk, tmp_path):
 
 
 @pytest.mark.slow
-def test_resume_continues_exactly(tiny_run, tmp_path, ones_start):
-    """4 generations, then --resume to 8, give the 8 generations of one run, bit for bit."""
+def test_resume_continues_exactly(tiny_run, tmp_path, ones_start, benchmark_script):
+    """4 generations, then --resume to 8, give the 8 generations of one run, bit for bit; the run
+    packed as a shipped record in between (metrics and log gzip'd) resumes the same."""
     full_path, _ = tiny_run
     config = load_config(PLANAR, {**TINY, "es.generations": 4, "es.init_params": str(ones_start)})
     path = tmp_path / "resumed"
     start_run(config, path)
+    assert benchmark_script("ship_record").pack(path) and (path / "metrics.jsonl.gz").is_file()
+    assert len(RunDir(path).read_metrics()) == 4
     _, code = resume_run(path, {"es.generations": 8})
     assert code == 0
     keys = ("fitness_best", "fitness_mean", "sigma", "distance_best")
@@ -166,6 +169,8 @@ def test_resume_continues_exactly(tiny_run, tmp_path, ones_start):
     full = [[m[k] for k in keys] for m in RunDir(full_path).read_metrics()]
     assert resumed == full
     np.testing.assert_array_equal(np.loadtxt(path / "params_best.txt"), np.loadtxt(full_path / "params_best.txt"))
+    log = (path / "console.log").read_text()
+    assert not (path / "metrics.jsonl.gz").exists() and "gen    1 |" in log and "gen    8 |" in log
     meta = json.loads((path / "checkpoints" / "8" / "meta" / "metadata").read_text())
     assert meta["algorithm"] == "cmaes" and meta["position"]["chunk"] == 8
 

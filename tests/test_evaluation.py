@@ -1,6 +1,7 @@
 """The evaluation commands on a real (tiny) leg run: evaluate, report, render, compare, and their errors."""
 
 import csv
+import dataclasses
 import json
 import shutil
 import subprocess
@@ -45,18 +46,16 @@ def test_evaluate_writes_gait_metrics_and_the_recorded_rollout(evaluated_run, ca
     assert record["contact"][0, 0].all() and record["grf"][0, 0].sum() > 0.5  # both feet loaded at first
 
 
-def test_a_shipped_record_holds_the_evaluated_policy_and_nothing_to_train_on(evaluated_run, tmp_path):
+def test_a_shipped_record_holds_the_evaluated_policy_and_nothing_to_train_on(evaluated_run, tmp_path, benchmark_script):
     """benchmarks/ship_record.py: config, metrics (packed, read back the same), gait table and
     policy.msgpack.gz (the acting parameters alone, far smaller than the buffer-less checkpoint),
     which loads without a trainer as the same policy; it refuses to overwrite a record; --slim
     converts an older record (a buffer-less checkpoint) in place to the same policy."""
-    import importlib.util
-
+    from atsd3_jax.agents.sd3 import checkpoint as sd3_checkpoint
+    from atsd3_jax.training.checkpoint import Checkpoints
     from atsd3_jax.training.run import RunDir, load_policy
 
-    spec = importlib.util.spec_from_file_location("ship_record", ROOT / "benchmarks" / "ship_record.py")
-    ship_record = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(ship_record)
+    ship_record = benchmark_script("ship_record")
     dest = tmp_path / "record"
     step = ship_record.ship(evaluated_run, dest)
     assert {p.name for p in dest.iterdir()} == {"config.json", "config.yaml", "metrics.jsonl.gz", "gait_metrics.json",
@@ -81,6 +80,29 @@ def test_a_shipped_record_holds_the_evaluated_policy_and_nothing_to_train_on(eva
     shutil.copytree(evaluated_run, older)
     assert ship_record.slim(older) == step and not (older / "checkpoints").exists()
     same_actions(original, load_policy(older, whole=False))
+    # the autoencoder's decoder is not shipped (acting encodes only); a file that holds it (as
+    # files written before did) loses it on --slim and acts the same
+    policy_file = older / "policy.msgpack.gz"
+    assert set(_policy_tree(policy_file)["learner"]["ae_params"]["params"]) == {"encoder"}
+    config = RunDir.open(older).read_config()
+    with_decoder = dataclasses.replace(config, agent=dataclasses.replace(config.agent, ae_paper_features=True))
+    checkpoints = Checkpoints(evaluated_run / "checkpoints", create=False)
+    _, learner, pool = sd3_checkpoint.read_acting(config, checkpoints, step)
+    checkpoints.close()
+    sd3_checkpoint.save_policy(older, with_decoder, learner, pool)
+    assert "decoder" in _policy_tree(policy_file)["learner"]["ae_params"]["params"]
+    size = policy_file.stat().st_size
+    assert ship_record.slim(older) == step and policy_file.stat().st_size < size
+    assert set(_policy_tree(policy_file)["learner"]["ae_params"]["params"]) == {"encoder"}
+    same_actions(original, load_policy(older, whole=False))
+
+
+def _policy_tree(path: Path) -> dict:
+    import gzip
+
+    from flax import serialization
+
+    return serialization.msgpack_restore(gzip.decompress(path.read_bytes()))
 
 
 class _Tables(HTMLParser):

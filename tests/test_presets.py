@@ -24,16 +24,9 @@ PPO_UNUSED_TRAIN_KEYS = {
 
 def _benchmark_script(name: str = "algorithm_comparison"):
     """benchmarks/<name>.py (Fig. 8's runs by default), loaded as a module."""
-    import importlib.util
-    import sys
+    from conftest import _load_benchmark
 
-    benchmarks = str(CONFIGS.parent / "benchmarks")
-    if benchmarks not in sys.path:  # the ablation script imports algorithm_comparison, as when run
-        sys.path.append(benchmarks)
-    spec = importlib.util.spec_from_file_location(name, f"{benchmarks}/{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return _load_benchmark(name)
 
 
 def _comparison_script():

@@ -31,8 +31,7 @@ from atsd3_jax.training.run_dir import RunDir
 
 def speed_figures(run: RunDir, records: list[dict[str, Any]]) -> dict[str, Any]:
     """Compile time (from the log), env steps/s, chunk seconds and updates of a run."""
-    log = run.path / "console.log"
-    text = log.read_text() if log.is_file() else ""
+    text = run.read_console()
     compiles = [float(x) for x in re.findall(r"compiled in ([\d.]+) s", text)]
     sps = [r["sps"] for r in records if r.get("sps")]
     chunk = [r["chunk_s"] for r in records if r.get("chunk_s")]

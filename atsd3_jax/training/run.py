@@ -79,6 +79,7 @@ def resume_run(run_dir: str | Path, overrides: dict[str, Any] | None = None):
         raise CheckpointError(
             f"run {str(run.path)!r} has no complete checkpoint to resume from (start it again in a new --run-dir)"
         )
+    run.unpack()
     moved = run.rewind_metrics(step)
     if moved:
         run.log(f"{moved} metrics line(s) after checkpoint {step} moved to metrics.rewound.jsonl (work redone)")

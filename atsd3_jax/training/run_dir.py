@@ -91,6 +91,13 @@ class RunDir:
                     self._writer.add_scalar(key, value, record["env_steps"])
             self._writer.flush()
 
+    def read_console(self) -> str:
+        """console.log's text, or a shipped record's ``console.log.gz``'s ("" where neither is)."""
+        packed = self.console.with_name(self.console.name + ".gz")
+        if self.console.is_file():
+            return self.console.read_text()
+        return gzip.decompress(packed.read_bytes()).decode() if packed.is_file() else ""
+
     def read_metrics(self) -> list[dict[str, Any]]:
         """The records of metrics.jsonl, or of a shipped record's ``metrics.jsonl.gz`` (a line cut
         short by a kill is skipped)."""
@@ -106,6 +113,16 @@ class RunDir:
             with contextlib.suppress(ValueError):
                 out.append(json.loads(line))
         return out
+
+    def unpack(self) -> None:
+        """Undo a shipped record's packing of the files a run appends to (``metrics.jsonl.gz``,
+        ``console.log.gz``; benchmarks/ship_record.py), so that a resumed CMA-ES record goes on
+        writing them whole."""
+        for plain in (self.metrics, self.console):
+            packed = plain.with_name(plain.name + ".gz")
+            if packed.is_file() and not plain.is_file():
+                _write_atomic(plain, gzip.decompress(packed.read_bytes()).decode())
+                packed.unlink()
 
     def rewind_metrics(self, chunk: int) -> int:
         """Keep the records up to ``chunk`` (the checkpoint resumed from); the later ones, from work

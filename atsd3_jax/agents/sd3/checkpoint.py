@@ -9,9 +9,10 @@ program.
 
 A shipped policy: ``save_policy(run_dir, learner_state, pool)`` writes ``<run>/policy.msgpack.gz``
 (gzip'd msgpack): per seed, what acting needs (the actors, the critics that pick SD3's actor and
-score AT_SD3's attention pairs, the autoencoder, the observation statistics, and with attention the pairs' pool of 1,024
+score AT_SD3's attention pairs, the autoencoder's encoder (its decoder too where the paper code's
+features are its output), the observation statistics, and with attention the pairs' pool of 1,024
 transitions, its states in float16 where that is exact), without the optimiser states, the target
-networks or the replay buffer.
+networks or the replay buffer. ``repack_policy`` drops what acting does not read from an older file.
 ``load_shipped(config, path, seed)`` rebuilds the networks from the config alone and gives the
 same ``Policy`` that the run's checkpoint gives (tested).
 """
@@ -99,20 +100,55 @@ def restore_policy_items(config: Config, checkpoints: Checkpoints, step: int, tr
 
 
 # ----- shipped policies -------------------------------------------------------------------------
-def save_policy(run_dir: str | Path, learner_state: LearnerState, pool: rb.ReplayBufferState | None) -> Path:
+def save_policy(
+    run_dir: str | Path, config: Config, learner_state: LearnerState, pool: rb.ReplayBufferState | None
+) -> Path:
     """Write ``policy.msgpack.gz`` into ``run_dir``: the acting fields of ``learner_state`` (all seeds,
-    leading axis [num_seeds]) and, with attention, the pool's observations, actions and sizes."""
+    leading axis [num_seeds]) as ``config``'s acting reads them and, with attention, the pool's
+    observations, actions and sizes."""
     tree: dict[str, Any] = {"format": FORMAT}
     tree["learner"] = {f: serialization.to_state_dict(getattr(learner_state, f)) for f in ACTING_FIELDS
                        if getattr(learner_state, f) is not None}  # fmt: skip
     if pool is not None:
         tree["pool"] = {"obs": _half_if_exact(pool.data.obs), "action": pool.data.action, "size": pool.size}
-    path = Path(run_dir) / POLICY_FILE
+    return _write_policy_tree(Path(run_dir) / POLICY_FILE, _acting_only(config, tree))
+
+
+def repack_policy(path: str | Path, config: Config) -> bool:
+    """Rewrite a ``policy.msgpack.gz`` without what ``config``'s acting never reads (an older file's
+    decoder); False where there was nothing to drop. The policy acts the same (tested)."""
+    path = Path(path)
+    tree = _read_policy_tree(path)
+    slim = _acting_only(config, tree)
+    if slim == tree:
+        return False
+    _write_policy_tree(path, slim)
+    return True
+
+
+def _acting_only(config: Config, tree: dict[str, Any]) -> dict[str, Any]:
+    """``tree`` (a policy file's) less the autoencoder's decoder where acting uses the encoder alone
+    (``agent.ae_paper_features`` false: the features are the latent)."""
+    ae = tree.get("learner", {}).get("ae_params")
+    if config.agent.ae_paper_features or not ae or "decoder" not in ae.get("params", {}):
+        return tree
+    params = {k: v for k, v in ae["params"].items() if k != "decoder"}
+    return {**tree, "learner": {**tree["learner"], "ae_params": {**ae, "params": params}}}
+
+
+def _write_policy_tree(path: Path, tree: dict[str, Any]) -> Path:
     tmp = path.with_suffix(".tmp")
     data = serialization.msgpack_serialize(jax.tree.map(np.asarray, jax.device_get(tree)))
     tmp.write_bytes(gzip.compress(data, compresslevel=9, mtime=0))  # mtime 0: the same bytes for the same policy
     tmp.replace(path)
     return path
+
+
+def _read_policy_tree(path: Path) -> dict[str, Any]:
+    tree = serialization.msgpack_restore(gzip.decompress(path.read_bytes()))
+    if tree.get("format") != FORMAT:
+        raise ValueError(f"{path}: not a policy file of format {FORMAT} (format {tree.get('format')!r})")
+    return tree
 
 
 def _half_if_exact(x) -> np.ndarray:
@@ -124,14 +160,13 @@ def _half_if_exact(x) -> np.ndarray:
 
 def load_shipped(config: Config, path: str | Path, seed: int = 0) -> Policy:
     """The deterministic policy of seed ``seed`` in a ``policy.msgpack.gz`` (acting in the run's env)."""
-    tree = serialization.msgpack_restore(gzip.decompress(Path(path).read_bytes()))
-    if tree.get("format") != FORMAT:
-        raise ValueError(f"{path}: not a policy file of format {FORMAT} (format {tree.get('format')!r})")
+    tree = _acting_only(config, _read_policy_tree(Path(path)))
     one = jax.tree.map(lambda x: np.asarray(x)[seed], {k: v for k, v in tree.items() if k != "format"})
     learner = acting_learner(config)
     template = jax.eval_shape(learner.init, jax.random.PRNGKey(0))
-    acting = {f: serialization.from_state_dict(getattr(template, f), one["learner"].get(f, {}))
-              if getattr(template, f) is not None else None for f in ACTING_FIELDS}  # fmt: skip
+    template = _acting_only(config, {"learner": {f: getattr(template, f) for f in ACTING_FIELDS}})["learner"]
+    acting = {f: serialization.from_state_dict(template[f], one["learner"].get(f, {}))
+              if template[f] is not None else None for f in ACTING_FIELDS}  # fmt: skip
     pool = None
     if config.agent.attention:
         p = one["pool"]
