@@ -6,7 +6,10 @@ states of the checkpoint's policy pool (its replay states), it prints
   LayerNorms) at sigma 1e-2 ... 1e-6, as the learner measures it (``param_noise.action_distance``),
   the mean over ``--draws`` perturbations, and that distance per unit sigma;
 - at ``--leaf-sigma`` (1e-4), the distance when one leaf alone is perturbed, for every leaf that
-  parameter noise perturbs (the same mean).
+  parameter noise perturbs (the same mean);
+- what the distance scales with: the RMS of the actor's input (with AT_SD3 the autoencoder's
+  latent of the attention-reconstructed state), of each actor kernel, and of the actor's
+  pre-tanh output (its saturation).
 Writes ``--out`` (JSON). Issue 32 section 2's measurement:
 
     atsd3 train --config configs/at_sd3.yaml --run-dir runs/pn_pend env_name=pendulum \
@@ -36,8 +39,9 @@ def _leaf_names(params) -> list[str]:
     return [jax.tree_util.keystr(path) for path, _ in jax.tree_util.tree_flatten_with_path(params)[0]]
 
 
-def measure(policy, states: int, leaf_sigma: float, draws: int = 8, seed: int = 0) -> dict:
-    """The distances of one checkpoint's policy (see the module docstring)."""
+def measure(policy, learner, states: int, leaf_sigma: float, draws: int = 8, seed: int = 0) -> dict:
+    """The distances of one checkpoint's policy (see the module docstring); ``learner``: its run's
+    (``sd3_checkpoint.acting_learner``), for the actor's inputs."""
     import jax
     import jax.numpy as jnp
 
@@ -69,9 +73,18 @@ def measure(policy, states: int, leaf_sigma: float, draws: int = 8, seed: int = 
                    for j, x in enumerate(flat)]  # fmt: skip
             distances.append(param_noise.action_distance(clean, act(jax.tree.unflatten(treedef, one))))
         per_leaf[name] = float(np.mean(distances))
+    _, actor_input = learner._both_features(state, obs, pairs)
+    actor = learner.networks.actor
+    unit = jnp.clip(2.0 * (clean - actor.low) / (actor.high - actor.low) - 1.0, -1 + 1e-6, 1 - 1e-6)
+    kernels = {n: _rms(x) for n, x in zip(names, flat, strict=True) if n.endswith("['kernel']")}
+    scales = {"actor_input_rms": _rms(actor_input), "pre_tanh_rms": _rms(jnp.arctanh(unit)), "kernel_rms": kernels}
     return {"distance_by_sigma": by_sigma, "distance_per_unit_sigma": by_sigma[f"{SIGMAS[-1]:g}"] / SIGMAS[-1],
-            "leaf_sigma": leaf_sigma, "distance_per_leaf": per_leaf, "states": int(obs.shape[0]),
+            "leaf_sigma": leaf_sigma, "distance_per_leaf": per_leaf, **scales, "states": int(obs.shape[0]),
             "draws": draws}  # fmt: skip
+
+
+def _rms(x) -> float:
+    return float(np.sqrt(np.mean(np.square(np.asarray(x, np.float64)))))
 
 
 def main() -> None:
@@ -93,16 +106,18 @@ def main() -> None:
     if not (config.agent.param_noise and config.agent.attention):
         raise SystemExit(f"{args.run_dir}: needs an AT_SD3 run (agent.param_noise and agent.attention: its pool)")
     checkpoints = Checkpoints(run.checkpoint_dir, create=False)
+    learner = sd3_checkpoint.acting_learner(config)
     results = {}
     t0 = time.perf_counter()
     try:
         for step in args.checkpoints or checkpoints.steps():
             policy = sd3_checkpoint.load_policy(config, checkpoints, step)
-            results[str(step)] = measure(policy, args.states, args.leaf_sigma, args.draws)
+            results[str(step)] = measure(policy, learner, args.states, args.leaf_sigma, args.draws)
             r = results[str(step)]
             top = sorted(r["distance_per_leaf"].items(), key=lambda kv: -kv[1])[:3]
             print(f"checkpoint {step:5d} | " + " ".join(f"{s}: {d:.3g}" for s, d in r["distance_by_sigma"].items())
-                  + f" | per unit sigma {r['distance_per_unit_sigma']:.3g} | top leaves "
+                  + f" | per unit sigma {r['distance_per_unit_sigma']:.3g} | input RMS {r['actor_input_rms']:.3g}"
+                  + f" | pre-tanh RMS {r['pre_tanh_rms']:.3g} | top leaves "
                   + ", ".join(f"{n} {d:.2g}" for n, d in top))  # fmt: skip
     finally:
         checkpoints.close()

@@ -245,16 +245,22 @@ def test_actor_warmup_updates_train_the_critics_only(filled_buffer):
     learner = Learner(make_networks(OBS, ACT, agent, 0.0, 1.0), agent)
     state = learner.init(jax.random.PRNGKey(0))
     update = jax.jit(learner.update)
-    moved = []
+    moved, logs = [], []
     for k in range(3):
-        new, _ = update(state, filled_buffer, jax.random.PRNGKey(k))
+        new, log = update(state, filled_buffer, jax.random.PRNGKey(k))
         actor_moved, critic_moved = (
             any(_changed(state.actor_params, new.actor_params)),
             any(_changed(state.critic_params, new.critic_params)),
         )
         moved.append((actor_moved, critic_moved))
+        logs.append(log)
         state = new
     assert moved == [(False, True), (False, True), (True, True)]
+    # the logged action change per update follows: 0 while the actor waits, > 0 once it moves;
+    # the gradients' norms are logged from the first update (the actor's computed, not applied)
+    assert [float(log["learner/actor_step"]) > 0 for log in logs] == [False, False, True]
+    assert all(float(log["learner/critic_grad_norm"]) > 0 and float(log["learner/actor_grad_norm"]) > 0 for log in logs)
+    assert float(logs[0]["learner/actor_input_rms"]) > 0
 
 
 def test_behaviour_cloning_pulls_the_actor_to_the_buffer_actions():

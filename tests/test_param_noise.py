@@ -1,5 +1,7 @@
 """Parameter-space noise: perturbations change the acting actor, sigma adapts the right way."""
 
+from pathlib import Path
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -7,11 +9,23 @@ import numpy as np
 from atsd3_jax.agents.sd3.networks import Actor
 from atsd3_jax.agents.sd3.param_noise import action_distance, adapt_sigma, perturb
 
+ROOT = Path(__file__).resolve().parents[1]
+
 
 def test_sigma_adapts_in_the_right_direction():
     sigma = jnp.asarray(1.55)
     np.testing.assert_allclose(float(adapt_sigma(sigma, jnp.asarray(0.01))), 1.55 / 1.05, rtol=1e-6)  # too far
     np.testing.assert_allclose(float(adapt_sigma(sigma, jnp.asarray(0.0001))), 1.55 * 1.05, rtol=1e-6)  # too close
+
+
+def test_the_proportional_rule_scales_sigma_by_delta_over_the_distance_within_tenfold():
+    def adapted(distance):
+        return float(adapt_sigma(jnp.asarray(1e-3), jnp.asarray(distance), 0.001, 1.05, proportional=True))
+
+    np.testing.assert_allclose(adapted(0.004), 2.5e-4, rtol=1e-6)  # 4x too far: a quarter
+    np.testing.assert_allclose(adapted(0.0005), 2e-3, rtol=1e-6)  # half: twice
+    np.testing.assert_allclose(adapted(1.8), 1e-4, rtol=1e-6)  # saturated: a tenth at most
+    np.testing.assert_allclose(adapted(0.0), 1e-2, rtol=1e-6)  # no distance at all: ten times at most
 
 
 def test_perturbation_changes_the_acting_actor_and_spares_layer_norm():
@@ -99,6 +113,33 @@ def test_the_distance_compares_the_same_actor_the_clean_policy_selects():
     assert float(learner.perturbation_distance(state, tiny, states)) < 1e-4
     larger = perturb(state.actor_params, jax.random.PRNGKey(4), jnp.asarray(0.1))
     assert float(learner.perturbation_distance(state, larger, states)) > 1e-3
+
+
+def test_sigma_settles_on_the_at_sd3_preset_with_the_proportional_rule():
+    """configs/at_sd3.yaml (sigma_0 1.55, delta 0.001, AT_SD3's attention and autoencoder) on the
+    pendulum, adapting every 5 env steps by delta / d: sigma comes down the four orders of magnitude
+    to where d is about delta within the first third of the run and stays there, moving both ways.
+    Plappert's factor of 1.05 needs about 240 adaptations for that (benchmarks/HISTORY.md section 13)."""
+    from atsd3_jax.agents.sd3.train import train
+    from atsd3_jax.config import load_config
+
+    delta = 0.001
+    overrides = {
+        "env_name": "pendulum", "agent.batch_size": 64, "agent.param_noise_interval": 5,
+        "agent.param_noise_adaptation": "proportional", "train.num_envs": 8, "train.steps_per_chunk": 25,
+        "train.replay_ratio": 0.25, "train.warmup_transitions": 800, "train.buffer_capacity": 4800,
+        "train.total_env_steps": 4800, "train.eval_envs": 0,
+    }  # fmt: skip
+    config = load_config(ROOT / "configs" / "at_sd3.yaml", overrides)
+    assert config.agent.param_noise_sigma == 1.55 and config.agent.param_noise_delta == delta
+    result = train(config, progress=lambda r: None)
+    sigma = np.array([r["param_noise/sigma"] for r in result.history])  # chunk means, 5 adaptations each
+    distance = np.array([r["param_noise/distance"] for r in result.history])
+    late_sigma, late_distance = sigma[len(sigma) // 3 :], distance[len(distance) // 3 :]
+    assert late_sigma.max() < 1e-2  # came down from 1.55
+    assert delta / 2 < float(np.exp(np.mean(np.log(late_distance)))) < 2 * delta
+    steps = np.sign(np.diff(late_sigma))
+    assert (steps > 0).sum() >= 3 and (steps < 0).sum() >= 3  # up and down: settled, not in transit
 
 
 def test_sigma_settles_inside_the_training_loop():

@@ -28,6 +28,7 @@ REFLEX_PARAM_COUNT = {"2d": 37, "3d": 46, "3d_steer": 52}
 BASE_CONTROLLERS = ("none", "reflex")  # agent.base_controller (atsd3_jax.agents.residual)
 BC_LABELS = ("actions", "reflex")  # agent.bc_labels
 RESIDUAL_SPACES = ("excitations", "reflex_params")  # agent.residual_space
+PARAM_NOISE_ADAPTATIONS = ("plappert", "proportional")  # agent.param_noise_adaptation
 
 
 def shipped_sets() -> str:
@@ -146,6 +147,11 @@ class AgentConfig:
     param_noise_delta: float = 0.001  # desired action distance
     param_noise_alpha: float = 1.05  # adaptation coefficient
     param_noise_interval: int = 100  # env steps between adaptations (and fresh per-env perturbations)
+    # how sigma adapts: plappert (x or / param_noise_alpha per adaptation, Plappert et al. 2017 and
+    # Table 2), or proportional (sigma x delta / d, within x/ 10: the distance is about linear in sigma
+    # below saturation, so it reaches the sigma of d = delta in a few adaptations where Plappert's
+    # rule needs log(sigma_0 / sigma*) / log(alpha), 240 for a trained AT_SD3 actor from 1.55)
+    param_noise_adaptation: str = "plappert"
 
     @property
     def variant(self) -> str:
@@ -238,6 +244,8 @@ class AgentConfig:
             ("agent.param_noise_delta", a.param_noise_delta > 0, "> 0"),
             ("agent.param_noise_alpha", a.param_noise_alpha > 1, "> 1"),
             ("agent.param_noise_interval", a.param_noise_interval >= 1, ">= 1"),
+            ("agent.param_noise_adaptation", a.param_noise_adaptation in PARAM_NOISE_ADAPTATIONS,
+             f"one of {', '.join(PARAM_NOISE_ADAPTATIONS)}"),
             ("agent.exo_human_residual", not a.exo_human_residual or (a.base_controller == "reflex"
              and exo_enabled(config.env)), "false unless agent.base_controller is reflex and env.exo has actuators"),
             ("agent.bc_warmup_updates", a.bc_warmup_updates >= 0, ">= 0"),

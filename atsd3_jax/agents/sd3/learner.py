@@ -230,6 +230,13 @@ class Learner:
             target_critic_params=put(state.target_critic_params, critic_start, new_target_critics),
         )
         log.update(critic_loss=c_loss, actor_loss=a_loss, q_mean=q_mean, target_mean=jnp.mean(targets))
+        # what moves, update by update (issue 32's diagnosis): the gradients' global norms, the RMS
+        # change of the actor's action on the batch by this update, and the actor input's RMS
+        # (with an autoencoder its latent, whose scale nothing fixes)
+        new_actions = nets.actor.apply(new_actor, actor_features)
+        log.update(critic_grad_norm=optax.global_norm(grads), actor_grad_norm=optax.global_norm(a_grads),
+                   actor_step=jnp.sqrt(jnp.mean((new_actions - nets.actor.apply(actor, actor_features)) ** 2)),
+                   actor_input_rms=jnp.sqrt(jnp.mean(actor_features**2)))  # fmt: skip
         return state, {f"learner/{k}": v for k, v in log.items()}
 
     def _shard_batch(self, batch: replay_buffer.Transition) -> replay_buffer.Transition:

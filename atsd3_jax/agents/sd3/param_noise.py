@@ -7,6 +7,12 @@ actor parameters at the current sigma is compared with the current actor on a ba
 d = sqrt(mean (pi(s) - pi~(s))^2); sigma /= alpha if d > delta else sigma *= alpha, so sigma
 settles where d is about delta; then every env gets a fresh perturbation of the current actors
 at the new sigma. Table 2: sigma_0 1.55, delta 0.001, alpha 1.05.
+
+``agent.param_noise_adaptation: proportional`` replaces the fixed factor with delta / d (within
+x/ ``PROPORTIONAL_LIMIT``): d is about linear in sigma below saturation
+(benchmarks/param_noise_sensitivity.py), so sigma reaches its settling point in a few adaptations.
+Plappert's factor needs log(sigma_0 / sigma*) / log(alpha) of them: a trained AT_SD3 actor's sigma*
+is about 1e-5, 240 adaptations below Table 2's 1.55 at alpha 1.05.
 """
 
 from __future__ import annotations
@@ -46,8 +52,17 @@ def action_distance(clean: jax.Array, perturbed: jax.Array) -> jax.Array:
     return jnp.sqrt(jnp.mean((clean - perturbed) ** 2))
 
 
-def adapt_sigma(sigma: jax.Array, distance: jax.Array, desired: float = 0.001, coefficient: float = 1.05):
-    """Shrink sigma when the perturbed policy strays further than ``desired``, grow it otherwise."""
+PROPORTIONAL_LIMIT = 10.0  # the proportional rule's largest factor per adaptation, either way
+
+
+def adapt_sigma(
+    sigma: jax.Array, distance: jax.Array, desired: float = 0.001, coefficient: float = 1.05, proportional: bool = False
+):
+    """Shrink sigma when the perturbed policy strays further than ``desired``, grow it otherwise:
+    by ``coefficient`` (Plappert et al.), or ``proportional``: by desired / distance, within
+    x/ ``PROPORTIONAL_LIMIT``."""
+    if proportional:
+        return sigma * jnp.clip(desired / distance, 1.0 / PROPORTIONAL_LIMIT, PROPORTIONAL_LIMIT)
     return jnp.where(distance > desired, sigma / coefficient, sigma * coefficient)
 
 
@@ -69,11 +84,12 @@ def adapt(
     num_envs: int,
     desired: float,
     coefficient: float,
+    proportional: bool = False,
 ) -> ParamNoiseState:
     """One adaptation: ``distance_of(perturbed actor params)`` for a fresh perturbation of the
     current ``actor_params`` at the current sigma sets the new sigma; the envs' perturbations are
     then redrawn from ``actor_params`` at it."""
     k_measure, k_redraw = jax.random.split(key)
     distance = distance_of(perturb(actor_params, k_measure, noise.sigma))
-    sigma = adapt_sigma(noise.sigma, distance, desired, coefficient)
+    sigma = adapt_sigma(noise.sigma, distance, desired, coefficient, proportional)
     return ParamNoiseState(sigma, redraw(actor_params, k_redraw, num_envs, sigma), distance)

@@ -293,6 +293,10 @@ class Trainer:
             elif k.startswith(("reward", "param_noise", "residual", "exo/", "metabolic", "gait_deviation")):
                 metrics[k] = jnp.mean(v)
         metrics["buffer_size"] = state.buffer.size
+        stats = state.learner.obs_stats
+        if stats is not None:  # their drift from chunk to chunk: what the features' inputs shift by
+            metrics["obs_stats/mean_rms"] = jnp.sqrt(jnp.mean(stats.mean**2))
+            metrics["obs_stats/std_rms"] = jnp.sqrt(jnp.mean(stats.std**2))
         return state, metrics
 
     def _adapt_noise(self, learner_state, buffer, noise, step_index, key):
@@ -311,7 +315,7 @@ class Trainer:
 
             return param_noise.adapt(
                 noise, learner_state.actor_params, distance_of, k_adapt, self.config.train.num_envs,
-                agent.param_noise_delta, agent.param_noise_alpha,
+                agent.param_noise_delta, agent.param_noise_alpha, agent.param_noise_adaptation == "proportional",
             )  # fmt: skip
 
         due = (step_index > 0) & (step_index % agent.param_noise_interval == 0)
