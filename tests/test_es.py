@@ -154,15 +154,18 @@ def test_compare_and_report_of_a_cmaes_run(tiny_run, planar_walk, tmp_path):
 
 @pytest.mark.slow
 def test_resume_continues_exactly(tiny_run, tmp_path, ones_start, benchmark_script):
-    """4 generations, then --resume to 8, give the 8 generations of one run, bit for bit; the run
-    packed as a shipped record in between (metrics and log gzip'd) resumes the same."""
+    """A run of 8 generations that its time budget ends after the first (with a checkpoint), then
+    --resume, gives the 8 generations of one run, bit for bit; the run packed as a shipped record
+    in between (metrics and log gzip'd) resumes the same."""
     full_path, _ = tiny_run
-    config = load_config(PLANAR, {**TINY, "es.generations": 4, "es.init_params": str(ones_start)})
+    overrides = {**TINY, "es.generations": 8, "es.init_params": str(ones_start), "train.time_budget_s": 1e-3}
     path = tmp_path / "resumed"
-    start_run(config, path)
+    result, code = start_run(load_config(PLANAR, overrides), path)
+    assert code == 0 and result.budget_reached and len(result.history) == 1
+    assert "time budget of 0 s reached" in (path / "console.log").read_text()
     assert benchmark_script("ship_record").pack(path) and (path / "metrics.jsonl.gz").is_file()
-    assert len(RunDir(path).read_metrics()) == 4
-    _, code = resume_run(path, {"es.generations": 8})
+    assert len(RunDir(path).read_metrics()) == 1
+    _, code = resume_run(path, {"train.time_budget_s": 0.0})
     assert code == 0
     keys = ("fitness_best", "fitness_mean", "sigma", "distance_best")
     resumed = [[m[k] for k in keys] for m in RunDir(path).read_metrics()]
