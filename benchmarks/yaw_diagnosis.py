@@ -5,7 +5,10 @@ noise on the initial joint angles, osim-rl's controller with both quirks fixed),
 episodes of 10 s, and reads from each step the pelvis yaw (``pelvis_rotation``, rad) and its rate
 (rad/s, the observation's pelvis yaw rate). Per episode it prints the survival, the yaw range over
 each right-leg stride (heel strike to heel strike; mean and max over the strides), the median
-|yaw rate| while walking and the peak |yaw rate| in the last 0.5 s before the fall. Writes
+|yaw rate| while walking and the peak |yaw rate| in the last 0.5 s before the fall; and, to tell a
+foot that pivots on the ground from a leg that turns above a planted foot, over each right stance
+(its contact's first to last step) the turn of the right foot (``calcn_r``'s heading, from the
+recorded poses through MuJoCo's kinematics) and of the pelvis. Writes
 ``benchmarks/results/yaw_diagnosis.json`` (or ``--out``).
 
     python benchmarks/yaw_diagnosis.py                                    # params_3D_cmaes
@@ -40,15 +43,48 @@ def _config(params: str, controller: str):
     })  # fmt: skip
 
 
+def headings(mj_model, qpos: np.ndarray, body: str) -> np.ndarray:
+    """[T, B] the heading (rad, unwrapped over T) of ``body``'s x axis on the ground at each pose."""
+    import mujoco
+
+    data = mujoco.MjData(mj_model)
+    index = mj_model.body(body).id
+    out = np.zeros(qpos.shape[:2])
+    for t, b in np.ndindex(*qpos.shape[:2]):
+        data.qpos[:] = qpos[t, b]
+        mujoco.mj_kinematics(mj_model, data)
+        axis = data.xmat[index].reshape(3, 3)[:, 0]  # the body's x axis (forward) in the world (z up)
+        out[t, b] = np.arctan2(axis[1], axis[0])
+    return np.unwrap(out, axis=0)
+
+
+def stance_turns(contact: np.ndarray, foot: np.ndarray, yaw: np.ndarray, steps: int) -> tuple[list, list]:
+    """(|foot heading change|, |pelvis yaw change|) over each complete stance (contact on) of one
+    episode's first ``steps`` steps."""
+    on = contact[:steps].astype(int)
+    starts = np.flatnonzero(np.diff(on) == 1) + 1
+    ends = np.flatnonzero(np.diff(on) == -1)
+    pairs = [(a, ends[ends > a][0]) for a in starts if (ends > a).any()]
+    return ([float(abs(foot[b] - foot[a])) for a, b in pairs], [float(abs(yaw[b] - yaw[a])) for a, b in pairs])
+
+
 def episode_figures(yaw: np.ndarray, yaw_rate: np.ndarray, heel_strike: np.ndarray, alive: np.ndarray,
-                    dt: float) -> dict:  # fmt: skip
-    """One episode's figures from its per-step yaw (rad), yaw rate (rad/s), right heel strikes and alive flags."""
+                    dt: float, foot: np.ndarray | None = None, contact: np.ndarray | None = None) -> dict:  # fmt: skip
+    """One episode's figures from its per-step yaw (rad), yaw rate (rad/s), right heel strikes and
+    alive flags (and with ``foot`` / ``contact``, the right foot's heading and contact: its turns)."""
     steps = int(alive.sum())
     fell = steps < len(alive)
     strikes = np.flatnonzero(heel_strike[:steps])
     ranges = [float(np.ptp(yaw[a : b + 1])) for a, b in itertools.pairwise(strikes)]
     tail = max(0, steps - round(BEFORE_FALL_S / dt))
+    turns = {}
+    if foot is not None:
+        foot_turn, pelvis_turn = stance_turns(contact, foot, yaw, steps)
+        turns = {"stances": len(foot_turn),
+                 "foot_turn_per_stance_mean_rad": float(np.mean(foot_turn)) if foot_turn else None,
+                 "pelvis_turn_per_stance_mean_rad": float(np.mean(pelvis_turn)) if pelvis_turn else None}  # fmt: skip
     return {
+        **turns,
         "survival_s": steps * dt,
         "fell": bool(fell),
         "strides": len(ranges),
@@ -86,17 +122,21 @@ def main() -> None:
     yaw_rate = np.gradient(np.unwrap(yaw, axis=0), env.dt, axis=0)
     contact = record["contact"][..., 0] > 0  # right foot
     strike = np.concatenate([contact[:1] & False, contact[1:] & ~contact[:-1]], axis=0)
-    episodes = [episode_figures(yaw[:, b], yaw_rate[:, b], strike[:, b], record["alive"][:, b] > 0, env.dt)
-                for b in range(args.episodes)]  # fmt: skip
+    foot = headings(env.mj_model, np.asarray(record["qpos"]), "calcn_r")
+    episodes = [episode_figures(yaw[:, b], yaw_rate[:, b], strike[:, b], record["alive"][:, b] > 0, env.dt,
+                                foot[:, b], contact[:, b]) for b in range(args.episodes)]  # fmt: skip
     print(f"{args.params} ({args.controller}), {args.episodes} x {args.seconds:g} s, rollout {wall:.1f} s")
-    print("episode | survival s | strides | yaw range/stride mean, max (rad) | median |yaw rate| | peak before fall")
+    print("episode | survival s | strides | yaw range/stride mean, max (rad) | median |yaw rate| | peak before fall"
+          " | per right stance: foot turn, pelvis turn (rad)")  # fmt: skip
     for k, e in enumerate(episodes):
         mean, top = e["yaw_range_per_stride_mean_rad"], e["yaw_range_per_stride_max_rad"]
         peak = e["yaw_rate_peak_abs_before_fall_rad_s"]
         ranges = "-" if mean is None else f"{mean:.2f}, {top:.2f}"
         peak_text = "-" if peak is None else f"{peak:.1f} rad/s"
+        turn = e["foot_turn_per_stance_mean_rad"]
+        turns = "-" if turn is None else f"{turn:.2f}, {e['pelvis_turn_per_stance_mean_rad']:.2f}"
         print(f"{k:7d} | {e['survival_s']:10.2f} | {e['strides']:7d} | {ranges:>32} | "
-              f"{e['yaw_rate_median_abs_rad_s'] or 0:16.2f} | {peak_text}")  # fmt: skip
+              f"{e['yaw_rate_median_abs_rad_s'] or 0:16.2f} | {peak_text:>16} | {turns}")  # fmt: skip
     out = {"params": args.params, "controller": args.controller, "episodes": episodes, "seconds": args.seconds,
            "init_qpos_noise": 0.02, "rollout_wall_s": wall, "date": time.strftime("%Y-%m-%d"),
            "command": " ".join(["python benchmarks/yaw_diagnosis.py", *sys.argv[1:]])}  # fmt: skip

@@ -212,7 +212,9 @@ def test_the_actor_can_act_on_s_while_the_critics_see_the_reconstruction(buffer)
 
 
 # ----- training with the AT_SD3 parts (measured learning curves: benchmarks/HISTORY.md section 5)
-@pytest.mark.parametrize("preset", ["at_sd3", "sd3_ae"])
+# configs/at_sd3.yaml itself trains on the pendulum with the same checks in
+# tests/test_param_noise.py::test_sigma_settles_on_the_at_sd3_preset_with_the_proportional_rule
+@pytest.mark.parametrize("preset", ["sd3_ae"])
 def test_trains_on_the_pendulum_without_nan(preset):
     from pathlib import Path
 

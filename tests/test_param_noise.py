@@ -133,6 +133,13 @@ def test_sigma_settles_on_the_at_sd3_preset_with_the_proportional_rule():
     config = load_config(ROOT / "configs" / "at_sd3.yaml", overrides)
     assert config.agent.param_noise_sigma == 1.55 and config.agent.param_noise_delta == delta
     result = train(config, progress=lambda r: None)
+    # it trains without NaN (what tests/test_at_sd3.py checks of the other presets)
+    for record in result.history:
+        assert all(np.isfinite(v) for v in record.values() if isinstance(v, float)), record
+    assert result.history[-1]["learner/reconstruction_loss"] > 0 and result.history[-1]["learner/actor_step"] > 0
+    leaves = [np.asarray(x) for x in jax.tree.leaves(jax.device_get(result.state.learner))]
+    assert all(np.all(np.isfinite(x)) for x in leaves if np.issubdtype(x.dtype, np.floating))
+    assert result.trainer.networks.critic.obs_size == 3  # actor and critic see the 3-d latent
     sigma = np.array([r["param_noise/sigma"] for r in result.history])  # chunk means, 5 adaptations each
     distance = np.array([r["param_noise/distance"] for r in result.history])
     late_sigma, late_distance = sigma[len(sigma) // 3 :], distance[len(distance) // 3 :]
