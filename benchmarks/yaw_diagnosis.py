@@ -14,6 +14,10 @@ recorded poses through MuJoCo's kinematics) and of the pelvis. Writes
     python benchmarks/yaw_diagnosis.py                                    # params_3D_cmaes
     python benchmarks/yaw_diagnosis.py --params benchmarks/results/reflex/r3d_steer2/params_best.txt \
         --controller 3d_steer --out benchmarks/results/yaw_diagnosis_steer.json
+
+``--transition-velocity V`` (a counterfactual, not the model: OpenSim's is 0.1 m/s) sets the feet's
+Hunt-Crossley friction transition velocity, below which friction is a viscous damper (mu f v / V):
+with a smaller V the feet grip closer to Coulomb's law and creep less under a yaw torque.
 """
 
 from __future__ import annotations
@@ -95,6 +99,28 @@ def episode_figures(yaw: np.ndarray, yaw_rate: np.ndarray, heel_strike: np.ndarr
     }
 
 
+def _set_transition_velocity(velocity: float) -> None:
+    """Make the env load its leg with every contact sphere's friction transition velocity at ``velocity``
+    (the exported programs off: their key is the config, which this does not change)."""
+    import os
+
+    from envs import l2m2019
+
+    os.environ["ATSD3_JAX_PROGRAM_CACHE"] = "off"
+    from envs.contact import CONTACT_SPHERES
+    from envs.model.build_mjcf import CONTACT_USER_FIELDS
+
+    load = l2m2019.load_mj_model
+
+    def load_with(*args, **kwargs):
+        model = load(*args, **kwargs)
+        for name in CONTACT_SPHERES:
+            model.site_user[model.site(name).id, CONTACT_USER_FIELDS.index("transition_velocity")] = velocity
+        return model
+
+    l2m2019.load_mj_model = load_with
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--params", default="params_3D_cmaes", help="a shipped reflex parameter set or a file")
@@ -102,8 +128,11 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=8)
     parser.add_argument("--seconds", type=float, default=10.0)
     parser.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results" / "yaw_diagnosis.json")
+    parser.add_argument("--transition-velocity", type=float, help="m/s, the feet's friction transition (what if)")
     args = parser.parse_args()
     enable_compilation_cache()
+    if args.transition_velocity is not None:
+        _set_transition_velocity(args.transition_velocity)
     import jax
 
     from atsd3_jax.agents import reflex
@@ -137,7 +166,8 @@ def main() -> None:
         turns = "-" if turn is None else f"{turn:.2f}, {e['pelvis_turn_per_stance_mean_rad']:.2f}"
         print(f"{k:7d} | {e['survival_s']:10.2f} | {e['strides']:7d} | {ranges:>32} | "
               f"{e['yaw_rate_median_abs_rad_s'] or 0:16.2f} | {peak_text:>16} | {turns}")  # fmt: skip
-    out = {"params": args.params, "controller": args.controller, "episodes": episodes, "seconds": args.seconds,
+    out = {"params": args.params, "controller": args.controller, "transition_velocity": args.transition_velocity or 0.1,
+           "episodes": episodes, "seconds": args.seconds,
            "init_qpos_noise": 0.02, "rollout_wall_s": wall, "date": time.strftime("%Y-%m-%d"),
            "command": " ".join(["python benchmarks/yaw_diagnosis.py", *sys.argv[1:]])}  # fmt: skip
     args.out.parent.mkdir(parents=True, exist_ok=True)
