@@ -61,6 +61,17 @@ class Check:
     known: str = ""  # why a target is not met yet (printed with "no")
 
 
+RECORDS_LIMIT_BYTES = 15_000_000  # issue 34
+
+
+def _records_size(r: Records) -> tuple[str, bool]:
+    """Issue 34: the records' apparent size as ``du -sb`` counts it (files and directories)."""
+    entries = [r.root, *r.root.rglob("*")]
+    size = sum(p.lstat().st_size for p in entries)
+    files = sum(p.is_file() for p in entries)
+    return f"{size / 1e6:.1f} MB in {files} files", size < RECORDS_LIMIT_BYTES
+
+
 def _env_speed(r: Records) -> tuple[str, bool]:
     steps = r.json("env_speed.json")["mjx_env_steps_per_s"]
     return f"{steps:,.0f} control steps/s", steps >= 1740
@@ -324,6 +335,11 @@ CHECKS = (
         known="measured (65 min of the 2 h): symmetry index 17.3 % against 1.5 % unassisted (11.7x), 3 of 16 "
         "fall (unassisted 6, the device unpowered 8; benchmarks/HISTORY.md section 10); the patient's own per-leg "
         "walker already steps symmetrically, so the target asks for <= 0.74 %",
+    ),
+    Check(
+        "benchmarks/results/",
+        "issue 34: the records under 15 MB (shipped policies their acting parameters and config only)",
+        _records_size,
     ),
     Check(
         "time_to_first_chunk.json",

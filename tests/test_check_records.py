@@ -88,7 +88,7 @@ def test_a_target_not_met_is_reported_with_its_reason_and_exit_0(tmp_path):
     lines = {line.split(" | ")[0].strip("| "): line for line in done.stdout.splitlines() if "issue" in line}
     sd3 = next(line for line in done.stdout.splitlines() if "5x the PyTorch peer" in line)
     assert "2.50x" in sd3 and "no (not met)" in sd3 and "matmul-bound" in sd3
-    assert lines["env_speed.json"].endswith("| yes |") and "8 of 13 targets met" in done.stdout
+    assert lines["env_speed.json"].endswith("| yes |") and "9 of 14 targets met" in done.stdout
     paper = next(line for line in done.stdout.splitlines() if "paper mode" in line)
     assert "survival 1.62 s mean over 16 episodes (0% walk 10 s), 1.36 m/s forward" in paper
     assert "no (not met)" in paper
