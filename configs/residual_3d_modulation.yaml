@@ -6,6 +6,8 @@
 # of the reflexes (gains, placement targets, the steering terms) is the larger lever: the policy sees
 # the yaw rate and the target map, and can retune the frontal-plane reflexes stride by stride.
 # Reward: L2M2019's, no gait term. best/ keeps the highest evaluation return.
+# Measured (2026-12-22, 244,800 transitions, 82 min on 2 cores partly shared): the best evaluation's
+# policy walks 0 of 16 episodes, 4.08 s mean survival, 1.13 m/s (the base walker alone: 4.54 s).
 #   atsd3 train --cpu-devices 2 --config configs/residual_3d_modulation.yaml --run-dir runs/residual_3d_mod
 #   atsd3 train --cpu-devices 2 --resume runs/residual_3d_mod          # continue after a stop
 env_name: l2m2019
