@@ -65,11 +65,13 @@ RECORDS_LIMIT_BYTES = 15_000_000  # issue 34
 
 
 def _records_size(r: Records) -> tuple[str, bool]:
-    """Issue 34: the records' apparent size as ``du -sb`` counts it (files and directories)."""
+    """Issue 34: the records on disk as ``du -s`` counts them (whole blocks, files and directories),
+    which small files make larger than their bytes (``du -sb``)."""
     entries = [r.root, *r.root.rglob("*")]
+    disk = sum(p.lstat().st_blocks * 512 for p in entries)
     size = sum(p.lstat().st_size for p in entries)
     files = sum(p.is_file() for p in entries)
-    return f"{size / 1e6:.1f} MB in {files} files", size < RECORDS_LIMIT_BYTES
+    return f"{disk / 1e6:.1f} MB on disk ({size / 1e6:.1f} MB of bytes) in {files} files", disk < RECORDS_LIMIT_BYTES
 
 
 def _env_speed(r: Records) -> tuple[str, bool]:

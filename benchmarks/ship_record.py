@@ -17,7 +17,9 @@ The checkpoint defaults to the one ``atsd3 evaluate`` used (``eval/gait_metrics.
 converts a record shipped before (a buffer-less orbax checkpoint in ``checkpoints/``) to
 ``policy.msgpack.gz``, removes the checkpoint and packs the record; the policy acts the same
 (tested); on a record that has ``policy.msgpack.gz`` it drops what acting never reads (an
-older file's autoencoder decoder). ``--pack`` packs records in place; it leaves a record that holds
+older file's autoencoder decoder); on a CMA-ES record it drops the checkpoints (its policy is
+``params_best.txt``, checked against the last one; it no longer resumes). ``--pack`` packs
+records in place; it leaves a record that holds
 a learner's checkpoints as it is, and packs a CMA-ES run around its small checkpoints (it resumes:
 ``RunDir.unpack``).
 """
@@ -59,12 +61,36 @@ def slim(record: Path) -> int:
     from atsd3_jax.agents.sd3.checkpoint import POLICY_FILE, repack_policy
     from atsd3_jax.training.run_dir import RunDir
 
+    if _resumable_es(record):
+        return _slim_es(record)
     if (record / POLICY_FILE).is_file() and not (record / "checkpoints").is_dir():
         repack_policy(record / POLICY_FILE, RunDir.open(record).read_config())
         return json.loads((record / "policy.json").read_text())["checkpoint"]
     config, learner, pool, step = _policy_items(record, None)
     _write_policy(record, config, learner, pool, step)
     shutil.rmtree(RunDir.open(record).checkpoint_dir)
+    pack(record)
+    return step
+
+
+def _slim_es(record: Path) -> int:
+    """A CMA-ES record without its checkpoints: its policy is ``params_best.txt`` (checked equal to
+    the last checkpoint's best parameters first) and its config. It no longer resumes."""
+    import numpy as np
+
+    from atsd3_jax.agents import reflex
+    from atsd3_jax.training.checkpoint import Checkpoints
+
+    source = Checkpoints(record / "checkpoints", create=False)
+    try:
+        step = source.latest()
+        best = np.asarray(source.meta(step)["best_params"], np.float64)
+    finally:
+        source.close()
+    if not np.array_equal(best, np.asarray(reflex.load_params(record / "params_best.txt"), np.float64)):
+        raise SystemExit(f"{record}: params_best.txt is not checkpoint {step}'s best: left as it is")
+    shutil.rmtree(record / "checkpoints")
+    (record / "policy.json").write_text(json.dumps({"checkpoint": step, "file": "params_best.txt"}) + "\n")
     pack(record)
     return step
 
@@ -184,7 +210,7 @@ def main(argv: list[str] | None = None) -> None:
     elif args.slim:
         for record in args.paths:
             step = slim(record)
-            print(f"{record}: policy.msgpack.gz of checkpoint {step}, acting's parameters alone, packed")
+            print(f"{record}: the policy of checkpoint {step} alone, packed")
     elif len(args.paths) != 2:
         parser.error("give RUN and DEST (or --slim / --pack with records)")
     else:

@@ -9,7 +9,7 @@
 #   atsd3 train --cpu-devices 2 --config configs/reflex_3d_steer.yaml --run-dir runs/r3d_steer2 \
 #       es.init_params=runs/r3d_steer1/params_mean.txt es.optimise=all es.sigma=0.05 es.population=32 \
 #       es.episodes=4 es.yaw_weight=0.3 es.generations=2000
-#   atsd3 train --cpu-devices 2 --resume runs/r3d_steer2             # continue after a stop
+#   atsd3 train --cpu-devices 2 --resume runs/r3d_steer2             # continue a stopped run (not a record)
 env_name: l2m2019
 env:
   model: 3d

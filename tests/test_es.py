@@ -2,8 +2,10 @@
 checkpoints, the policy), evaluation, report and video of a reflex run, and config errors."""
 
 import json
+import shutil
 from pathlib import Path
 
+import jax
 import numpy as np
 import pytest
 
@@ -150,6 +152,17 @@ def test_compare_and_report_of_a_cmaes_run(tiny_run, planar_walk, tmp_path):
     assert "REFLEX_CMAES" in json.dumps(summary)
     html = write_report(path, log=lambda *_: None).read_text()
     assert "CMA-ES over the reflex controller" in html and "best fitness so far" in html
+
+
+def test_a_slimmed_record_acts_as_its_last_checkpoint(tiny_run, tmp_path, benchmark_script):
+    """``ship_record.py --slim`` on a CMA-ES record drops its checkpoints; ``load_policy`` then
+    reads ``params_best.txt``: the same reflex policy as the last checkpoint's."""
+    path = tmp_path / "record"
+    shutil.copytree(tiny_run[0], path)
+    assert benchmark_script("ship_record").slim(path) == 8 and not (path / "checkpoints").exists()
+    for a, b in zip(jax.tree.leaves(load_policy(tiny_run[0]).params), jax.tree.leaves(load_policy(path).params),
+                    strict=True):  # fmt: skip
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
 
 
 @pytest.mark.slow

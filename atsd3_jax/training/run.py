@@ -26,7 +26,6 @@ from typing import Any
 from atsd3_jax import agents
 from atsd3_jax.agents.controller import whole_controller
 from atsd3_jax.agents.policy import Policy
-from atsd3_jax.agents.sd3 import checkpoint as sd3_checkpoint
 from atsd3_jax.agents.sd3.best import BEST
 from atsd3_jax.config import Config
 from atsd3_jax.training.checkpoint import CheckpointError, Checkpoints
@@ -105,9 +104,10 @@ def _load_learned(run_dir: str | Path, seed: int, checkpoint: int | str | None) 
     config = run.read_config()
     if not 0 <= seed < config.train.num_seeds:
         raise ValueError(f"seed {seed} is not in this run (train.num_seeds = {config.train.num_seeds})")
-    shipped = run.path / sd3_checkpoint.POLICY_FILE
+    agent = agents.checkpoints_of(config.agent.algorithm)
+    shipped = run.path / getattr(agent, "POLICY_FILE", "")
     if checkpoint is None and shipped.is_file() and not run.checkpoint_dir.is_dir():  # a shipped record
-        return sd3_checkpoint.load_shipped(config, shipped, seed)
+        return agent.load_shipped(config, shipped, seed)
     if checkpoint == BEST:
         if not (run.path / BEST).is_dir():
             raise CheckpointError(f"run {str(run.path)!r} kept no best policy (train it with train.keep_best=true)")
@@ -122,6 +122,6 @@ def _load_learned(run_dir: str | Path, seed: int, checkpoint: int | str | None) 
         if step is None or step not in checkpoints.steps():
             raise CheckpointError(f"run {str(run.path)!r} has no checkpoint {step if step is not None else ''}".strip())
         check_same_config(checkpoints, step, checkpoints.meta(step), config)
-        return agents.checkpoints_of(config.agent.algorithm).load_policy(config, checkpoints, step, seed)
+        return agent.load_policy(config, checkpoints, step, seed)
     finally:
         checkpoints.close()

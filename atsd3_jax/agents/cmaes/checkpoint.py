@@ -38,6 +38,15 @@ def reflex_policy(config: Config, params) -> Any:
     return Policy(config, jnp.asarray(params, jnp.float32), None, init_carry=init_carry, step_fn=step)
 
 
+POLICY_FILE = "params_best.txt"  # a shipped CMA-ES record's policy: the search's best, osim-rl's format
+
+
+def load_shipped(config: Config, path, seed: int = 0) -> Policy:
+    """The reflex policy of a shipped record's ``params_best.txt`` (written with every checkpoint:
+    the same parameters as the last checkpoint's ``best_params``)."""
+    return reflex_policy(config, reflex.load_params(path))
+
+
 def load_policy(config: Config, checkpoints: Checkpoints, step: int, seed: int = 0) -> Policy:
     """The best reflex policy of checkpoint ``step`` (one search: ``seed`` is 0)."""
     meta = checkpoints.meta(step)

@@ -174,7 +174,7 @@ ppo:
 es:
   controller: 3d_steer
   fix_quirks: true
-  init_params: runs/r3d_steer1/params_mean.txt
+  init_params: benchmarks/results/reflex/r3d_steer1/params_mean.txt
   optimise: all
   per_leg: false
   population: 32
