@@ -9,7 +9,7 @@ $(BIN)/.installed: pyproject.toml
 	$(BIN)/pip install -e ".[dev]"
 	touch $@
 
-.PHONY: install train test lint fidelity records
+.PHONY: install train test lint fidelity records opensim
 install: $(BIN)/.installed
 
 # The main job: the default training run (AT_SD3 on the leg, about 30 min on 2 CPU cores),
@@ -31,3 +31,16 @@ test: install
 lint: install
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
+
+# OpenSim 4.6 and osim-rl 3.0.11's L2M2019Env in a venv of their own (`atsd3 opensim` drives it in a
+# subprocess): osim-rl needs scipy < 1.14 (interp2d) beside this project's pinned scipy, and installs a
+# top-level `envs` package that would shadow ours. The one change for OpenSim 4.6: the prescribed
+# controller takes the actuator's name.
+OPENSIM_VENV ?= .venv-opensim
+opensim: $(OPENSIM_VENV)/.installed
+$(OPENSIM_VENV)/.installed:
+	$(PYTHON) -m venv $(OPENSIM_VENV)
+	$(OPENSIM_VENV)/bin/pip install "opensim==4.6" "scipy==1.13.1" "gym==0.26.2" "numpy==2.2.6"
+	$(OPENSIM_VENV)/bin/pip install --no-deps "osim-rl==3.0.11"
+	$(OPENSIM_VENV)/bin/python -I atsd3_jax/analysis/opensim_worker.py --patch-osim-rl
+	touch $@

@@ -161,6 +161,15 @@ def _evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _opensim(args: argparse.Namespace) -> int:
+    _open_run(args.run_dir)
+    _start_jax(args)
+    from atsd3_jax.analysis.opensim import compare_run
+
+    summary = compare_run(args.run_dir, args.checkpoint, args.seconds, args.episodes, args.seed, args.python)
+    return 0 if summary["walked_opensim"] == summary["episodes"] or args.seconds < 10 else 1
+
+
 def _compare(args: argparse.Namespace) -> int:
     from atsd3_jax.analysis.compare import compare_runs
 
@@ -301,6 +310,25 @@ def build_parser(with_reference: bool = True) -> argparse.ArgumentParser:
     ev.add_argument("--speed", default=None, help="normative speed group (default: the run's env.gait_speed)")
     _runtime_args(ev)
     ev.set_defaults(func=_evaluate)
+
+    osim = _command(
+        sub,
+        "opensim",
+        "the run's whole controller in OpenSim's L2M2019Env beside the same episode here",
+        "Run the run's whole controller (the reflex base, the residual and the action repeat folded in) in "
+        "OpenSim 4.6 through osim-rl 3.0.11's L2M2019Env (its own venv: make opensim), with the run's model, "
+        "init_pose and difficulty (0), from the same perturbed starts (env.init_qpos_noise) as the same "
+        "episodes in this project's env; print survival, distance, speed and the joint-angle RMSE between "
+        "the two sims per episode, and write RUN_DIR/eval/opensim.json. Exit status 1 when a 10 s episode "
+        "falls in OpenSim.",
+    )
+    _policy_args(osim)
+    osim.add_argument("--episodes", type=int, default=1, help="episodes, one after the other (default 1)")
+    osim.add_argument("--seconds", type=float, default=10.0, help="length of each episode in s (default 10)")
+    osim.add_argument("--python", type=Path, default=None,
+                      help="the OpenSim venv's Python (default $ATSD3_OPENSIM_PYTHON, else .venv-opensim)")  # fmt: skip
+    _runtime_args(osim)
+    osim.set_defaults(func=_opensim)
 
     cmp = _command(
         sub,

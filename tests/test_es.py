@@ -329,8 +329,9 @@ def test_a_3d_parameter_set_walks_10_s_at_1_2_to_1_5_m_s():
 
 @pytest.mark.slow
 def test_excitation_noise_is_common_to_the_candidates_and_topples_params_2d():
-    """``es.excitation_noise``: candidates that share an episode key share its noise; params_2D,
-    which walks 2 s without it, falls within 2 s at std 0.05 (benchmarks/reflex_sensitivity.py)."""
+    """``es.excitation_noise`` with ``es.noise_free_episodes: 1``, in one compiled rollout: candidates
+    that share an episode key share its noise; each candidate's first episode is noise-free, and there
+    params_2D walks its 2 s; at std 0.05 it falls within 2 s (benchmarks/reflex_sensitivity.py)."""
     import jax
     import jax.numpy as jnp
 
@@ -338,20 +339,15 @@ def test_excitation_noise_is_common_to_the_candidates_and_topples_params_2d():
 
     params = jnp.asarray(reflex.load_params("params_2D"), jnp.float32)
     keys = jax.random.split(jax.random.PRNGKey(0), 2)
-    noisy = ReflexES(load_config(PLANAR, {"es.excitation_noise": 0.05, "es.episode_seconds": 2.0}))
-    stats = jax.jit(noisy.evaluate)(jnp.stack([params, params]), keys)
-    np.testing.assert_array_equal(np.asarray(stats["alive_s"][0]), np.asarray(stats["alive_s"][1]))
-    assert float(stats["alive_s"].max()) < 2.0
-    quiet = ReflexES(load_config(PLANAR, {"es.episode_seconds": 2.0}))
-    stats = jax.jit(quiet.evaluate)(params[None], keys)
-    assert float(stats["alive_s"].min()) == pytest.approx(2.0)
-    # the metabolic integral: the env's per-step proxy (0.05-0.1 while walking) x 2 s
-    per_step = np.asarray(stats["metabolic"] / stats["alive_s"])
-    assert np.all((per_step > 0.02) & (per_step < 0.2)), per_step
-    # the gait deviation's integral: params_2D's joints are 1-2.5 SD from the normative curves
-    rmse = np.sqrt(np.asarray(stats["gait_deviation"] / stats["alive_s"]))
-    assert np.all((rmse > 0.8) & (rmse < 3.0)), rmse
     mixed = ReflexES(load_config(PLANAR, {"es.excitation_noise": 0.05, "es.episode_seconds": 2.0, "es.episodes": 2,
                                           "es.noise_free_episodes": 1}))  # fmt: skip
-    alive = np.asarray(jax.jit(mixed.evaluate)(params[None], keys)["alive_s"])[0]
-    assert alive[0] == pytest.approx(2.0) and alive[1] < 2.0  # the first episode of each candidate is noise-free
+    stats = jax.jit(mixed.evaluate)(jnp.stack([params, params]), keys)  # [2 candidates, 2 episodes]
+    alive = np.asarray(stats["alive_s"])
+    np.testing.assert_array_equal(alive[0], alive[1])  # the same keys: the same noise
+    assert alive[0, 0] == pytest.approx(2.0) and alive[0, 1] < 2.0  # noise-free, then noisy
+    # the noise-free walk's metabolic integral: the env's per-step proxy (0.05-0.1 while walking) x 2 s
+    per_step = np.asarray(stats["metabolic"][:, 0] / stats["alive_s"][:, 0])
+    assert np.all((per_step > 0.02) & (per_step < 0.2)), per_step
+    # the gait deviation's integral: params_2D's joints are 1-2.5 SD from the normative curves
+    rmse = np.sqrt(np.asarray(stats["gait_deviation"][:, 0] / stats["alive_s"][:, 0]))
+    assert np.all((rmse > 0.8) & (rmse < 3.0)), rmse

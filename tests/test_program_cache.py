@@ -1,6 +1,8 @@
 """Exported programs kept across processes (``atsd3_jax.training.program_cache``): a later cache hit computes
 what the traced program computes, and no stale, foreign or damaged entry is ever run."""
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -109,11 +111,14 @@ def test_config_key_covers_the_config_and_the_parameter_files_it_names(tmp_path)
     before = program_cache.config_key(config)
     params.write_text("\n".join(["1.0"] * 36 + ["0.5"]))  # same path, other values
     assert program_cache.config_key(config) != before
+    # how long the host loop runs is not in the programs: a run extended on --resume reuses them
+    longer = make_config({**base, "train.total_env_steps": 10**7, "train.time_budget_s": 60})
+    assert program_cache.config_key(longer) == program_cache.config_key(make_config(base))
 
 
 def test_a_trainer_from_the_cache_runs_the_same_chunk(tmp_path, monkeypatch):
-    """Two trainers of one config: the second loads init, chunk and evaluation from the cache and
-    gives bit-identical results."""
+    """Two trainers of one config, the second with a longer run: it loads init, chunk and evaluation
+    from the cache and gives bit-identical results."""
     from atsd3_jax.agents.sd3.train import Trainer
     from atsd3_jax.training import runtime
 
@@ -123,8 +128,8 @@ def test_a_trainer_from_the_cache_runs_the_same_chunk(tmp_path, monkeypatch):
                           "train.steps_per_chunk": 10, "train.warmup_transitions": 20, "train.replay_ratio": 0.25,
                           "train.buffer_capacity": 200, "train.eval_envs": 2, "train.eval_max_steps": 20})  # fmt: skip
     results, sources = [], []
-    for _ in range(2):
-        trainer = Trainer(config)
+    for total in (500, 5000):  # the second run longer (as after --resume RUN train.total_env_steps=...)
+        trainer = Trainer(dataclasses.replace(config, train=dataclasses.replace(config.train, total_env_steps=total)))
         state = trainer.init()
         for i in range(3):
             state, metrics = trainer.chunk(state, i * 40)

@@ -26,8 +26,8 @@ RESIDUAL = {
     "agent.algorithm": "td3", "agent.base_controller": "reflex", "agent.base_params": "params_2D",
     "agent.actor_hidden": [32, 32], "agent.critic_hidden": [32, 32], "agent.batch_size": 32,
     "train.num_envs": 4, "train.steps_per_chunk": 20, "train.total_env_steps": 160, "train.replay_ratio": 0.25,
-    "train.warmup_transitions": 40, "train.buffer_capacity": 1000, "train.eval_envs": 1, "train.eval_max_steps": 20,
-}  # fmt: skip
+    "train.warmup_transitions": 40, "train.buffer_capacity": 1000, "train.eval_envs": 1, "train.eval_max_steps": 1000,
+}  # fmt: skip  # 10 s evaluations: the zero-residual walk's and the training run's programs are the same
 
 
 class _Recorder(StandInEnv):
@@ -112,7 +112,7 @@ def test_zero_residual_walks_the_reflex_gait():
 
     # the in-training evaluation records the same walk: its gait score (train.best_by: gait) is the
     # cycle RMSE that the evaluation's rollout gives, over the joints the planar leg moves
-    trainer = Trainer(load_config(PLANAR, {**RESIDUAL, "train.eval_max_steps": 1000}))
+    trainer = Trainer(config)
     evaluation = trainer.evaluate(trainer.init())
     expected = gait.cycle_rmse_sd(residual["angles"], residual["contact"], residual["alive"], trainer.base_env.dt,
                                   load_normative(config.env.gait_speed), gait.moved_joints("planar"))  # fmt: skip

@@ -53,14 +53,22 @@ def file_digest(path: str | Path) -> str | None:
     return hashlib.sha256(path.read_bytes()).hexdigest() if path.is_file() else None
 
 
+# train.* keys that only the host's run loop reads (how long to run), never a traced program: a resume
+# that extends a run (``--resume RUN train.total_env_steps=...``) loads the run's programs, not traces them
+HOST_LOOP_KEYS = ("total_env_steps", "time_budget_s")
+
+
 def config_key(config) -> dict[str, Any]:
-    """What of a run's config a program depends on: the whole config, and the bytes of the reflex
-    parameter files it names (they may lie outside the package, so ``code_version`` misses them)."""
+    """What of a run's config a program depends on: the whole config but ``HOST_LOOP_KEYS``, and the
+    bytes of the reflex parameter files it names (they may lie outside the package, so
+    ``code_version`` misses them)."""
     from atsd3_jax import config as config_lib
 
     files = {name: file_digest(config_lib.shipped_params_path(name))
              for name in (config.agent.base_params, config.es.init_params)}  # fmt: skip
-    return {"config": config_lib.to_dict(config), "files": files}
+    values = config_lib.to_dict(config)
+    values["train"] = {k: v for k, v in values["train"].items() if k not in HOST_LOOP_KEYS}
+    return {"config": values, "files": files}
 
 
 def _spec(tree: Any) -> Any:
