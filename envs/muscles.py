@@ -180,18 +180,9 @@ def equilibrium_fiber_length(mtu_length, activation, p: ThelenParams, xp, iterat
 
     lo = xp.broadcast_to(xp.asarray(p.minimum_fiber_length), xp.shape(mtu_length)) + 0.0
     hi = xp.maximum(mtu_length, lo * 1.01) + 0.0
-
-    def bisect(bounds):
-        lo, hi = bounds
+    for _ in range(iterations):  # fixed count: same graph under jit
         mid = 0.5 * (lo + hi)
         positive = residual(mid) > 0.0  # tendon too long: fiber must lengthen
-        return xp.where(positive, mid, lo), xp.where(positive, hi, mid)
-
-    if xp is np:
-        for _ in range(iterations):
-            lo, hi = bisect((lo, hi))
-    else:  # one loop body in the compiled program rather than `iterations` copies of it
-        import jax
-
-        lo, hi = jax.lax.fori_loop(0, iterations, lambda _, bounds: bisect(bounds), (lo, hi))
+        lo = xp.where(positive, mid, lo)
+        hi = xp.where(positive, hi, mid)
     return 0.5 * (lo + hi)
