@@ -5,6 +5,8 @@
 # transitions in 82-100 min (50-190 transitions/s with their updates); PPO takes about 1,000
 # decisions/s here (2,000 control steps/s) on 256 envs over both cores, so the same wall time
 # trains on ten times more experience. Reward: L2M2019's, without the gait term.
+# Measured (2026-12-22, 1,249,280 decisions, 47 min partly shared): the deterministic evaluation's mean
+# episode (16 envs) 4.03 s -> 5.47 s at 942 k decisions, 5.10 s at the last; no 10 s episode yet.
 #   atsd3 train --cpu-devices 2 --config configs/ppo_residual_3d.yaml --run-dir runs/ppo_residual_3d
 #   atsd3 train --cpu-devices 2 --resume runs/ppo_residual_3d        # continue after a stop
 env_name: l2m2019
