@@ -32,6 +32,7 @@ ROOT = Path(__file__).resolve().parents[2]
 WORKER = Path(__file__).with_name("opensim_worker.py")
 DEFAULT_PYTHON = ROOT / ".venv-opensim" / "bin" / "python"
 TRANSLATIONS = ("pelvis_tx", "pelvis_ty", "pelvis_tz")
+OSIM_RL_SECONDS = 10.0  # L2M2019Env's episode limit at difficulty 0 (1,000 steps of 10 ms)
 FIRST_S = 1.0  # s: the RMSE over the first second as well as over the whole common time
 EPISODE_SEED = 0  # the episodes' keys, as atsd3 evaluate's rollouts (record_rollout's default)
 
@@ -127,10 +128,15 @@ def _policy_actor(policy, episodes: int, seed: int):
     return start, act
 
 
+def _steps_up(alive: np.ndarray) -> int:
+    """The steps before the first one not alive (all of them when the episode never fell)."""
+    return len(alive) if alive.all() else int(np.argmin(alive))
+
+
 def _episode_figures(alive: np.ndarray, x: np.ndarray, x0: float, dt: float) -> dict:
     """survival (s), distance (m) and speed (m/s) of one episode from its per-step alive flags and
     pelvis x after each step, starting at ``x0``."""
-    up = len(alive) if alive.all() else int(np.argmin(alive))
+    up = _steps_up(alive)
     survival = up * dt
     distance = float(x[up - 1] - x0) if up else 0.0
     return {"survival_s": survival, "distance_m": distance, "speed_m_s": distance / survival if survival else 0.0,
@@ -146,8 +152,9 @@ def compare_run(run_dir: str | Path, checkpoint=None, seconds: float = 10.0, epi
     from atsd3_jax.training.run import load_policy
     from envs.leg_model import COORDINATES, PLANAR_LOCKED_COORDINATES
 
-    if episodes < 1 or seconds <= 0:
-        raise EvaluationError(f"need episodes >= 1 and seconds > 0, got {episodes} and {seconds}")
+    if episodes < 1 or not 0 < seconds <= OSIM_RL_SECONDS:
+        raise EvaluationError(f"need episodes >= 1 and 0 < seconds <= {OSIM_RL_SECONDS:g} (osim-rl's time limit at "
+                              f"difficulty 0), got {episodes} and {seconds}")  # fmt: skip
     policy = load_policy(run_dir, seed=seed, checkpoint=checkpoint)
     env_config = policy.config.env
     if policy.config.env_name != "l2m2019":
@@ -193,8 +200,7 @@ def compare_run(run_dir: str | Path, checkpoint=None, seconds: float = 10.0, epi
             x = np.full(steps, pelvis_x[-1])
             x[: len(pelvis_x)] = pelvis_x
             mine_alive, x0 = ours["alive"][:, i], float(start_q[i, COORDINATES.index("pelvis_tx")])
-            both = int(min(np.argmin(their_alive) if not their_alive.all() else steps,
-                           np.argmin(mine_alive) if not mine_alive.all() else steps))  # fmt: skip
+            both = min(_steps_up(their_alive), _steps_up(mine_alive))
             idx = [COORDINATES.index(c) for c in angles]
             diff = np.degrees(theirs[:both, [free.index(c) for c in angles]] - our_coords[:both, i][:, idx])
             rmse = np.sqrt((diff**2).mean(0)) if both else np.full(len(angles), np.nan)
