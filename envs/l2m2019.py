@@ -135,6 +135,10 @@ class L2M2019Env(MjxEnv):
         self._contact_sites = np.asarray(self.physics.params.contact.site_id)
         self._contact_radius = np.asarray(self.physics.params.contact.radius)
         self._heel_bodies = np.array([m.body(f"calcn_{side}").id for side in "rl"])
+        # traced once per env and reused inside every program that calls them (tracing the leg's step
+        # costs seconds; XLA inlines the call, so it compiles as before)
+        self._jitted_reset = jax.jit(self._reset)
+        self._jitted_step = jax.jit(self._step)
 
     # -- MjxEnv interface -------------------------------------------------------------------
     @property
@@ -164,6 +168,25 @@ class L2M2019Env(MjxEnv):
         return self._muscle_to_obs
 
     def reset(self, rng: jax.Array) -> State:
+        """A fresh episode from ``rng`` (one env; vmap it for a batch). Jitted once per env, so every
+        program that resets this env (the initial state, the auto-reset inside a training step, an
+        evaluation) reuses one trace of it."""
+        return self._jitted_reset(rng)
+
+    def step(self, state: State, action: jax.Array) -> State:
+        """One control step (one env): ``action`` held for ``n_substeps`` physics steps; jitted once per
+        env as ``reset``."""
+        self._check_action(action)
+        return self._jitted_step(state, action)
+
+    def _check_action(self, action: jax.Array) -> None:
+        if action.shape[-1] not in (N_MUSCLES, self.action_size):
+            raise ValueError(
+                f"action has {action.shape[-1]} values; the env takes {self.action_size}"
+                + (f" (or {N_MUSCLES}: the exoskeleton unpowered)" if self.exo is not None else "")
+            )
+
+    def _reset(self, rng: jax.Array) -> State:
         c = self.config
         k_noise, k_field, k_next = jax.random.split(rng, 3)
         qpos = jnp.asarray(self._qpos0, dtype=jnp.float32)
@@ -248,14 +271,9 @@ class L2M2019Env(MjxEnv):
             u = impairment.spastic_excitation(u, velocity, self.impairment)
         return u[self._action_to_muscle], info
 
-    def step(self, state: State, action: jax.Array) -> State:
+    def _step(self, state: State, action: jax.Array) -> State:
         c = self.config
         info = state.info
-        if action.shape[-1] not in (N_MUSCLES, self.action_size):
-            raise ValueError(
-                f"action has {action.shape[-1]} values; the env takes {self.action_size}"
-                + (f" (or {N_MUSCLES}: the exoskeleton unpowered)" if self.exo is not None else "")
-            )
         action = jnp.clip(action, 0.0, 1.0)
         excitation, moved = self._excitation(state, action)
         qfrc = None

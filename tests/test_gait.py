@@ -189,8 +189,12 @@ def test_figure_functions_write_png_and_svg(tmp_path):
     paths += figures.learning_curves({"A": curves}, "episodes", tmp_path / "curve")
     records = [{"env_steps": i, "reward/alive": 0.1, "reward/gait_G": -0.01 * i} for i in range(4)]
     paths += figures.reward_terms(records, tmp_path / "terms")
-    assert sorted(p.name for p in paths) == sorted(f"{n}.{x}" for n in ("joints", "muscles", "curve", "terms")
-                                                   for x in ("png", "svg"))  # fmt: skip
+    chunks = [{"env_steps": i, "eval/q_first": 5.0 + i, "eval/discounted_return": 4.0, "learner/actor_step": 0.01}
+              for i in range(4)]  # fmt: skip
+    paths += figures.learner_diagnostics(chunks, tmp_path / "diagnostics")
+    assert figures.learner_diagnostics(records, tmp_path / "none") is None  # no learner metrics: no figure
+    assert sorted(p.name for p in paths) == sorted(f"{n}.{x}" for n in ("joints", "muscles", "curve", "terms",
+                                                   "diagnostics") for x in ("png", "svg"))  # fmt: skip
     assert all(p.stat().st_size > 1000 for p in paths)
 
 

@@ -265,3 +265,31 @@ def test_observation_statistics_freeze_after_the_given_transitions():
     assert int(moving_count.to_numpy()) == 120
     with pytest.raises(ValueError, match=r"agent\.freeze_obs_stats_after"):
         make_config({"agent.freeze_obs_stats_after": -1})
+
+
+def test_the_evaluation_measures_the_critics_overestimation():
+    """``eval/q_first`` is the critics' mean Q of each evaluation episode's first state and action,
+    ``eval/discounted_return`` that episode's discounted return, stepped here again by hand."""
+    from atsd3_jax.agents.sd3.train import Trainer
+
+    # test_program_cache's small config: its compiled programs are shared
+    config = make_config({"env_name": "pendulum", "agent.algorithm": "td3", "agent.actor_hidden": [16, 16],
+                          "agent.critic_hidden": [16, 16], "agent.batch_size": 16, "train.num_envs": 4,
+                          "train.steps_per_chunk": 10, "train.warmup_transitions": 20, "train.replay_ratio": 0.25,
+                          "train.buffer_capacity": 200, "train.eval_envs": 2, "train.eval_max_steps": 20})  # fmt: skip
+    trainer = Trainer(config)
+    state = trainer.init()
+    out = trainer.evaluate(state)
+    learner = jax.tree.map(lambda x: x[0], state.learner)
+    key = jax.random.fold_in(trainer.seed_keys()[0], 1)
+    env_state = trainer.eval_env.reset(jax.random.split(key, 2))
+    action = trainer.learner.policy(learner, env_state.obs)
+    q = np.mean(np.asarray(trainer.learner.q_values(learner, env_state.obs, action)), axis=0)
+    discounted = np.zeros(2)
+    for t in range(20):  # the pendulum never terminates: every step counts
+        env_state = trainer.eval_env.step(env_state, trainer.learner.policy(learner, env_state.obs))
+        discounted += config.agent.gamma**t * np.asarray(env_state.reward)
+    np.testing.assert_allclose(out["eval/q_first"][0], q.mean(), rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(out["eval/discounted_return"][0], discounted.mean(), rtol=1e-4)
+    np.testing.assert_allclose(out["eval/q_overestimation"][0], q.mean() - discounted.mean(), rtol=1e-4, atol=1e-4)
+    assert discounted.mean() < -1.0  # a swinging-up pendulum's rewards are negative: the check is not trivial

@@ -202,6 +202,41 @@ def reward_terms(records: list[dict[str, Any]], out_stem: str | Path) -> list[Pa
     return save(fig, out_stem)
 
 
+DIAGNOSTIC_PANELS = (
+    ("critics' value against the measured return (evaluation)",
+     (("eval/q_first", "Q of the first state and action"), ("eval/discounted_return", "discounted return measured"))),
+    ("gradient norms (chunk mean)", (("learner/critic_grad_norm", "critic"), ("learner/actor_grad_norm", "actor"))),
+    ("the actor's action change per update (RMS)", (("learner/actor_step", "actor step"),)),
+    ("inputs: observation statistics and the actor's features (RMS)",
+     (("obs_stats/mean_rms", "obs mean"), ("obs_stats/std_rms", "obs std"),
+      ("learner/actor_input_rms", "actor input"))),
+    ("residual size (mean |correction|)", (("residual/abs_mean", "residual"),)),
+)  # fmt: skip
+
+
+def learner_diagnostics(records: list[dict[str, Any]], out_stem: str | Path) -> list[Path] | None:
+    """What moves as an SD3-family run trains, per chunk: the critics' over-estimation (their Q of
+    the evaluation episodes' first states against the discounted returns measured there), the
+    gradient norms, the actor's step per update, the input statistics and the residual's size;
+    the panels whose metrics the run logged (None if none)."""
+    panels = [(title, [(k, label) for k, label in series if any(r.get(k) is not None for r in records)])
+              for title, series in DIAGNOSTIC_PANELS]  # fmt: skip
+    panels = [(title, series) for title, series in panels if series]
+    if not panels:
+        return None
+    fig, axes = plt.subplots(len(panels), 1, figsize=(7, 2.4 * len(panels)), sharex=True, squeeze=False)
+    for ax, (title, series) in zip(axes[:, 0], panels, strict=True):
+        for key, label in series:
+            rows = [(r["env_steps"], r[key]) for r in records if r.get(key) is not None]
+            ax.plot(*np.array(rows, np.float64).T, marker="." if len(rows) < 40 else None, label=label)
+        ax.set_title(title, fontsize=9)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    axes[-1, 0].set_xlabel("env steps (per seed)")
+    fig.tight_layout()
+    return save(fig, out_stem)
+
+
 def es_curves(records: list[dict[str, Any]], out_stem: str | Path) -> list[Path]:
     """A CMA-ES run (``atsd3_jax.agents.cmaes.es``) per generation: best, mean and best-so-far fitness; survival
     and the share of episodes that walked the whole episode; CMA-ES's step size."""

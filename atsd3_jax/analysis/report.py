@@ -210,6 +210,10 @@ def write_report(run_dir: str | Path, out: str | Path | None = None, log=print, 
             sections.append(_img(paths[0]))
         if any(k.startswith("reward/") for r in records for k in r):
             sections.append(_img(figures.reward_terms(records, tmp / "terms")[0]))
+        diagnostics = None if es_run else figures.learner_diagnostics(records, tmp / "diagnostics")
+        if diagnostics:
+            sections.append("<h3>What moves as it trains</h3>")
+            sections.append(_img(diagnostics[0]))
         if not es_run:
             header, rows, best = summary_table(compare.summarize({info["label"]: [info]}))
             sections.append(html_table(header, rows, "Returns (mean ± SD over seeds)", best, "data summary"))

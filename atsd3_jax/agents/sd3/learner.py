@@ -260,6 +260,10 @@ class Learner:
 
         return jax.vmap(one)(env_actor_params, features, actor_features)
 
+    def q_values(self, state: LearnerState, obs: jax.Array, action: jax.Array, pairs=None) -> jax.Array:
+        """Every critic's Q of (obs [B, O], action [B, A]) on the representation's features: [critics, B]."""
+        return self.networks.critics(state.critic_params, self.features(state, obs, pairs), action)
+
     def features(self, state: LearnerState, obs: jax.Array, pairs=None) -> jax.Array:
         """What the critics (and, unless ``agent.attention_actor`` is false, the actor) see for obs
         [B, O]: normalised, reconstructed, encoded."""

@@ -111,14 +111,14 @@ class Trainer:
         if self.mesh.size > 1:
             shardings = self.state_shardings()
             rep = sharding.replicated(self.mesh)
-            self._init = jax.jit(jax.vmap(self._init_one), out_shardings=shardings)
+            self._init = jax.jit(self._over_seeds(self._init_one), out_shardings=shardings)
             self._chunk = jax.jit(
-                jax.vmap(self._chunk_one, in_axes=(0, None, None)),
+                self._over_seeds(self._chunk_one, (0, None, None)),
                 in_shardings=(shardings, rep, rep),
                 out_shardings=(shardings, rep),
                 donate_argnums=0,
             )
-            self._evaluate = jax.jit(jax.vmap(self._evaluate_one))
+            self._evaluate = jax.jit(self._over_seeds(self._evaluate_one))
         self._compiled_chunk = None
         self._chunk_build: concurrent.futures.Future | None = None
         self.compile_s: float | None = None
@@ -131,7 +131,7 @@ class Trainer:
         return self._cached[name]
 
     def _init_program(self) -> CachedProgram:
-        return self._program("train_init", jax.vmap(self._init_one), (self.seed_keys(),))
+        return self._program("train_init", self._over_seeds(self._init_one), (self.seed_keys(),))
 
     # ----- sizes and placement -----------------------------------------------------------------
     def buffer_bytes(self) -> int:
@@ -147,7 +147,7 @@ class Trainer:
             if self.mesh.size == 1:
                 self._abstract_state = self._init_program().out_spec
             else:
-                self._abstract_state = jax.eval_shape(jax.vmap(self._init_one), self.seed_keys())
+                self._abstract_state = jax.eval_shape(self._over_seeds(self._init_one), self.seed_keys())
         return self._abstract_state
 
     def state_shardings(self):
@@ -181,6 +181,20 @@ class Trainer:
     def seed_keys(self) -> jax.Array:
         base = jax.random.PRNGKey(self.config.train.seed)
         return jax.vmap(lambda s: jax.random.fold_in(base, s))(jnp.arange(self.config.train.num_seeds))
+
+    def _over_seeds(self, fn: Callable, in_axes: tuple | int = 0) -> Callable:
+        """``fn`` of one seed over the seeds' leading axis: ``jax.vmap``; with one seed, ``fn`` on it with
+        the axis taken off and put back, the same shapes without a batching pass (under vmap, a loop's
+        body is traced again until its carry's batching settles: 20 s of a leg evaluation's trace)."""
+        if self.config.train.num_seeds > 1:
+            return jax.vmap(fn, in_axes=in_axes)
+
+        def one(*args):
+            axes = in_axes if isinstance(in_axes, tuple) else (in_axes,) * len(args)
+            args = [a if axis is None else jax.tree.map(lambda x: x[0], a) for a, axis in zip(args, axes, strict=True)]
+            return jax.tree.map(lambda x: jnp.asarray(x)[None], fn(*args))
+
+        return one
 
     # ----- one seed ----------------------------------------------------------------------------
     def _init_one(self, key: jax.Array) -> TrainState:
@@ -324,7 +338,9 @@ class Trainer:
     def _evaluate_one(self, learner_state: LearnerState, buffer: rb.ReplayBufferState, key: jax.Array):
         """Deterministic episodes (the policy without noise), one per eval env, up to ``eval_steps``;
         with attention, the pairs come from ``buffer`` (fixed draws). On the gait env it also
-        returns each step's joint angles, contacts and alive flags (``eval/trace_*``)."""
+        returns each step's joint angles, contacts and alive flags (``eval/trace_*``). Over-estimation:
+        the critics' mean Q of the first state and action against the discounted return measured from
+        there (``agent.gamma``; an episode cut at ``eval_steps`` misses gamma^T of its value)."""
         e = self.config.train.eval_envs
         env_state = self.eval_env.reset(jax.random.split(key, e))
         zeros = jnp.zeros((e,))
@@ -336,26 +352,33 @@ class Trainer:
         } if record else {}  # fmt: skip
 
         def cond(carry):
-            _, _, _, _, alive, t, _ = carry
+            _, _, _, _, _, alive, t, _ = carry
             return (t < self.eval_steps) & jnp.any(alive)
 
         def body(carry):
-            env_state, ret, length, deviation, alive, t, trace = carry
+            env_state, ret, discounted, length, deviation, alive, t, trace = carry
             pairs = self.learner.representation.sample_pairs(buffer, jax.random.fold_in(key, t), e)
             env_state = self.eval_env.step(env_state, self.learner.policy(learner_state, env_state.obs, pairs))
             reward = jnp.where(alive, env_state.reward, 0.0)
             ret, length = ret + reward, length + alive
+            discounted = discounted + self.config.agent.gamma ** t.astype(jnp.float32) * reward
             deviation = deviation + jnp.where(alive, env_state.metrics.get("gait_deviation", zeros), 0.0)
             alive = alive & (env_state.done == 0) & jnp.isfinite(env_state.reward)
             if record:
                 gait = jax.vmap(self.base_env.gait_record)(env_state)
                 now = {"angles": gait["angles"], "contact": gait["contact"], "alive": alive}
                 trace = {k: trace[k].at[t].set(now[k].astype(trace[k].dtype)) for k in trace}
-            return env_state, ret, length, deviation, alive, t + 1, trace
+            return env_state, ret, discounted, length, deviation, alive, t + 1, trace
 
-        carry = (env_state, zeros, zeros, zeros, jnp.ones((e,), bool), jnp.zeros((), jnp.int32), trace)
-        _, ret, length, deviation, _, _, trace = jax.lax.while_loop(cond, body, carry)
+        first_pairs = self.learner.representation.sample_pairs(buffer, jax.random.fold_in(key, 0), e)  # as step 0's
+        first_action = self.learner.policy(learner_state, env_state.obs, first_pairs)
+        q_first = jnp.mean(self.learner.q_values(learner_state, env_state.obs, first_action, first_pairs), axis=0)
+        carry = (env_state, zeros, zeros, zeros, zeros, jnp.ones((e,), bool), jnp.zeros((), jnp.int32), trace)
+        _, ret, discounted, length, deviation, _, _, trace = jax.lax.while_loop(cond, body, carry)
         return {
+            "eval/q_first": jnp.mean(q_first),
+            "eval/discounted_return": jnp.mean(discounted),
+            "eval/q_overestimation": jnp.mean(q_first - discounted),
             "eval/episode_return": jnp.mean(ret),
             "eval/episode_length": jnp.mean(length),
             "eval/returns": ret,
@@ -390,7 +413,7 @@ class Trainer:
 
     def _build_chunk(self) -> tuple[Callable, float]:
         start = time.perf_counter()
-        fn = jax.vmap(self._chunk_one, in_axes=(0, None, None))
+        fn = self._over_seeds(self._chunk_one, (0, None, None))
         example = (self.abstract_state(), np.int32(0), np.int32(0))
         program = self._program("train_chunk", fn, example, donate_argnums=(0,))
         return program.compiled(), time.perf_counter() - start
@@ -427,7 +450,7 @@ class Trainer:
         if self.mesh.size == 1:
             abstract = self.abstract_state()
             example = (abstract.learner, abstract.buffer, keys)
-            evaluate = self._program("train_evaluate", jax.vmap(self._evaluate_one), example)
+            evaluate = self._program("train_evaluate", self._over_seeds(self._evaluate_one), example)
             out = jax.device_get(evaluate(state.learner, state.buffer, keys))
         else:
             out = jax.device_get(self._evaluate(state.learner, state.buffer, keys))
