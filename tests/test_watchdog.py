@@ -1,8 +1,10 @@
 """The watchdog ends a stalled process with a report, and leaves a progressing one alone."""
 
+import signal
 import subprocess
 import sys
 import textwrap
+import time
 
 from atsd3_jax.training.watchdog import WATCHDOG_EXIT_CODE
 
@@ -54,3 +56,29 @@ def test_disabled_watchdog_does_nothing():
         """
     )
     assert out.returncode == 0 and "ok" in out.stdout
+
+
+def test_time_stopped_is_not_a_stall():
+    """A run paused with SIGSTOP for longer than the limit goes on after SIGCONT: here the run waits
+    (no beat, as in a long compiled call) through a 5 s stop and 1 s more, under a 3 s limit."""
+    code = textwrap.dedent(
+        """
+        import sys
+        from atsd3_jax.training.watchdog import Watchdog
+        with Watchdog(3.0) as wd:
+            print("started", flush=True)
+            sys.stdin.readline()
+            wd.beat("after the wait")
+        print("finished", flush=True)
+        """
+    )
+    process = subprocess.Popen([sys.executable, "-c", code], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True)  # fmt: skip
+    assert process.stdout.readline().strip() == "started"
+    process.send_signal(signal.SIGSTOP)
+    time.sleep(5.0)
+    process.send_signal(signal.SIGCONT)
+    time.sleep(1.0)  # the watchdog polls while the run still waits
+    out, err = process.communicate("go\n", timeout=60)
+    assert process.returncode == 0, err
+    assert "finished" in out and "no progress" not in err

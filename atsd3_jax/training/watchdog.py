@@ -5,6 +5,7 @@ jaxlib 0.10.2's LAPACK deadlock, which the leg model avoids by having no LAPACK 
 a Python ``try`` can catch. The watchdog is a daemon thread: the run calls ``beat()`` whenever it
 makes progress; if no beat arrives within ``timeout_s``, it prints what the run was doing, dumps
 every thread's Python stack, runs an optional callback and exits the process with ``exit_code``.
+Time the process spends stopped (``kill -STOP`` ... ``kill -CONT``) is not a stall.
 """
 
 from __future__ import annotations
@@ -73,9 +74,17 @@ class Watchdog:
 
     def _run(self) -> None:
         interval = min(1.0, self.timeout_s / 10)
+        # a poll that comes this much late means the process was not running (SIGSTOP, a suspended
+        # machine); a stalled run's watchdog thread still wakes on time, so that time is left out
+        stopped_after = max(2.0, 5 * interval)
+        polled = time.monotonic()
         while not self._stop.wait(interval):
+            now = time.monotonic()
+            late, polled = now - polled - interval, now
             with self._lock:
-                idle = time.monotonic() - self._last
+                if late > stopped_after:
+                    self._last += late
+                idle = now - self._last
                 what = self._what
             if idle > self.timeout_s:
                 self._fire(what, idle)
