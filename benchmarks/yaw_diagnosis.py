@@ -37,14 +37,14 @@ ROOT = Path(__file__).resolve().parents[1]
 BEFORE_FALL_S = 0.5
 
 
-def _config(params: str, controller: str):
+def _config(params: str, controller: str, overrides: dict | None = None):
     from atsd3_jax.config import OSIM_RL_INIT_POSE, make_config
 
-    return make_config({
+    return make_config({**{
         "agent.algorithm": "cmaes", "env.model": "3d", "env.difficulty": 0, "env.gait_reward": False,
         "env.init_pose": list(OSIM_RL_INIT_POSE), "env.init_qpos_noise": 0.02,
         "es.controller": controller, "es.fix_quirks": True, "es.init_params": params,
-    })  # fmt: skip
+    }, **(overrides or {})})  # fmt: skip
 
 
 def headings(mj_model, qpos: np.ndarray, body: str) -> np.ndarray:
@@ -128,6 +128,7 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=8)
     parser.add_argument("--seconds", type=float, default=10.0)
     parser.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results" / "yaw_diagnosis.json")
+    parser.add_argument("overrides", nargs="*", help="config overrides, key=value (e.g. env.assist_yaw_damping=50)")
     parser.add_argument("--transition-velocity", type=float, help="m/s, the feet's friction transition (what if)")
     args = parser.parse_args()
     enable_compilation_cache()
@@ -139,8 +140,9 @@ def main() -> None:
     from atsd3_jax.agents.cmaes.checkpoint import reflex_policy
     from atsd3_jax.agents.controller import acting_env
     from atsd3_jax.analysis.evaluation import record_rollout
+    from atsd3_jax.cli import parse_overrides
 
-    config = _config(args.params, args.controller)
+    config = _config(args.params, args.controller, parse_overrides(args.overrides))
     policy = reflex_policy(config, reflex.load_params(args.params))
     env = acting_env(policy)
     t0 = time.perf_counter()

@@ -42,7 +42,14 @@ from mujoco import mjx
 
 from envs import exoskeleton, gait_reward, impairment, target_field
 from envs.contact import CONTACT_SPHERES
-from envs.l2m2019_config import INIT_POSE_SIZE, L2M2019Config, apply_overrides, default_config, validate_config
+from envs.l2m2019_config import (
+    ASSISTED,
+    INIT_POSE_SIZE,
+    L2M2019Config,
+    apply_overrides,
+    default_config,
+    validate_config,
+)
 from envs.leg_model import COORDINATES, coordinate_index, coordinates_to_qpos, joint_coordinates, load_mj_model
 from envs.mjx_env import MjxEnv, State
 from envs.patient_config import EXO_JOINTS, MUSCLE_LABELS, SIDES
@@ -111,6 +118,7 @@ class L2M2019Env(MjxEnv):
         self._exo_joint = np.array([EXO_JOINTS.index(j) for _, j in self.config.exo.actuators], np.int32)
         self._field = target_field.field_params(self.config)
         self._qadr = {m.joint(i).name: int(m.jnt_qposadr[i]) for i in range(m.njnt)}
+        self._dadr = {m.joint(i).name: int(m.jnt_dofadr[i]) for i in range(m.njnt)}
         self._coord_index = coordinate_index(m)  # model vector (padded) -> 14 coordinates
         self._joint_coord = joint_coordinates(m)  # 14 coordinates -> model vector
         self._ci = {name: i for i, name in enumerate(COORDINATES)}
@@ -257,6 +265,16 @@ class L2M2019Env(MjxEnv):
         moment = leg.data._impl.actuator_moment
         return exoskeleton.assist_torque(self.exo, moment, forces.fiber.tendon_force, self._assist_weight)
 
+    def _assist(self, d) -> jax.Array:
+        """[nv] the training wheels' torques on the pelvis (``L2M2019Config.assist_stiffness`` / ``_damping``)."""
+        c, out = self.config, jnp.zeros(self.mjx_model.nv, d.qvel.dtype)
+        stiffness, damping = c.assist_stiffness or (0.0,) * 3, c.assist_damping or (0.0,) * 3
+        for name, k, b in zip(ASSISTED, stiffness, damping, strict=True):
+            if (k or b) and name in self._dadr:
+                dof = self._dadr[name]
+                out = out.at[dof].set(-k * d.qpos[self._qadr[name]] - b * d.qvel[dof])
+        return out
+
     def _excitation(self, state: State, action: jax.Array) -> tuple[jax.Array, dict]:
         """The muscles' excitations (actuator order) for ``action``'s commands: delayed and with
         the spastic reflex of the patient; and the info entries this moves."""
@@ -283,6 +301,9 @@ class L2M2019Env(MjxEnv):
                 self.exo, info["exo_torque"], command, c.ctrl_dt, info["exo_assist"]
             )
             qfrc = exoskeleton.generalized_force(self.exo, moved["exo_torque"], self.mjx_model.nv)
+        if any(c.assist_stiffness) or any(c.assist_damping):
+            assist = self._assist(state.data)
+            qfrc = assist if qfrc is None else qfrc + assist
         leg = LegState(state.data, info["muscle"])
         leg = self.physics.step(leg, excitation, self.n_substeps, qfrc)
         forces = self.physics.observe(leg)

@@ -14,6 +14,7 @@ from envs.patient_config import ExoConfig, PatientConfig, validate_exo, validate
 
 INIT_POSE_SIZE = 12  # osim-rl 3.0.11's init_pose
 DIFFICULTY_LEVELS = (0, 1, 2, 3)  # envs.target_field.DIFFICULTY's keys
+ASSISTED = ("pelvis_tilt", "pelvis_list", "pelvis_rotation")  # the training wheels' coordinates
 SPEED_GROUPS = ("very_slow", "slow", "free", "fast", "very_fast")  # Schwartz et al. 2008's walking speeds
 
 
@@ -95,6 +96,13 @@ class L2M2019Config:
     # symmetry index |L - L_other| / mean(L, L_other) of it and the other leg's last step (as
     # atsd3_jax.analysis.gait reports it; 0 until both legs have stepped)
     w_step_symmetry: float = 0.0
+    # training wheels (not L2M2019's: none there): a virtual torque on each pelvis rotation (tilt, list,
+    # rotation = yaw), -stiffness x angle - damping x rate (N m/rad, N m s/rad; 3 values each, () = 0),
+    # from each control step's start and held over its physics steps. A curriculum lowers them to 0
+    # (Yu, Turk and Liu 2018's virtual assistant); a walker is judged without them. The 0 of each angle
+    # is the upright pelvis facing +x. The planar leg has only the tilt
+    assist_stiffness: tuple = ()
+    assist_damping: tuple = ()  # the training wheels' damping (N m s/rad) on pelvis tilt, list and yaw; () = 0
     impl: str = "jax"  # MJX implementation (only jax: the force laws are JAX)
 
     def replace(self, **overrides: Any) -> L2M2019Config:
@@ -148,6 +156,13 @@ def validate_config(c) -> None:
             raise ValueError("init_pose and reset_from_gait both set the reset state: use one")
         validate_patient(c.patient)
         validate_exo(c.exo)
+        for name in ("assist_stiffness", "assist_damping"):
+            gains = getattr(c, name)
+            if len(gains) not in (0, len(ASSISTED)) or not all(isinstance(v, numbers.Real) and v >= 0 for v in gains):
+                raise ValueError(f"{name} must be () or {len(ASSISTED)} numbers >= 0 ({', '.join(ASSISTED)}),"
+                                 f" got {gains!r}")  # fmt: skip
+            if c.model == "planar" and any(gains[1:]):
+                raise ValueError(f"{name}: the planar leg has no pelvis list or rotation, got {gains!r}")
         for name in ("w_metabolic", "w_exo_torque", "w_exo_power", "w_step_symmetry"):
             if not getattr(c, name) >= 0:
                 raise ValueError(f"{name} must be >= 0 (a penalty's weight), got {getattr(c, name)}")

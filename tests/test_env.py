@@ -364,3 +364,28 @@ def test_reset_from_gait_sets_normative_rates_and_speed():
     assert np.all(np.isfinite(np.asarray(state.obs)))
     assert float(state.obs[MAP_SIZE + 3]) == pytest.approx(speed, rel=1e-6)  # forward velocity obs
     assert np.abs(np.asarray(state.data.qvel)[6:]).max() > 0.1  # the legs move
+
+
+def test_the_training_wheels_torque_and_its_checks(reset_state):
+    """``assist_stiffness`` / ``assist_damping``: -k angle - b rate on the pelvis tilt, list and yaw
+    coordinates and nothing else; wrong sizes, negative gains and gains on the planar leg's locked
+    coordinates are named."""
+    env = envs.load("l2m2019", {"assist_stiffness": [0.0, 200.0, 500.0], "assist_damping": [0.0, 50.0, 100.0]})
+    angles = {"pelvis_tilt": 0.1, "pelvis_list": -0.05, "pelvis_rotation": 0.3}
+    rates = {"pelvis_tilt": 1.0, "pelvis_list": 0.4, "pelvis_rotation": -2.0}
+    d = reset_state.data
+    for name in angles:
+        qpos, qvel = d.qpos.at[env._qadr[name]].set(angles[name]), d.qvel.at[env._dadr[name]].set(rates[name])
+        d = d.replace(qpos=qpos, qvel=qvel)
+    torque = np.asarray(env._assist(d))
+    expected = np.zeros_like(torque)
+    expected[env._dadr["pelvis_list"]] = -200.0 * -0.05 - 50.0 * 0.4
+    expected[env._dadr["pelvis_rotation"]] = -500.0 * 0.3 - 100.0 * -2.0
+    np.testing.assert_allclose(torque, expected, rtol=1e-6)
+    with pytest.raises(ValueError, match=r"assist_damping must be \(\) or 3 numbers >= 0"):
+        L2M2019Config().replace(assist_damping=[1.0, 2.0])
+    with pytest.raises(ValueError, match="assist_stiffness must be"):
+        L2M2019Config().replace(assist_stiffness=[0.0, -1.0, 0.0])
+    with pytest.raises(ValueError, match="the planar leg has no pelvis list or rotation"):
+        L2M2019Config().replace(model="planar", assist_damping=[0.0, 0.0, 10.0])
+    L2M2019Config().replace(model="planar", assist_damping=[10.0, 0.0, 0.0])  # the tilt is the planar leg's

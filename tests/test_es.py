@@ -307,7 +307,7 @@ THREE_D_XFAIL = (
 )
 
 
-@pytest.mark.slow
+@pytest.mark.extended  # a target on a shipped parameter set, as tests/test_targets.py's (70 s cold)
 @pytest.mark.xfail(strict=True, reason=THREE_D_XFAIL)
 def test_a_3d_parameter_set_walks_10_s_at_1_2_to_1_5_m_s():
     """Issue 13's 3-D target: 10 s without falling in >= 90 % of 16 episodes (init_qpos_noise 0.02),

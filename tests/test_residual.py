@@ -176,13 +176,14 @@ def test_reflex_prior_data_behaviour_cloning_and_dagger_labels(tmp_path):
     n, steps = config.train.num_envs, config.train.total_env_steps // config.train.num_envs
     warmup_steps = config.train.warmup_transitions // n
     controller, params = reflex.ReflexController("2d"), reflex.load_params("params_2D")
+    reflex_step = jax.jit(controller.step)  # 0.1 s a step eagerly, 480 steps
     for env_index in range(n):
         ctrl = controller.init(params)
         for t in range(steps):
             i = t * n + env_index
             if t > 0 and (data.discount[i - n] == 0 or not np.array_equal(data.next_obs[i - n], data.obs[i])):
                 ctrl = controller.init(params)  # the env was reset: so was its reflex walker
-            ctrl, expected = controller.step(ctrl, jnp.asarray(data.obs[i]))
+            ctrl, expected = reflex_step(ctrl, jnp.asarray(data.obs[i]))
             np.testing.assert_allclose(data.expert_action[i], np.asarray(expected), atol=1e-5)
             if t < warmup_steps:
                 np.testing.assert_allclose(data.action[i], np.asarray(expected), atol=1e-5)

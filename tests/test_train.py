@@ -36,7 +36,10 @@ def test_learns_the_pendulum(algorithm):
     (one per chunk: single evaluations dip now and then while the policy still changes), after
     25,600 transitions (at 19,200, TD3's second seed was still in such a dip with and without
     observation normalisation: benchmarks/HISTORY.md section 9)."""
-    config = make_config({**PENDULUM, "agent.algorithm": algorithm, "train.total_env_steps": 25_600})
+    # SD3 with 10 of its 50 target samples: the same operator at a fifth of its cost (SD3's update
+    # was 10x TD3's here, 116 s of the suite)
+    size = {"agent.num_noise_samples": 10} if algorithm == "sd3" else {}
+    config = make_config({**PENDULUM, **size, "agent.algorithm": algorithm, "train.total_env_steps": 25_600})
     result = train(config, progress=_quiet)
     last = np.array([r["eval/episode_return_per_seed"] for r in result.history[-3:]])  # [3, seeds]
     first = result.history[0]["episode_return_mean"]  # warm-up episodes: uniform random actions
