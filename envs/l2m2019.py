@@ -233,6 +233,8 @@ class L2M2019Env(MjxEnv):
             info["exo_assist"] = self._exo_assist(leg, forces)
         if c.w_step_symmetry > 0:
             info["step_length"] = jnp.zeros(2)  # each leg's last step length (m; 0: none yet)
+        if self.assisted:
+            info["assist_scale"] = jnp.ones(())  # the training wheels' gains x this (a curriculum lowers it)
         obs = self._observation(leg, self._foot_force(forces), forces, field, info)
         zero = jnp.zeros(())
         metrics = {f"reward/{k}": zero for k in self.reward_terms}
@@ -265,15 +267,21 @@ class L2M2019Env(MjxEnv):
         moment = leg.data._impl.actuator_moment
         return exoskeleton.assist_torque(self.exo, moment, forces.fiber.tendon_force, self._assist_weight)
 
-    def _assist(self, d) -> jax.Array:
-        """[nv] the training wheels' torques on the pelvis (``L2M2019Config.assist_stiffness`` / ``_damping``)."""
+    @property
+    def assisted(self) -> bool:
+        """Whether the config has training wheels (``L2M2019Config.assist_stiffness`` / ``_damping``)."""
+        return any(self.config.assist_stiffness) or any(self.config.assist_damping)
+
+    def _assist(self, d, scale=1.0) -> jax.Array:
+        """[nv] the training wheels' torques on the pelvis, their gains x ``scale`` (the state's
+        ``info["assist_scale"]``, 1 at reset)."""
         c, out = self.config, jnp.zeros(self.mjx_model.nv, d.qvel.dtype)
         stiffness, damping = c.assist_stiffness or (0.0,) * 3, c.assist_damping or (0.0,) * 3
         for name, k, b in zip(ASSISTED, stiffness, damping, strict=True):
             if (k or b) and name in self._dadr:
                 dof = self._dadr[name]
                 out = out.at[dof].set(-k * d.qpos[self._qadr[name]] - b * d.qvel[dof])
-        return out
+        return scale * out
 
     def _excitation(self, state: State, action: jax.Array) -> tuple[jax.Array, dict]:
         """The muscles' excitations (actuator order) for ``action``'s commands: delayed and with
@@ -301,8 +309,8 @@ class L2M2019Env(MjxEnv):
                 self.exo, info["exo_torque"], command, c.ctrl_dt, info["exo_assist"]
             )
             qfrc = exoskeleton.generalized_force(self.exo, moved["exo_torque"], self.mjx_model.nv)
-        if any(c.assist_stiffness) or any(c.assist_damping):
-            assist = self._assist(state.data)
+        if self.assisted:
+            assist = self._assist(state.data, info["assist_scale"])
             qfrc = assist if qfrc is None else qfrc + assist
         leg = LegState(state.data, info["muscle"])
         leg = self.physics.step(leg, excitation, self.n_substeps, qfrc)

@@ -382,6 +382,9 @@ def test_the_training_wheels_torque_and_its_checks(reset_state):
     expected[env._dadr["pelvis_list"]] = -200.0 * -0.05 - 50.0 * 0.4
     expected[env._dadr["pelvis_rotation"]] = -500.0 * 0.3 - 100.0 * -2.0
     np.testing.assert_allclose(torque, expected, rtol=1e-6)
+    np.testing.assert_allclose(np.asarray(env._assist(d, 0.25)), 0.25 * expected, rtol=1e-6)  # a curriculum's scale
+    assert "assist_scale" in jax.eval_shape(env.reset, jax.random.PRNGKey(0)).info
+    assert "assist_scale" not in reset_state.info  # an env without wheels keeps its state as it was
     with pytest.raises(ValueError, match=r"assist_damping must be \(\) or 3 numbers >= 0"):
         L2M2019Config().replace(assist_damping=[1.0, 2.0])
     with pytest.raises(ValueError, match="assist_stiffness must be"):

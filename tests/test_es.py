@@ -191,6 +191,51 @@ def test_resume_continues_exactly(tiny_run, tmp_path, ones_start, benchmark_scri
     assert meta["algorithm"] == "cmaes" and meta["position"]["chunk"] == 8
 
 
+def test_the_training_wheels_scale_falls_as_the_population_walks():
+    from atsd3_jax.agents.cmaes.es import next_assist_scale
+
+    config = load_config(THREE_D, {"env.assist_damping": [0, 0, 100], "es.assist_decay": 0.5,
+                                   "es.assist_advance_at": 0.75, "es.assist_floor": 0.2})  # fmt: skip
+    assert next_assist_scale(1.0, 0.5, config) == 1.0  # too few walked
+    assert next_assist_scale(1.0, 0.75, config) == 0.5
+    assert next_assist_scale(0.5, 1.0, config) == 0.25
+    assert next_assist_scale(0.25, 1.0, config) == 0.0  # 0.125 is below the floor
+    assert next_assist_scale(0.0, 1.0, config) == 0.0
+    fixed = load_config(THREE_D, {"env.assist_damping": [0, 0, 100]})
+    assert next_assist_scale(1.0, 1.0, fixed) == 1.0  # es.assist_decay 1: no curriculum
+    with pytest.raises(ValueError, match=r"es\.assist_decay"):
+        load_config(THREE_D, {"es.assist_decay": 0.5})  # no wheels to lower
+
+
+def test_a_curriculum_run_lowers_the_wheels_restarts_its_best_and_resumes_with_its_scale(tmp_path):
+    """A tiny 3-D CMA-ES with training wheels on the yaw whose every episode (0.1 s) walks: the scale
+    halves after each generation (1, 0.5, 0.25, then 0 below the floor), the best-so-far restarts at
+    each change, the wheels act in the rollouts (a yaw stiffness drives the yaw rate), the scale
+    resumes from the checkpoint, and the run's policy acts without them."""
+    overrides = {
+        "es.population": 2, "es.episodes": 2, "es.episode_seconds": 0.1, "es.generations": 2, "es.sigma": 0.01,
+        "es.init_params": "params_3D_cmaes", "env.assist_stiffness": [0, 0, 2000], "es.assist_decay": 0.5,
+        "es.assist_advance_at": 1.0, "es.assist_floor": 0.2, "train.checkpoint_every_chunks": 1,
+    }  # fmt: skip
+    path = tmp_path / "wheels"
+    _, code = start_run(load_config(THREE_D, overrides), path)
+    assert code == 0
+    _, code = resume_run(path, {"es.generations": 5})
+    assert code == 0
+    history = RunDir(path).read_metrics()
+    assert [m["walked_full"] for m in history] == [1.0] * 5
+    assert [m["assist_scale"] for m in history] == [1.0, 0.5, 0.25, 0.0, 0.0]
+    for m in history[1:4]:  # the first generation at each new scale: its best is the best so far
+        assert m["fitness_best_so_far"] == m["fitness_best"]
+    assert history[0]["yaw_rate_rms_mean"] > 2 * history[3]["yaw_rate_rms_mean"]  # 2000 N m/rad on the yaw
+    meta = json.loads((path / "checkpoints" / "5" / "meta" / "metadata").read_text())
+    assert meta["assist_scale"] == 0.0
+    assert "training wheels x 0.5 from generation 2" in (path / "console.log").read_text()
+    policy = load_policy(path)
+    assert policy.config.env.assist_stiffness == () and policy.config.env.assist_damping == ()
+    assert RunDir(path).read_config().env.assist_stiffness == (0, 0, 2000)
+
+
 @pytest.mark.parametrize(
     ("overrides", "match"),
     [

@@ -54,6 +54,14 @@ class ESConfig:
     yaw_weight: float = 0.0
     excitation_noise: float = 0.0  # std of white noise on every excitation in the rollouts (robustness); 0: none
     noise_free_episodes: int = 0  # of each candidate's episodes, the first this many run without that noise
+    # a curriculum on the env's training wheels (env.assist_stiffness / assist_damping): their gains
+    # run at a scale that starts at 1 and is multiplied by assist_decay after each generation in which
+    # at least assist_advance_at of the population's episodes walked the whole episode; below
+    # assist_floor it goes to 0. Each change of the scale restarts the best-so-far, so the run's
+    # policy is the best candidate at the last scale. 1 = the gains stay as configured
+    assist_decay: float = 1.0
+    assist_advance_at: float = 0.5  # the population's fraction of full episodes that lowers the scale
+    assist_floor: float = 0.1  # a scale below this becomes 0 (no training wheels)
 
     def checks(self, config: Config) -> list[tuple[str, bool, str]]:
         """(key, whether its value is possible, what it must be) for each key of this section, with
@@ -77,6 +85,15 @@ class ESConfig:
             ("es.yaw_weight", e.yaw_weight >= 0, ">= 0"),
             ("es.excitation_noise", 0 <= e.excitation_noise <= 1, "in [0, 1]"),
             ("es.noise_free_episodes", 0 <= e.noise_free_episodes <= e.episodes, f"in [0, es.episodes ({e.episodes})]"),
+            ("es.assist_decay", 0 < e.assist_decay <= 1 and (e.assist_decay == 1 or _assisted(config)),
+             "in (0, 1], and below 1 only with training wheels (env.assist_stiffness / assist_damping)"),
+            ("es.assist_advance_at", 0 < e.assist_advance_at <= 1, "in (0, 1]"),
+            ("es.assist_floor", 0 <= e.assist_floor < 1, "in [0, 1)"),
             ("es.init_params", a.algorithm != "cmaes" or shipped_params_path(e.init_params).is_file(),
              f"a shipped parameter set ({shipped_sets()}) or a file"),
         ]  # fmt: skip
+
+
+def _assisted(config: Config) -> bool:
+    env = config.env
+    return any(getattr(env, "assist_stiffness", ())) or any(getattr(env, "assist_damping", ()))

@@ -20,6 +20,7 @@ chunk. After a resume the best may come from a stretch of training that was redo
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 from typing import Any
 
@@ -94,9 +95,19 @@ def load_policy(run_dir: str | Path, seed: int = 0, checkpoint: int | str | None
 
     ``whole`` (default): the run's whole controller on its bare env, the reflex base and the action
     repeat folded in (``atsd3_jax.agents.controller``; a stateful policy for a residual run); False: the
-    learned policy alone, acting in the env it trained in (``atsd3_jax.agents.residual.policy_env``)."""
+    learned policy alone, acting in the env it trained in (``atsd3_jax.agents.residual.policy_env``).
+    Either acts without the env's training wheels (:func:`without_training_wheels`)."""
     policy = _load_learned(run_dir, seed, checkpoint)
+    policy = dataclasses.replace(policy, config=without_training_wheels(policy.config))
     return whole_controller(policy) if whole else policy
+
+
+def without_training_wheels(config: Config) -> Config:
+    """``config`` with the env's training wheels off (``env.assist_stiffness`` / ``assist_damping``):
+    a run's policy is judged, evaluated and deployed without them."""
+    if not getattr(config.env, "assist_stiffness", ()) and not getattr(config.env, "assist_damping", ()):
+        return config
+    return dataclasses.replace(config, env=config.env.replace(assist_stiffness=(), assist_damping=()))
 
 
 def _load_learned(run_dir: str | Path, seed: int, checkpoint: int | str | None) -> Policy:

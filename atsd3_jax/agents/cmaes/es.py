@@ -101,14 +101,17 @@ def rollout_stats(
     the batch's arrays (the env batch split over the devices). ``excitation_noise``: std of white
     Gaussian noise added to every excitation at every step (drawn from the episode's key, so
     candidates sharing a reset key share the noise too), clipped to [0, 1]; ``run(params, keys,
-    noise_scale)`` may scale it per episode ([B], e.g. 0 for noise-free episodes)."""
+    noise_scale)`` may scale it per episode ([B], e.g. 0 for noise-free episodes), and
+    ``assist_scale`` (a scalar) scales the env's training wheels (``info["assist_scale"]``)."""
     pelvis_x = _pelvis_x_index(env)
     constrain = sharding_of or (lambda x: x)
     reset, step = jax.vmap(env.reset), jax.vmap(env.step)
     init_ctrl, step_ctrl = jax.vmap(controller.init), jax.vmap(controller.step)
 
-    def run(params, keys, noise_scale=None):
+    def run(params, keys, noise_scale=None, assist_scale=None):
         state = reset(constrain(keys))
+        if assist_scale is not None and "assist_scale" in state.info:
+            state = state.replace(info={**state.info, "assist_scale": jnp.full(keys.shape[0], assist_scale)})
         noise_std = excitation_noise * (jnp.ones(keys.shape[0]) if noise_scale is None else noise_scale)
         x0 = state.data.qpos[:, pelvis_x]
 
@@ -153,6 +156,17 @@ def rollout_stats(
 def _pelvis_x_index(env) -> int:
     m = env.mj_model
     return int(m.jnt_qposadr[m.joint("pelvis_tx").id])
+
+
+def next_assist_scale(scale: float, walked_full: float, config: Config) -> float:
+    """The training wheels' scale for the next generation (``es.assist_decay``): ``scale`` x the
+    decay once ``walked_full`` (the population's fraction of full episodes) reaches
+    ``es.assist_advance_at``, and 0 below ``es.assist_floor``."""
+    es = config.es
+    if es.assist_decay == 1.0 or scale == 0.0 or walked_full < es.assist_advance_at:
+        return scale
+    lower = scale * es.assist_decay
+    return lower if lower >= es.assist_floor else 0.0
 
 
 def fitness_of(config: Config, stats: dict[str, jax.Array]) -> jax.Array:
@@ -220,19 +234,21 @@ class ReflexES:
         rep = sharding.replicated(self.mesh)
         return abstract_like(abstract, jax.tree.map(lambda _: rep, abstract))
 
-    def evaluate(self, params: jax.Array, keys: jax.Array) -> dict[str, jax.Array]:
-        """Statistics of candidates [P, n] x episode keys [E] -> [P, E] arrays (one sharded batch)."""
+    def evaluate(self, params: jax.Array, keys: jax.Array, assist_scale=None) -> dict[str, jax.Array]:
+        """Statistics of candidates [P, n] x episode keys [E] -> [P, E] arrays (one sharded batch);
+        ``assist_scale``: the training wheels' scale (default: the env's gains as configured)."""
         p, e = params.shape[0], keys.shape[0]
         flat_params = jnp.repeat(params, e, axis=0)
         flat_keys = jnp.tile(keys, (p, 1))
         noisy = (jnp.arange(e) >= self.config.es.noise_free_episodes).astype(jnp.float32)
-        stats = self._rollout(flat_params, flat_keys, jnp.tile(noisy, p))
+        stats = self._rollout(flat_params, flat_keys, jnp.tile(noisy, p), assist_scale)
         return jax.tree.map(lambda v: v.reshape(p, e), stats)
 
-    def _generation_fn(self, state: ESState):
+    def _generation_fn(self, state: ESState, assist_scale: jax.Array):
         key, k_ask, k_episodes, k_tell = jax.random.split(state.key, 4)
         population, strategy = self.strategy.ask(k_ask, state.strategy, self.strategy_params)
-        stats = self.evaluate(self.full_params(population), jax.random.split(k_episodes, self.config.es.episodes))
+        keys = jax.random.split(k_episodes, self.config.es.episodes)
+        stats = self.evaluate(self.full_params(population), keys, assist_scale)
         fitness = fitness_of(self.config, stats).mean(axis=1)
         fitness = jnp.where(jnp.isfinite(fitness), fitness, -1e6)
         strategy, _ = self.strategy.tell(k_tell, population, -fitness, strategy, self.strategy_params)
@@ -262,16 +278,25 @@ class ReflexES:
             "yaw_rate_rms_best": jnp.sqrt(per_step(stats["yaw_rate_sq"][best], stats["alive_s"][best])),
             "yaw_rate_rms_mean": jnp.sqrt(per_step(stats["yaw_rate_sq"], stats["alive_s"])),
             "sigma": strategy.std,
+            **({"assist_scale": assist_scale} if getattr(self.env, "assisted", False) else {}),
         }
         return ESState(strategy, key, state.generation + 1), metrics
 
-    def generation(self, state: ESState) -> tuple[ESState, dict[str, jax.Array]]:
+    def generation(self, state: ESState, assist_scale: float = 1.0) -> tuple[ESState, dict[str, jax.Array]]:
+        """One generation, the training wheels at ``assist_scale`` (:func:`next_assist_scale`)."""
+        scale = jnp.asarray(assist_scale, jnp.float32)
         if not self.compile_s:
             start = time.perf_counter()
-            compiled = self._generation.lower(state).compile()
+            compiled = self._generation.lower(state, scale).compile()
             self.compile_s = time.perf_counter() - start
             self._generation = compiled
-        return self._generation(state)
+        return self._generation(state, scale)
+
+    @staticmethod
+    def restart_best(state: ESState) -> ESState:
+        """``state`` with no best candidate yet (the next generation's best becomes it)."""
+        strategy = state.strategy.replace(best_fitness=jnp.full_like(state.strategy.best_fitness, jnp.inf))
+        return state.replace(strategy=strategy)
 
     def best_params(self, state: ESState) -> np.ndarray:
         """The best candidate seen so far (full controller parameters); the start before any generation."""

@@ -13,7 +13,7 @@ from typing import Any
 import jax
 
 from atsd3_jax.agents import reflex
-from atsd3_jax.agents.cmaes.es import ESState, ReflexES
+from atsd3_jax.agents.cmaes.es import ESState, ReflexES, next_assist_scale
 from atsd3_jax.config import Config
 from atsd3_jax.training.checkpoint import Checkpoints
 from atsd3_jax.training.loop import CheckpointSchedule, Chunk, Position, TrainResult, resume_position, run_chunks
@@ -21,8 +21,9 @@ from atsd3_jax.training.run_dir import RunDir, StopRequest
 
 
 def _save(run: RunDir, schedule: CheckpointSchedule, es: ReflexES, state: ESState, position: Position,
-          wall_s: float) -> Path:  # fmt: skip
-    path = schedule.save(position, {"es_state": state}, wall_s, best_params=es.best_params(state).tolist())
+          wall_s: float, assist_scale: float) -> Path:  # fmt: skip
+    path = schedule.save(position, {"es_state": state}, wall_s, best_params=es.best_params(state).tolist(),
+                         assist_scale=assist_scale)  # fmt: skip
     for name, values in (("params_best.txt", es.best_params(state)), ("params_mean.txt", es.mean_params(state))):
         tmp = run.path / (name + ".tmp")
         reflex.save_params(tmp, values)
@@ -38,11 +39,13 @@ def train_run(config: Config, run: RunDir, resume_step: int | None, stop: StopRe
     checkpoints = Checkpoints(run.checkpoint_dir, t.keep_checkpoints)
     schedule = CheckpointSchedule(config, checkpoints, stop, run.log)
     position = Position()
+    assist = {"scale": 1.0}  # the training wheels' scale (es.assist_decay), kept in each checkpoint's meta
     if resume_step is None:
         state = es.init(t.seed)
     else:
-        _, position = resume_position(checkpoints, resume_step, config)
+        meta, position = resume_position(checkpoints, resume_step, config)
         state = checkpoints.restore(resume_step, {"es_state": es.abstract_state()})["es_state"]
+        assist["scale"] = float(meta.get("assist_scale", 1.0))
         run.log(f"resumed CMA-ES from checkpoint {resume_step} (generation {position.chunk})")
     run.log(
         f"CMA-ES over the {es_cfg.controller} reflex controller ({len(es.indices)} of {len(es.start)} parameters, "
@@ -52,12 +55,17 @@ def train_run(config: Config, run: RunDir, resume_step: int | None, stop: StopRe
         f"({es.env_steps_per_generation:,} env steps each) on {es.mesh.size} device(s)"
     )
     if resume_step is None and es_cfg.generations == 0:  # record the start parameters as the run's policy
-        _save(run, schedule, es, state, position, 0.0)
+        _save(run, schedule, es, state, position, 0.0, assist["scale"])
     first = position.chunk
 
     def generation(state: ESState, position: Position) -> Chunk:
-        state, metrics = es.generation(state)
+        state, metrics = es.generation(state, assist["scale"])
         metrics = {k: float(v) for k, v in jax.device_get(metrics).items()}
+        scale = next_assist_scale(assist["scale"], metrics["walked_full"], config)
+        if scale != assist["scale"]:  # the wheels come down: the best so far was found with more of them
+            state = es.restart_best(state)
+            run.log(f"training wheels x {scale:g} from generation {position.chunk + 2}")
+            assist["scale"] = scale
         record = {"generation": position.chunk + 1, "episode_return_mean": metrics["fitness_mean"], **metrics}
         return Chunk(state, record, es.env_steps_per_generation, es.batch_size, es.env_steps_per_generation,
                      es.compile_s if position.chunk == first else 0.0)  # fmt: skip
@@ -65,7 +73,7 @@ def train_run(config: Config, run: RunDir, resume_step: int | None, stop: StopRe
     def after_generation(state: ESState, record: dict[str, Any], position: Position, last: bool) -> bool:
         run.append_metrics(record, t.tensorboard)
         if schedule.due(position.chunk, last):
-            _save(run, schedule, es, state, position, record["wall_s"])
+            _save(run, schedule, es, state, position, record["wall_s"], assist["scale"])
         return stop.signal_name is not None
 
     try:
@@ -78,11 +86,15 @@ def train_run(config: Config, run: RunDir, resume_step: int | None, stop: StopRe
         checkpoints.close()
 
 
+WHEELS = "assist_scale"
+
+
 def format_progress(record: dict[str, Any]) -> str:
     return (
         f"gen {record['generation']:>4} | fitness best {record['fitness_best']:8.2f} mean {record['fitness_mean']:8.2f}"
         f" (so far {record['fitness_best_so_far']:8.2f}) | survival {record['survival']:.2f}"
         f" | full {record['walked_full']:.2f} | dist best {record['distance_best']:6.2f} m"
         f" | metabolic best {record['metabolic_best']:.4f} | gait RMSE best {record['gait_rmse_sd_best']:.2f} SD"
-        f" | sigma {record['sigma']:.4f} | {record['generation_s']:.1f} s/gen"
+        f" | sigma {record['sigma']:.4f}{f' | wheels x {record[WHEELS]:g}' if WHEELS in record else ''}"
+        f" | {record['generation_s']:.1f} s/gen"
     )
