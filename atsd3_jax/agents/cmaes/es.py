@@ -224,10 +224,14 @@ class ReflexES:
         return jnp.broadcast_to(self.start, (*x.shape[:-1], len(self.start))).at[..., self.indices].set(x)
 
     def init(self, seed: int) -> ESState:
+        """The first generation's state as a restored checkpoint holds it: replicated over the mesh
+        and without weak types (evosax starts some fields from Python scalars), so that a resumed
+        run's generation program is its first run's, from the compilation cache."""
         key, k_init = jax.random.split(jax.random.PRNGKey(seed))
         mean = self.start[self.indices]
-        state = self.strategy.init(k_init, mean, self.strategy_params)
-        return ESState(state, key, jnp.zeros((), jnp.int32))
+        state = ESState(self.strategy.init(k_init, mean, self.strategy_params), key, jnp.zeros((), jnp.int32))
+        state = jax.tree.map(lambda x: jnp.asarray(x, dtype=x.dtype), state)
+        return jax.device_put(state, sharding.replicated(self.mesh))
 
     def abstract_state(self) -> ESState:
         abstract = jax.eval_shape(self.init, 0)
