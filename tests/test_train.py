@@ -51,7 +51,7 @@ def test_learns_the_pendulum(algorithm):
 def short_runs():
     base = {
         **PENDULUM, "train.total_env_steps": 3200, "train.warmup_transitions": 800, "train.eval_envs": 4,
-        "train.eval_every_chunks": 0,
+        "train.eval_every_chunks": 0, "agent.num_noise_samples": 10,  # SD3 at a fifth of its update cost
     }  # fmt: skip
     return {
         "a": train(make_config(base), progress=_quiet),
