@@ -96,6 +96,12 @@ def test_chunk_metrics_and_updates(short_runs):
     # background while the initial state was): a traced run and a run loaded from the program cache
     for run in ("a", "again"):
         assert all(r["chunk_s"] > 0 for r in short_runs[run].history), [r["chunk_s"] for r in short_runs[run].history]
+    # a multi-seed run lists the learner's diagnostics per seed too (a one-seed run has the mean alone)
+    pair, solo = history[-1], short_runs["one_seed"].history[-1]
+    assert len(pair["learner/q_mean_per_seed"]) == 2 and len(pair["learner/actor_step_per_seed"]) == 2
+    assert np.mean(pair["learner/q_mean_per_seed"]) == pytest.approx(pair["learner/q_mean"], rel=1e-5)
+    assert pair["learner/q_mean_per_seed"][0] != pair["learner/q_mean_per_seed"][1]
+    assert "learner/q_mean" in solo and "learner/q_mean_per_seed" not in solo
 
 
 def test_two_devices_match_one():

@@ -472,9 +472,19 @@ class Trainer:
         return self.learner.policy
 
 
+# what moves as a run trains (issue 32's diagnostics), also listed per seed in a multi-seed run, so
+# that one seed's collapse shows in its own figures, not in the mean over the seeds
+PER_SEED_DIAGNOSTICS = (
+    "learner/q_mean", "learner/actor_step", "learner/actor_grad_norm", "learner/critic_grad_norm",
+    "learner/actor_input_rms", "residual/abs_mean", "param_noise/sigma", "eval/q_first", "eval/discounted_return",
+    "eval/q_overestimation",
+)  # fmt: skip
+
+
 def _summary(metrics: dict[str, np.ndarray]) -> dict[str, Any]:
     """Per-seed arrays -> floats (mean over seeds) plus the per-seed lists of the returns and the
-    evaluation's gait (the cycle RMSE: mean over the seeds that have one, None per seed without)."""
+    evaluation's gait (the cycle RMSE: mean over the seeds that have one, None per seed without),
+    and with more than one seed of ``PER_SEED_DIAGNOSTICS``."""
     out: dict[str, Any] = {}
     for k, v in metrics.items():
         v = np.asarray(v, dtype=np.float64)
@@ -485,7 +495,8 @@ def _summary(metrics: dict[str, np.ndarray]) -> dict[str, Any]:
             out[k + "_per_seed"] = [float(x) if np.isfinite(x) else None for x in v]
             continue
         out[k] = float(v.mean())
-        if k in ("episode_return_mean", "eval/episode_return", "eval/walked", "eval/gait_rmse_sd"):
+        per_seed = k in PER_SEED_DIAGNOSTICS and v.ndim > 0 and v.shape[0] > 1
+        if per_seed or k in ("episode_return_mean", "eval/episode_return", "eval/walked", "eval/gait_rmse_sd"):
             out[k + "_per_seed"] = [float(x) for x in v.reshape(v.shape[0], -1).mean(axis=1)]
     if "episodes" in metrics:  # a seed none of whose episodes ended in the chunk has no mean return
         counts = np.asarray(metrics["episodes"]).reshape(len(out["episode_return_mean_per_seed"]), -1).sum(axis=1)
