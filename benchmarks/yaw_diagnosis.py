@@ -128,7 +128,7 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=8)
     parser.add_argument("--seconds", type=float, default=10.0)
     parser.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results" / "yaw_diagnosis.json")
-    parser.add_argument("overrides", nargs="*", help="config overrides, key=value (e.g. env.assist_yaw_damping=50)")
+    parser.add_argument("overrides", nargs="*", help="config overrides, key=value (e.g. env.assist_damping=[0,0,50])")
     parser.add_argument("--transition-velocity", type=float, help="m/s, the feet's friction transition (what if)")
     args = parser.parse_args()
     enable_compilation_cache()

@@ -233,7 +233,7 @@ class L2M2019Env(MjxEnv):
             info["exo_assist"] = self._exo_assist(leg, forces)
         if c.w_step_symmetry > 0:
             info["step_length"] = jnp.zeros(2)  # each leg's last step length (m; 0: none yet)
-        if self.assisted:
+        if c.assisted:
             info["assist_scale"] = jnp.ones(())  # the training wheels' gains x this (a curriculum lowers it)
         obs = self._observation(leg, self._foot_force(forces), forces, field, info)
         zero = jnp.zeros(())
@@ -266,11 +266,6 @@ class L2M2019Env(MjxEnv):
             return jnp.zeros(self.exo.size)
         moment = leg.data._impl.actuator_moment
         return exoskeleton.assist_torque(self.exo, moment, forces.fiber.tendon_force, self._assist_weight)
-
-    @property
-    def assisted(self) -> bool:
-        """Whether the config has training wheels (``L2M2019Config.assist_stiffness`` / ``_damping``)."""
-        return any(self.config.assist_stiffness) or any(self.config.assist_damping)
 
     def _assist(self, d, scale=1.0) -> jax.Array:
         """[nv] the training wheels' torques on the pelvis, their gains x ``scale`` (the state's
@@ -309,7 +304,7 @@ class L2M2019Env(MjxEnv):
                 self.exo, info["exo_torque"], command, c.ctrl_dt, info["exo_assist"]
             )
             qfrc = exoskeleton.generalized_force(self.exo, moved["exo_torque"], self.mjx_model.nv)
-        if self.assisted:
+        if c.assisted:
             assist = self._assist(state.data, info["assist_scale"])
             qfrc = assist if qfrc is None else qfrc + assist
         leg = LegState(state.data, info["muscle"])

@@ -109,6 +109,11 @@ class L2M2019Config:
         return apply_overrides(self, overrides)
 
     @property
+    def assisted(self) -> bool:
+        """Whether the env has training wheels (``assist_stiffness`` / ``assist_damping``)."""
+        return any(self.assist_stiffness) or any(self.assist_damping)
+
+    @property
     def episode_steps(self) -> int:
         return self.time_limit or (2500 if self.difficulty == 3 else 1000)
 

@@ -67,6 +67,7 @@ class ESConfig:
         """(key, whether its value is possible, what it must be) for each key of this section, with
         the other sections as ``config`` has them; ``validate`` raises on the first impossible one."""
         a, e = config.agent, config.es
+        wheels = getattr(config.env, "assisted", False)  # the env has training wheels to take off
         return [
             ("es.controller", e.controller in REFLEX_PARAM_COUNT, f"one of {', '.join(REFLEX_PARAM_COUNT)}"),
             ("es.optimise", e.optimise in ("all", "frontal", "steering") and (e.optimise == "all" or e.controller
@@ -85,15 +86,10 @@ class ESConfig:
             ("es.yaw_weight", e.yaw_weight >= 0, ">= 0"),
             ("es.excitation_noise", 0 <= e.excitation_noise <= 1, "in [0, 1]"),
             ("es.noise_free_episodes", 0 <= e.noise_free_episodes <= e.episodes, f"in [0, es.episodes ({e.episodes})]"),
-            ("es.assist_decay", 0 < e.assist_decay <= 1 and (e.assist_decay == 1 or _assisted(config)),
+            ("es.assist_decay", 0 < e.assist_decay <= 1 and (e.assist_decay == 1 or wheels),
              "in (0, 1], and below 1 only with training wheels (env.assist_stiffness / assist_damping)"),
             ("es.assist_advance_at", 0 < e.assist_advance_at <= 1, "in (0, 1]"),
             ("es.assist_floor", 0 <= e.assist_floor < 1, "in [0, 1)"),
             ("es.init_params", a.algorithm != "cmaes" or shipped_params_path(e.init_params).is_file(),
              f"a shipped parameter set ({shipped_sets()}) or a file"),
         ]  # fmt: skip
-
-
-def _assisted(config: Config) -> bool:
-    env = config.env
-    return any(getattr(env, "assist_stiffness", ())) or any(getattr(env, "assist_damping", ()))

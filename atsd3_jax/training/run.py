@@ -105,7 +105,7 @@ def load_policy(run_dir: str | Path, seed: int = 0, checkpoint: int | str | None
 def without_training_wheels(config: Config) -> Config:
     """``config`` with the env's training wheels off (``env.assist_stiffness`` / ``assist_damping``):
     a run's policy is judged, evaluated and deployed without them."""
-    if not getattr(config.env, "assist_stiffness", ()) and not getattr(config.env, "assist_damping", ()):
+    if not getattr(config.env, "assisted", False):
         return config
     return dataclasses.replace(config, env=config.env.replace(assist_stiffness=(), assist_damping=()))
 

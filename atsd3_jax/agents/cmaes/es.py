@@ -282,7 +282,7 @@ class ReflexES:
             "yaw_rate_rms_best": jnp.sqrt(per_step(stats["yaw_rate_sq"][best], stats["alive_s"][best])),
             "yaw_rate_rms_mean": jnp.sqrt(per_step(stats["yaw_rate_sq"], stats["alive_s"])),
             "sigma": strategy.std,
-            **({"assist_scale": assist_scale} if getattr(self.env, "assisted", False) else {}),
+            **({"assist_scale": assist_scale} if getattr(self.config.env, "assisted", False) else {}),
         }
         return ESState(strategy, key, state.generation + 1), metrics
 
