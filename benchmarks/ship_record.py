@@ -3,7 +3,8 @@ config, metrics log and evaluated gait table, and the policy of one checkpoint a
 ``policy.msgpack.gz`` (``atsd3_jax.agents.sd3.checkpoint``: the parameters acting needs, no
 optimiser state, target networks or replay buffer): what ``load_policy`` and ``atsd3 evaluate``
 read. A record cannot be resumed; the run directory can. A record is packed: ``metrics.jsonl.gz``
-(``RunDir.read_metrics`` reads it), logs gzip'd, JSON without indentation and with floats at 9
+(``RunDir.read_metrics`` reads it), the config as ``config.yaml`` alone (what ``RunDir.read_config``
+reads; the run's ``config.json`` twin dropped), logs gzip'd, JSON without indentation and with floats at 9
 significant digits (every float32 exactly), figures as 256-colour PNGs (an SVG twin dropped). Absolute
 paths of this machine (the repository's, the home directory's) are rewritten.
 
@@ -33,7 +34,7 @@ import shutil
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-RECORD_FILES = ("config.json", "config.yaml", "metrics.jsonl")
+RECORD_FILES = ("config.yaml", "metrics.jsonl")
 
 
 def ship(run_dir: Path, dest: Path, step: int | None = None) -> int:
@@ -102,6 +103,9 @@ def pack(record: Path) -> bool:
     if any(not _resumable_es(p.parent) for p in [record / "checkpoints", *record.rglob("checkpoints")] if p.is_dir()):
         return False
     _relative_paths(record)
+    for path in record.rglob("config.json"):  # the run's JSON twin of config.yaml, which is what is read
+        if path.with_name("config.yaml").is_file():
+            path.unlink()
     for path in [*record.rglob("metrics.jsonl"), *record.rglob("*.log")]:
         path.with_name(path.name + ".gz").write_bytes(gzip.compress(path.read_bytes(), compresslevel=9, mtime=0))
         path.unlink()

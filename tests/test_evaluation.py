@@ -58,8 +58,9 @@ def test_a_shipped_record_holds_the_evaluated_policy_and_nothing_to_train_on(eva
     ship_record = benchmark_script("ship_record")
     dest = tmp_path / "record"
     step = ship_record.ship(evaluated_run, dest)
-    assert {p.name for p in dest.iterdir()} == {"config.json", "config.yaml", "metrics.jsonl.gz", "gait_metrics.json",
+    assert {p.name for p in dest.iterdir()} == {"config.yaml", "metrics.jsonl.gz", "gait_metrics.json",
                                                 "policy.msgpack.gz", "policy.json"}  # fmt: skip
+    assert RunDir(dest).read_config() == RunDir(evaluated_run).read_config()
     assert RunDir(dest).read_metrics() == RunDir(evaluated_run).read_metrics()
     assert json.loads((dest / "policy.json").read_text())["checkpoint"] == step
     checkpoint_bytes = sum(
