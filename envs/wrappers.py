@@ -7,6 +7,14 @@ draw (new target field), and ``info["last_obs"]`` keeps the observation the epis
 so learners can bootstrap truncated episodes. ``info["truncation"]`` stays distinct from
 termination. An unstable env is reset, counted in ``metrics["unstable_resets"]`` and given
 reward 0, and never touches the other envs of the batch.
+
+``wrap_for_training(env, pooled_starts=True)`` restarts an ended env from a state drawn beforehand
+(``info["next_start"]``, placed with ``with_starts``), as brax's and MuJoCo Playground's auto-reset
+restart from a stored first state, rather than from a ``reset`` computed inside every step: the
+step's program then holds no ``reset``, which on the leg was almost half of a training chunk's
+compile (benchmarks/HISTORY.md section 15). The caller draws the starts anew between programs (the
+off-policy trainer before every chunk); an env that ends twice in between restarts from the same
+state twice.
 """
 
 from __future__ import annotations
@@ -60,10 +68,18 @@ class Wrapper(MjxEnv):
 
 
 class AutoResetWrapper(Wrapper):
-    """Single-env: episode return/length, NaN guard, and reset on done (vmap it for batches)."""
+    """Single-env: episode return/length, NaN guard, and reset on done (vmap it for batches);
+    ``pooled_starts``: on done, the state in ``info["next_start"]`` rather than a fresh ``reset``."""
+
+    def __init__(self, env: MjxEnv, pooled_starts: bool = False):
+        super().__init__(env)
+        self.pooled_starts = pooled_starts
 
     def reset(self, rng):
-        state = self.env.reset(rng)
+        return self.begin(self.env.reset(rng))
+
+    def begin(self, state: State) -> State:
+        """This wrapper's state around a fresh state of the inner env (its ``reset``'s)."""
         return self._with_episode_info(state, jnp.zeros(()), jnp.zeros((), jnp.int32))
 
     @staticmethod
@@ -83,7 +99,7 @@ class AutoResetWrapper(Wrapper):
     def step(self, state: State, action):
         # the inner env gets its state as it made it: without this wrapper's info and metrics
         inner = state.replace(
-            info={k: v for k, v in state.info.items() if k not in _EPISODE_KEYS},
+            info={k: v for k, v in state.info.items() if k not in _WRAPPER_KEYS},
             metrics={k: v for k, v in state.metrics.items() if k != "unstable_resets"},
         )
         nxt = self.env.step(inner, action)
@@ -95,7 +111,12 @@ class AutoResetWrapper(Wrapper):
         ret = state.info["episode_return"] + reward
         length = state.info["episode_length"] + 1
 
-        fresh = self.env.reset(nxt.info["rng"])
+        if self.pooled_starts:
+            if NEXT_START not in state.info:
+                raise KeyError(f'a pooled auto-reset steps states with info["{NEXT_START}"]: see with_starts')
+            fresh = state.info[NEXT_START]
+        else:
+            fresh = self.env.reset(nxt.info["rng"])
         # keep the unstable env's garbage out of jnp.where's other branch: zero non-finite leaves
         cleaned = jax.tree.map(_zero_non_finite, nxt)
         out = jax.tree.map(lambda f, n: jnp.where(done > 0, f, n), fresh, cleaned)
@@ -108,6 +129,7 @@ class AutoResetWrapper(Wrapper):
             "episode_done": done,
             "finished_return": jnp.where(done > 0, ret, 0.0),
             "finished_length": jnp.where(done > 0, length, 0).astype(jnp.float32),
+            **({NEXT_START: fresh} if self.pooled_starts else {}),
         }
         metrics = {**cleaned.metrics, "unstable_resets": unstable.astype(jnp.float32)}
         return out.replace(reward=reward, done=done, info=info, metrics=metrics)
@@ -118,6 +140,19 @@ def _zero_non_finite(x):
 
 
 _EPISODE_KEYS = ("episode_return", "episode_length", "last_obs", "episode_done", "finished_return", "finished_length")
+NEXT_START = "next_start"  # a pooled auto-reset's restart state
+_WRAPPER_KEYS = (*_EPISODE_KEYS, NEXT_START)
+
+
+def with_starts(states: State, starts: State) -> State:
+    """``states`` (a pooled auto-reset's) with ``starts`` (the inner env's fresh states, one per env)
+    as where each env restarts when it ends."""
+    return states.replace(info={**states.info, NEXT_START: starts})
+
+
+def without_starts(states: State) -> State:
+    """``states`` less their restart states (what a trainer carries between its programs)."""
+    return states.replace(info={k: v for k, v in states.info.items() if k != NEXT_START})
 
 
 class ActionRepeatWrapper(Wrapper):
@@ -166,6 +201,7 @@ class VmapWrapper(Wrapper):
         return jax.vmap(self.env.step)(state, action)
 
 
-def wrap_for_training(env: MjxEnv) -> MjxEnv:
-    """Auto-reset with a NaN guard per env, then vmap over the batch."""
-    return VmapWrapper(AutoResetWrapper(env))
+def wrap_for_training(env: MjxEnv, pooled_starts: bool = False) -> VmapWrapper:
+    """Auto-reset with a NaN guard per env, then vmap over the batch (``pooled_starts``: see the
+    module's docstring)."""
+    return VmapWrapper(AutoResetWrapper(env, pooled_starts))

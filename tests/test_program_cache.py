@@ -135,8 +135,8 @@ def test_a_trainer_from_the_cache_runs_the_same_chunk(tmp_path, monkeypatch):
             state, metrics = trainer.chunk(state, i * 40)
         results.append((state, metrics, trainer.evaluate(state)))
         sources.append({name: p.source for name, p in trainer._cached.items()})
-    assert sources == [{"train_init": "traced", "train_chunk": "traced", "train_evaluate": "traced"},
-                       {"train_init": "cache", "train_chunk": "cache", "train_evaluate": "cache"}]  # fmt: skip
+    names = ("train_starts", "train_init", "train_chunk", "train_evaluate")
+    assert sources == [dict.fromkeys(names, "traced"), dict.fromkeys(names, "cache")]
     _same(results[0], results[1])
 
 

@@ -1,4 +1,5 @@
-"""Env wrappers: frame skip (``ActionRepeatWrapper``) on the pendulum and on a scripted env."""
+"""Env wrappers: frame skip (``ActionRepeatWrapper``) on the pendulum and on a scripted env; the
+auto-reset with pooled starts."""
 
 import jax
 import jax.numpy as jnp
@@ -7,7 +8,7 @@ import pytest
 
 import envs
 from envs.mjx_env import MjxEnv, State
-from envs.wrappers import ActionRepeatWrapper, AutoResetWrapper
+from envs.wrappers import ActionRepeatWrapper, AutoResetWrapper, VmapWrapper, with_starts, without_starts
 
 
 def test_action_repeat_equals_that_many_steps_of_the_env():
@@ -63,3 +64,27 @@ def test_action_repeat_under_the_training_auto_reset():
     alone = jax.jit(repeated.step)(repeated.reset(jax.random.PRNGKey(0)), action)
     np.testing.assert_allclose(np.asarray(out.obs), np.asarray(alone.obs), rtol=1e-6, atol=1e-6)
     assert float(out.info["episode_length"]) == 1 and float(out.metrics["unstable_resets"]) == 0
+
+
+def test_a_pooled_auto_reset_restarts_from_the_start_it_was_given():
+    """``pooled_starts``: an env that ends takes the state in ``info["next_start"]`` (not a reset of
+    its own), keeps the start for a later end, and counts its episode as the in-step reset does; the
+    other envs of the batch step on. Without a start it names what is missing."""
+    inner = envs.load("pendulum", {"episode_steps": 2})
+    pooled, fresh = (VmapWrapper(AutoResetWrapper(inner, pooled_starts=p)) for p in (True, False))
+    keys = jax.random.split(jax.random.PRNGKey(0), 2)
+    state = pooled.reset(keys)
+    np.testing.assert_array_equal(state.obs, fresh.reset(keys).obs)  # the reset itself is the same
+    starts = jax.vmap(inner.reset)(jax.random.split(jax.random.PRNGKey(7), 2))
+    actions = jnp.full((2, 1), 0.5)
+    step = jax.jit(lambda s, st: pooled.step(with_starts(s, st), actions))
+    one = step(state, starts)
+    assert np.all(np.asarray(one.done) == 0)
+    two = step(without_starts(one), starts)  # the episodes end (truncation at 2 steps) ...
+    np.testing.assert_array_equal(two.done, [1, 1])
+    np.testing.assert_array_equal(two.obs, starts.obs)  # ... and restart from the starts
+    np.testing.assert_array_equal(two.info["finished_length"], [2, 2])
+    np.testing.assert_array_equal(two.info["episode_length"], [0, 0])
+    jax.tree.map(np.testing.assert_array_equal, two.info["next_start"], starts)  # kept for a later end
+    with pytest.raises(KeyError, match="next_start"):
+        pooled.step(state, actions)

@@ -4,8 +4,9 @@ run directory, metrics, checkpoints and ``load_policy`` as the SD3 family.
 brax's PPO acts in [-1, 1] (tanh-squashed Gaussian); ``BraxTrainingEnv`` maps that onto the env's
 action bounds and gives brax's training loop the state it expects (``pipeline_state``; ``info``
 keys ``truncation``, ``episode_done``, ``episode_metrics``, ``steps``) over the project's own
-batched auto-reset wrapper, so every episode starts from a fresh reset (new target field) as in
-the SD3 runs, rather than from brax's cached first state.
+batched auto-reset wrapper, so every episode starts from a fresh reset computed in its step (new
+target field), rather than from brax's cached first state. (The SD3 trainer draws its restart
+states before each chunk instead: brax's loop here has no place between its programs for that.)
 
 One metrics line and one checkpoint per brax evaluation (``ppo.num_evals`` over the run). A
 record's ``episode_return_mean`` is the deterministic evaluation's return (brax reports training

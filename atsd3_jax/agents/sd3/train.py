@@ -9,7 +9,9 @@ running observation statistics, inserts the transitions into the replay buffer a
 updates at ``train.replay_ratio`` updates per transition (from ``train.learning_starts``
 transitions on; by default the end of the warm-up). Seeds are vmapped
 (``train.num_seeds`` independent runs in one program, purejaxrl style); the env batch and the
-replay buffer are sharded over the local devices.
+replay buffer are sharded over the local devices. An env that ends restarts from a state drawn
+before the chunk by a program of its own (``train_starts``, which also gives the initial state), so
+the chunk's program holds no env reset.
 Python runs only between chunks: logging, deterministic evaluation, the watchdog.
 """
 
@@ -52,7 +54,7 @@ from atsd3_jax.training.run_dir import RunDir, StopRequest
 from atsd3_jax.training.watchdog import Watchdog
 from envs.gait_reward import load_normative
 from envs.mjx_env import State
-from envs.wrappers import VmapWrapper, wrap_for_training
+from envs.wrappers import AutoResetWrapper, VmapWrapper, with_starts, without_starts
 
 
 @struct.dataclass
@@ -72,12 +74,16 @@ class Trainer:
     def __init__(self, config: Config):
         self.config = config
         self._abstract_state: TrainState | None = None
+        self._abstract_starts: State | None = None
         agent, train = config.agent, config.train
         if agent.algorithm not in OFF_POLICY:
             raise ValueError(f"Trainer runs {', '.join(OFF_POLICY)}, not agent.algorithm={agent.algorithm!r}")
         base_env = policy_env(config)  # the env, or the env under the reflex controller
         self.base_env = base_env
-        self.env = wrap_for_training(training_env(config))  # with the reflex walker alongside for its prior data
+        # with the reflex walker alongside for its prior data; an ended env restarts from a start drawn
+        # before the chunk (``_starts_one``): no reset inside the chunk's program
+        self._auto_reset = AutoResetWrapper(training_env(config), pooled_starts=True)
+        self.env = VmapWrapper(self._auto_reset)
         self.eval_env = VmapWrapper(base_env)
         self.obs_size, self.action_size = base_env.observation_size, base_env.action_size
         self.action_low, self.action_high = float(base_env.action_low), float(base_env.action_high)
@@ -109,12 +115,13 @@ class Trainer:
         self._program_key = program_cache.config_key(config)
         self._cached: dict[str, CachedProgram] = {}
         if self.mesh.size > 1:
-            shardings = self.state_shardings()
+            shardings, start_shardings = self.state_shardings(), self.starts_shardings()
             rep = sharding.replicated(self.mesh)
+            self._starts = jax.jit(self._over_seeds(self._starts_one, (0, None)), out_shardings=start_shardings)
             self._init = jax.jit(self._over_seeds(self._init_one), out_shardings=shardings)
             self._chunk = jax.jit(
-                self._over_seeds(self._chunk_one, (0, None, None)),
-                in_shardings=(shardings, rep, rep),
+                self._over_seeds(self._chunk_one, (0, 0, None, None)),
+                in_shardings=(shardings, start_shardings, rep, rep),
                 out_shardings=(shardings, rep),
                 donate_argnums=0,
             )
@@ -130,8 +137,13 @@ class Trainer:
             self._cached[name] = self.programs.jit(name, fn, example, self._program_key, donate_argnums)
         return self._cached[name]
 
+    def _starts_program(self) -> CachedProgram:
+        example = (self.seed_keys(), np.int32(0))
+        return self._program("train_starts", self._over_seeds(self._starts_one, (0, None)), example)
+
     def _init_program(self) -> CachedProgram:
-        return self._program("train_init", self._over_seeds(self._init_one), (self.seed_keys(),))
+        example = (self.seed_keys(), self.abstract_starts())
+        return self._program("train_init", self._over_seeds(self._init_one), example)
 
     # ----- sizes and placement -----------------------------------------------------------------
     def buffer_bytes(self) -> int:
@@ -147,8 +159,23 @@ class Trainer:
             if self.mesh.size == 1:
                 self._abstract_state = self._init_program().out_spec
             else:
-                self._abstract_state = jax.eval_shape(self._over_seeds(self._init_one), self.seed_keys())
+                init = self._over_seeds(self._init_one)
+                self._abstract_state = jax.eval_shape(init, self.seed_keys(), self.abstract_starts())
         return self._abstract_state
+
+    def abstract_starts(self) -> State:
+        """Shapes and dtypes of every seed's restart states (``_starts_one``)."""
+        if self._abstract_starts is None:
+            if self.mesh.size == 1:
+                self._abstract_starts = self._starts_program().out_spec
+            else:
+                starts = self._over_seeds(self._starts_one, (0, None))
+                self._abstract_starts = jax.eval_shape(starts, self.seed_keys(), np.int32(0))
+        return self._abstract_starts
+
+    def starts_shardings(self):
+        """Restart states placed as the env states: the env batch split over the mesh."""
+        return jax.tree.map(lambda x: sharding.split_axis(self.mesh, 1, x.ndim), self.abstract_starts())
 
     def state_shardings(self):
         """Env batch and buffer split over the mesh (axis 1, after seeds); everything else replicated."""
@@ -197,8 +224,15 @@ class Trainer:
         return one
 
     # ----- one seed ----------------------------------------------------------------------------
-    def _init_one(self, key: jax.Array) -> TrainState:
-        k_learner, k_env, k_run = jax.random.split(jax.random.fold_in(key, 0), 3)
+    def _starts_one(self, key: jax.Array, salt: jax.Array) -> State:
+        """Fresh states of one seed's training envs, a reset each: the initial states (``salt`` 0) and,
+        before each chunk, where an env that ends in it restarts (``salt``: 1 + the chunk's first
+        transition count, so a resumed run draws the same)."""
+        k = jax.random.fold_in(jax.random.fold_in(key, 3), salt)
+        return jax.vmap(self._auto_reset.env.reset)(jax.random.split(k, self.config.train.num_envs))
+
+    def _init_one(self, key: jax.Array, starts: State) -> TrainState:
+        k_learner, _, k_run = jax.random.split(jax.random.fold_in(key, 0), 3)
         n, agent = self.config.train.num_envs, self.config.agent
         learner = self.learner.init(k_learner)
         noise = None
@@ -207,12 +241,12 @@ class Trainer:
         return TrainState(
             learner,
             rb.init(self.config.train.buffer_capacity, self.example, self.obs_dtype),
-            self.env.reset(jax.random.split(k_env, n)),
+            jax.vmap(self._auto_reset.begin)(starts),
             k_run,
             noise,
         )
 
-    def _chunk_one(self, state: TrainState, env_steps: jax.Array, updates_from: jax.Array):
+    def _chunk_one(self, state: TrainState, starts: State, env_steps: jax.Array, updates_from: jax.Array):
         train = self.config.train
         n, low, high = train.num_envs, self.action_low, self.action_high
         empty_learner_metrics = jax.eval_shape(
@@ -250,7 +284,7 @@ class Trainer:
                 warmup = jax.random.uniform(k_random, explore.shape, minval=low, maxval=high)
             warming_up = (seen < train.warmup_transitions) & (train.warmup_actions != "policy")
             action = jnp.where(warming_up, warmup, explore)
-            nxt = self.env.step(carry.env_state, action)
+            nxt = without_starts(self.env.step(with_starts(carry.env_state, starts), action))
             terminal = nxt.done * (1.0 - nxt.info["truncation"])
             label = carry.env_state.info["reflex_action"] if self.labels_reflex else None  # DAgger's, at obs
             transition = rb.Transition(obs, action, nxt.reward, 1.0 - terminal, nxt.info["last_obs"], label)
@@ -392,9 +426,17 @@ class Trainer:
     # ----- the public steps --------------------------------------------------------------------
     def init(self) -> TrainState:
         """The initial state of every seed (placed on the mesh)."""
+        keys = self.seed_keys()
         if self.mesh.size == 1:
-            return self._init_program()(self.seed_keys())
-        return self._init(self.seed_keys())
+            return self._init_program()(keys, self._starts_program()(keys, np.int32(0)))
+        return self._init(keys, self._starts(keys, np.int32(0)))
+
+    def starts(self, env_steps: int) -> State:
+        """Every seed's restart states for the chunk from ``env_steps`` transitions per seed."""
+        salt = np.int32(env_steps + 1)
+        if self.mesh.size == 1:
+            return self._starts_program()(self.seed_keys(), salt)
+        return self._starts(self.seed_keys(), salt)
 
     def prepare_chunk(self) -> None:
         """Build the chunk program (load or trace it, then compile) in a background thread, so that it
@@ -413,8 +455,8 @@ class Trainer:
 
     def _build_chunk(self) -> tuple[Callable, float]:
         start = time.perf_counter()
-        fn = self._over_seeds(self._chunk_one, (0, None, None))
-        example = (self.abstract_state(), np.int32(0), np.int32(0))
+        fn = self._over_seeds(self._chunk_one, (0, 0, None, None))
+        example = (self.abstract_state(), self.abstract_starts(), np.int32(0), np.int32(0))
         program = self._program("train_chunk", fn, example, donate_argnums=(0,))
         return program.compiled(), time.perf_counter() - start
 
@@ -424,7 +466,7 @@ class Trainer:
             if "train_chunk" not in self._cached or self._cached["train_chunk"].executable is None:
                 self._build_chunk()
             return self._cached["train_chunk"].executable.as_text()
-        example = (self.abstract_state(), np.int32(0), np.int32(0))
+        example = (self.abstract_state(), self.abstract_starts(), np.int32(0), np.int32(0))
         return self._chunk.lower(*example).compile().as_text()
 
     def chunk(self, state: TrainState, env_steps: int, updates_from: int = 0) -> tuple[TrainState, dict]:
@@ -437,10 +479,10 @@ class Trainer:
                 build = self._chunk_build.result() if self._chunk_build is not None else self._build_chunk()
                 self._compiled_chunk, self.compile_s = build
             else:
-                self._compiled_chunk = self._chunk.lower(state, *args).compile()
+                self._compiled_chunk = self._chunk.lower(state, self.abstract_starts(), *args).compile()
                 self.compile_s = time.perf_counter() - start
             self.compile_wait_s = time.perf_counter() - start  # what this call spent on it (not the chunk)
-        return self._compiled_chunk(state, *args)
+        return self._compiled_chunk(state, self.starts(env_steps), *args)
 
     def evaluate(self, state: TrainState) -> dict[str, np.ndarray]:
         """Deterministic evaluation of every seed's policy on fixed episodes (the same each call)."""
