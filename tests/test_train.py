@@ -302,3 +302,22 @@ def test_the_evaluation_measures_the_critics_overestimation():
     np.testing.assert_allclose(out["eval/discounted_return"][0], discounted.mean(), rtol=1e-4)
     np.testing.assert_allclose(out["eval/q_overestimation"][0], q.mean() - discounted.mean(), rtol=1e-4, atol=1e-4)
     assert discounted.mean() < -1.0  # a swinging-up pendulum's rewards are negative: the check is not trivial
+
+
+def test_the_training_wheels_anneal_from_the_start_of_the_updates():
+    """``train.assist_anneal_transitions``: the wheels' scale is 1 until the updates start, then falls
+    linearly to 0 over the span and stays there; 0 keeps them at 1. It needs wheels and an off-policy
+    learner, and a run's policy is loaded without either."""
+    from atsd3_jax.agents.sd3.train import assist_scale
+    from atsd3_jax.training.run import without_training_wheels
+
+    wheels = {"env_name": "l2m2019", "env.model": "3d", "env.assist_damping": [0, 100, 100],
+              "train.warmup_transitions": 100, "agent.batch_size": 32}  # fmt: skip
+    config = make_config({**wheels, "train.assist_anneal_transitions": 400})
+    assert [assist_scale(config, t) for t in (0, 100, 200, 500, 900)] == [1.0, 1.0, 0.75, 0.0, 0.0]
+    assert assist_scale(make_config(wheels), 10**6) == 1.0
+    for bad in ({"env_name": "l2m2019"}, {**wheels, "agent.algorithm": "ppo"}):
+        with pytest.raises(ValueError, match=r"train\.assist_anneal_transitions"):
+            make_config({**bad, "train.assist_anneal_transitions": 400})
+    bare = without_training_wheels(config)
+    assert not bare.env.assisted and bare.train.assist_anneal_transitions == 0

@@ -60,6 +60,11 @@ class TrainConfig:
     # in SDs: the most adjusted gait among the ones that walk, which the bounded R_g's return does not rank)
     best_by: str = "return"
     tensorboard: bool = False  # also write TensorBoard event files (tensorboardX) to <run>/tensorboard
+    # with the env's training wheels (env.assist_stiffness / assist_damping; off-policy learners): the
+    # transitions per seed over which their scale falls linearly from 1, where the updates start, to
+    # 0 (a curriculum, as Yu, Turk and Liu 2018's); 0: the wheels at their full gains throughout.
+    # In-training evaluations run without them, as load_policy's policy does
+    assist_anneal_transitions: int = 0
 
     @property
     def transitions_per_chunk(self) -> int:
@@ -117,4 +122,8 @@ class TrainConfig:
             ("train.time_budget_s", t.time_budget_s >= 0, ">= 0 (0: no limit)"),
             ("train.checkpoint_every_chunks", t.checkpoint_every_chunks >= 0, ">= 0 (0: at the end only)"),
             ("train.keep_checkpoints", t.keep_checkpoints >= 1, ">= 1"),
+            ("train.assist_anneal_transitions", t.assist_anneal_transitions == 0 or (
+             t.assist_anneal_transitions > 0 and a.algorithm in OFF_POLICY and getattr(config.env, "assisted", False)),
+             f"0, or > 0 with agent.algorithm one of {', '.join(OFF_POLICY)} and the env's training wheels on "
+             "(env.assist_stiffness / env.assist_damping)"),
         ]  # fmt: skip

@@ -53,9 +53,10 @@ def file_digest(path: str | Path) -> str | None:
     return hashlib.sha256(path.read_bytes()).hexdigest() if path.is_file() else None
 
 
-# train.* keys that only the host's run loop reads (how long to run), never a traced program: a resume
-# that extends a run (``--resume RUN train.total_env_steps=...``) loads the run's programs, not traces them
-HOST_LOOP_KEYS = ("total_env_steps", "time_budget_s")
+# train.* keys that only the host's run loop reads (how long to run, the wheels' schedule), never a traced
+# program: a resume that extends a run (``--resume RUN train.total_env_steps=...``) loads the run's programs,
+# not traces them
+HOST_LOOP_KEYS = ("total_env_steps", "time_budget_s", "assist_anneal_transitions")
 
 
 def config_key(config) -> dict[str, Any]:

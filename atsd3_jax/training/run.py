@@ -107,7 +107,8 @@ def without_training_wheels(config: Config) -> Config:
     a run's policy is judged, evaluated and deployed without them."""
     if not getattr(config.env, "assisted", False):
         return config
-    return dataclasses.replace(config, env=config.env.replace(assist_stiffness=(), assist_damping=()))
+    env = config.env.replace(assist_stiffness=(), assist_damping=())
+    return dataclasses.replace(config, env=env, train=dataclasses.replace(config.train, assist_anneal_transitions=0))
 
 
 def _load_learned(run_dir: str | Path, seed: int, checkpoint: int | str | None) -> Policy:

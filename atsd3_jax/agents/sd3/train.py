@@ -120,8 +120,8 @@ class Trainer:
             self._starts = jax.jit(self._over_seeds(self._starts_one, (0, None)), out_shardings=start_shardings)
             self._init = jax.jit(self._over_seeds(self._init_one), out_shardings=shardings)
             self._chunk = jax.jit(
-                self._over_seeds(self._chunk_one, (0, 0, None, None)),
-                in_shardings=(shardings, start_shardings, rep, rep),
+                self._over_seeds(self._chunk_one, (0, 0, None, None, None)),
+                in_shardings=(shardings, start_shardings, rep, rep, rep),
                 out_shardings=(shardings, rep),
                 donate_argnums=0,
             )
@@ -246,8 +246,14 @@ class Trainer:
             noise,
         )
 
-    def _chunk_one(self, state: TrainState, starts: State, env_steps: jax.Array, updates_from: jax.Array):
+    def _chunk_one(
+        self, state: TrainState, starts: State, env_steps: jax.Array, updates_from: jax.Array, assist_scale: jax.Array
+    ):
         train = self.config.train
+        assisted = "assist_scale" in starts.info  # the env's training wheels, at this chunk's scale
+        if assisted:
+            state = state.replace(env_state=_with_info(state.env_state, "assist_scale", assist_scale))
+            starts = _with_info(starts, "assist_scale", assist_scale)
         n, low, high = train.num_envs, self.action_low, self.action_high
         empty_learner_metrics = jax.eval_shape(
             lambda ls, b, k: self.learner.update(ls, b, k)[1], state.learner, state.buffer, state.key
@@ -341,6 +347,8 @@ class Trainer:
             elif k.startswith(("reward", "param_noise", "residual", "exo/", "metabolic", "gait_deviation")):
                 metrics[k] = jnp.mean(v)
         metrics["buffer_size"] = state.buffer.size
+        if assisted:
+            metrics["assist_scale"] = assist_scale
         stats = state.learner.obs_stats
         if stats is not None:  # their drift from chunk to chunk: what the features' inputs shift by
             metrics["obs_stats/mean_rms"] = jnp.sqrt(jnp.mean(stats.mean**2))
@@ -377,6 +385,8 @@ class Trainer:
         there (``agent.gamma``; an episode cut at ``eval_steps`` misses gamma^T of its value)."""
         e = self.config.train.eval_envs
         env_state = self.eval_env.reset(jax.random.split(key, e))
+        if "assist_scale" in env_state.info:  # judged without the training wheels
+            env_state = _with_info(env_state, "assist_scale", 0.0)
         zeros = jnp.zeros((e,))
         record = self.gait_norm is not None
         trace = {
@@ -455,8 +465,8 @@ class Trainer:
 
     def _build_chunk(self) -> tuple[Callable, float]:
         start = time.perf_counter()
-        fn = self._over_seeds(self._chunk_one, (0, 0, None, None))
-        example = (self.abstract_state(), self.abstract_starts(), np.int32(0), np.int32(0))
+        fn = self._over_seeds(self._chunk_one, (0, 0, None, None, None))
+        example = (self.abstract_state(), self.abstract_starts(), np.int32(0), np.int32(0), np.float32(1))
         program = self._program("train_chunk", fn, example, donate_argnums=(0,))
         return program.compiled(), time.perf_counter() - start
 
@@ -466,13 +476,13 @@ class Trainer:
             if "train_chunk" not in self._cached or self._cached["train_chunk"].executable is None:
                 self._build_chunk()
             return self._cached["train_chunk"].executable.as_text()
-        example = (self.abstract_state(), self.abstract_starts(), np.int32(0), np.int32(0))
+        example = (self.abstract_state(), self.abstract_starts(), np.int32(0), np.int32(0), np.float32(1))
         return self._chunk.lower(*example).compile().as_text()
 
     def chunk(self, state: TrainState, env_steps: int, updates_from: int = 0) -> tuple[TrainState, dict]:
         """One compiled chunk from ``env_steps`` transitions per seed; consumes ``state`` (donated).
         No updates before ``updates_from`` transitions (nor during the warm-up)."""
-        args = (np.int32(env_steps), np.int32(updates_from))
+        args = (np.int32(env_steps), np.int32(updates_from), np.float32(assist_scale(self.config, env_steps)))
         if self._compiled_chunk is None:
             start = time.perf_counter()
             if self.mesh.size == 1:  # ``compile_s``: the build's own time (it may have overlapped other work)
@@ -523,6 +533,11 @@ PER_SEED_DIAGNOSTICS = (
 )  # fmt: skip
 
 
+def _with_info(state: State, key: str, value) -> State:
+    """``state`` with ``info[key]`` filled with ``value`` (its shape and dtype kept)."""
+    return state.replace(info={**state.info, key: jnp.full_like(state.info[key], value)})
+
+
 def _summary(metrics: dict[str, np.ndarray]) -> dict[str, Any]:
     """Per-seed arrays -> floats (mean over seeds) plus the per-seed lists of the returns and the
     evaluation's gait (the cycle RMSE: mean over the seeds that have one, None per seed without),
@@ -559,6 +574,8 @@ def format_progress(record: dict[str, Any]) -> str:
         parts.append(f"gait {record['eval/gait_cycle_rmse_sd']:.2f} SD")
     if record.get("updates", 0) > 0:
         parts.append(f"critic {record['learner/critic_loss']:.3g}")
+    if "assist_scale" in record:
+        parts.append(f"wheels x {record['assist_scale']:.3g}")
     parts.append(f"{record['sps']:,.0f} steps/s")
     parts.append(f"ETA {record['eta_s'] / 60:.1f} min")
     return " | ".join(parts)
@@ -584,6 +601,13 @@ def update_start(config: Config) -> int:
     t = config.train
     learning_starts = t.warmup_transitions if t.learning_starts < 0 else t.learning_starts
     return max(learning_starts, config.agent.batch_size)
+
+
+def assist_scale(config: Config, env_steps: int) -> float:
+    """The training wheels' scale in the chunk from ``env_steps`` transitions per seed: 1 until the
+    updates start, then down to 0 over ``train.assist_anneal_transitions`` (0: 1 throughout)."""
+    span = config.train.assist_anneal_transitions
+    return 1.0 if span == 0 else float(np.clip(1.0 - (env_steps - update_start(config)) / span, 0.0, 1.0))
 
 
 def num_chunks(config: Config) -> int:
