@@ -2,10 +2,15 @@
 # off (Yu, Turk and Liu 2018's curriculum, here for the RL policy rather than for CMA-ES). AT_SD3
 # as in configs/residual_3d.yaml (corrections in [-0.1, 0.1] to the excitations of the 3d_steer
 # reflex controller), over the wheels curriculum's CMA-ES walker (benchmarks/results/reflex/
-# r3d_wheels2: 2 of 16 walk without wheels, 4.90 s mean survival), with stage A's wheels on the
-# pelvis list and yaw (k 500 N m/rad, b 100 N m s/rad). Their scale falls linearly from 1, where the
-# updates start, to 0 over train.assist_anneal_transitions; the in-training evaluations, keep_best
-# and load_policy judge the policy without them.
+# r3d_wheels2: 2 of 16 walk without wheels, 4.90 s mean survival), with light wheels on the pelvis
+# list and yaw: k 20 N m/rad, b 4 N m s/rad, 0.04 of stage A's (configs/reflex_3d_wheels.yaml). With
+# them that walker walks 3 of 8 episodes, 7.42 s mean survival (0.014 of stage A's: 4 of 8, 7.43 s;
+# 0.118: 3 of 8, 6.94 s); with stage A's whole wheels it falls in 1.6-3.1 s (`python
+# benchmarks/yaw_diagnosis.py --params benchmarks/results/reflex/r3d_wheels2/params_best.txt
+# --controller 3d_steer --episodes 8 "env.assist_damping=[0,4,4]" "env.assist_stiffness=[0,20,20]"`).
+# Their scale falls linearly from 1, where the updates start, to 0 over
+# train.assist_anneal_transitions; the in-training evaluations, keep_best and load_policy judge the
+# policy without them.
 #   atsd3 train --cpu-devices 2 --config configs/residual_3d_wheels.yaml --run-dir runs/residual_3d_wheels
 #   atsd3 train --cpu-devices 2 --resume runs/residual_3d_wheels          # continue after a stop
 env_name: l2m2019
@@ -17,8 +22,8 @@ env:
               0.0, -0.05282323914341899, -0.8041966456860847, -0.17453292519943295]
   init_qpos_noise: 0.02
   gait_reward: false
-  assist_stiffness: [0.0, 500.0, 500.0]
-  assist_damping: [0.0, 100.0, 100.0]
+  assist_stiffness: [0.0, 20.0, 20.0]
+  assist_damping: [0.0, 4.0, 4.0]
 agent:
   algorithm: sd3
   attention: true
