@@ -117,7 +117,7 @@ def test_config_key_covers_the_config_and_the_parameter_files_it_names(tmp_path)
 
 
 def test_a_trainer_from_the_cache_runs_the_same_chunk(tmp_path, monkeypatch):
-    """Two trainers of one config, the second with a longer run: it loads init, chunk and evaluation
+    """Two trainers of one config, the second with a longer run: it loads starts, init, chunk and evaluation
     from the cache and gives bit-identical results."""
     from atsd3_jax.agents.sd3.train import Trainer
     from atsd3_jax.training import runtime
