@@ -5,7 +5,8 @@ optimiser state, target networks or replay buffer): what ``load_policy`` and ``a
 read. A record cannot be resumed; the run directory can. A record is packed: ``metrics.jsonl.gz``
 (``RunDir.read_metrics`` reads it), the config as ``config.yaml`` alone (what ``RunDir.read_config``
 reads; the run's ``config.json`` twin dropped), logs gzip'd, JSON without indentation and with floats at 9
-significant digits (every float32 exactly), figures as 256-colour PNGs (an SVG twin dropped). Absolute
+significant digits (every float32 exactly), the gait tables without their ``cycle_list`` (which steps each
+cycle spans: the rollout's detail, read by nothing), figures as 256-colour PNGs (an SVG twin dropped). Absolute
 paths of this machine (the repository's, the home directory's) are rewritten.
 
     python benchmarks/ship_record.py runs/exo_hemiparetic_right benchmarks/results/patients/exo_hemiparetic_right
@@ -110,7 +111,10 @@ def pack(record: Path) -> bool:
         path.with_name(path.name + ".gz").write_bytes(gzip.compress(path.read_bytes(), compresslevel=9, mtime=0))
         path.unlink()
     for path in record.rglob("*.json"):
-        path.write_text(json.dumps(_float32_digits(json.loads(path.read_text())), separators=(",", ":")) + "\n")
+        data = json.loads(path.read_text())
+        if path.name.startswith("gait_metrics"):
+            data.pop("cycle_list", None)  # per-cycle step ranges: the rollout's detail, which no reader uses
+        path.write_text(json.dumps(_float32_digits(data), separators=(",", ":")) + "\n")
     for path in record.rglob("*.svg"):
         if path.with_suffix(".png").is_file():
             path.unlink()

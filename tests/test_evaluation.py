@@ -62,6 +62,9 @@ def test_a_shipped_record_holds_the_evaluated_policy_and_nothing_to_train_on(eva
                                                 "policy.msgpack.gz", "policy.json"}  # fmt: skip
     assert RunDir(dest).read_config() == RunDir(evaluated_run).read_config()
     assert RunDir(dest).read_metrics() == RunDir(evaluated_run).read_metrics()
+    shipped, evaluated = (json.loads((d / "gait_metrics.json").read_text()) for d in (dest, evaluated_run / "eval"))
+    assert "cycle_list" in evaluated and "cycle_list" not in shipped  # the tables kept, the per-cycle ranges not
+    assert shipped["metrics"] == ship_record._float32_digits(evaluated["metrics"])
     assert json.loads((dest / "policy.json").read_text())["checkpoint"] == step
     checkpoint_bytes = sum(
         p.stat().st_size for p in (evaluated_run / "checkpoints" / str(step)).rglob("*") if p.is_file()
