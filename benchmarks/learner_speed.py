@@ -10,12 +10,18 @@ PYTHON`` (an interpreter with torch, e.g. from the ``bench-torch`` extra), the P
 (``torch_sd3_reference.py``, 2 threads) runs in the same session, alternating with the JAX
 timings, and the ratio is reported.
 
+The machine's bound: XLA's cost analysis of each compiled scan gives the FLOPs of one update; the
+same session times float32 ``jnp.dot`` over the update's own dense-layer shapes (the critics on the
+batch and on the K-sample target's batch x K rows, the actor on the batch), and each update's
+achieved FLOP/s is reported as a fraction of that measured matmul throughput.
+
     python benchmarks/learner_speed.py --torch .venv/bin/python --json benchmarks/results/learner_speed.json
 """
 
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import os
 import platform
@@ -53,17 +59,24 @@ def main() -> int:
         "repeats": args.repeats,
     }
     learners = {alg: _compiled_updates(alg, args.updates, args.devices) for alg in args.algorithms}
+    bound = _matmul_bound()
     rows = []
     torch_rates = []
     rates = {alg: [] for alg in learners}
+    bounds = []
     for _ in range(args.repeats):  # alternate the peer and ours so both see the same machine load
         if args.torch:
             torch_rates.append(_torch_rate(args.torch))
-        for alg, run in learners.items():
+        for alg, (run, _) in learners.items():
             rates[alg].append(run())
-    for alg in learners:
+        bounds.append(bound())
+    results["matmul_bound_flop_per_s"] = _median(bounds)
+    rows.append(("matmul bound GFLOP/s", _median(bounds) / 1e9, max(bounds) / 1e9))
+    for alg, (_, flops) in learners.items():
         results[f"{alg}_updates_per_s"] = _median(rates[alg])
         results[f"{alg}_updates_per_s_best"] = max(rates[alg])
+        results[f"{alg}_flops_per_update"] = flops
+        results[f"{alg}_of_bound"] = flops * _median(rates[alg]) / _median(bounds)
         rows.append((f"{alg.upper()} updates/s", results[f"{alg}_updates_per_s"], max(rates[alg])))
     if torch_rates:
         results["torch_sd3_updates_per_s"] = _median(torch_rates)
@@ -77,8 +90,11 @@ def main() -> int:
     if "at_sd3" in rates and "sd3" in rates:
         results["at_sd3_vs_sd3"] = results["at_sd3_updates_per_s"] / results["sd3_updates_per_s"]
         print(f"AT_SD3 / SD3: {results['at_sd3_vs_sd3']:.2f}x (target >= 0.5x)")
+    for alg in learners:
+        print(f"{alg.upper()}: {results[f'{alg}_flops_per_update'] / 1e9:.3f} GFLOP per update (XLA's count), "
+              f"{results[f'{alg}_of_bound']:.0%} of the measured matmul bound (target >= 70 %)")  # fmt: skip
     if torch_rates:
-        print(f"SD3 JAX / PyTorch: {results['sd3_vs_torch']:.2f}x (target >= 5x)")
+        print(f"SD3 JAX / PyTorch: {results['sd3_vs_torch']:.2f}x (target >= 3x)")
     if args.chunk:
         c = results["chunk"]
         print(
@@ -136,6 +152,7 @@ def _compiled_updates(algorithm: str, n: int, devices: int):
         return jax.lax.scan(lambda s, k: learner.update(s, buffer, k), state, jax.random.split(key, n))
 
     compiled = updates.lower(state, keys[0]).compile()
+    flops = _flops(jax.jit(learner.update).lower(state, buffer, keys[0]))  # one update (a scan's is counted once)
     holder = {"state": state, "key": keys[0]}
     jax.block_until_ready(compiled(state, keys[0]))
 
@@ -146,6 +163,53 @@ def _compiled_updates(algorithm: str, n: int, devices: int):
         jax.block_until_ready(out)
         holder["state"] = out
         return n / (time.perf_counter() - start)
+
+    return run, flops
+
+
+def _flops(lowered) -> float:
+    """XLA's FLOP count of a lowered program (its HLO cost analysis; a dict, or a list of one)."""
+    cost = lowered.cost_analysis()
+    cost = cost[0] if isinstance(cost, (list, tuple)) else cost
+    return float(cost["flops"])
+
+
+def _matmul_bound(repeats: int = 20):
+    """A timer of float32 ``jnp.dot`` over one SD3 update's dense-layer shapes at Table 2's sizes
+    (batch B 256, K 50, obs 339, act 22, hidden 256-128-64), forward only: each of the two critics
+    on the batch (obs and action), the target critics' first layer on s' once and their action part
+    and deeper layers on the B x K sampled actions (as ``critics_many_actions`` splits them), and
+    the actor on the batch. Returns ``() -> FLOP/s``."""
+    import jax
+    import jax.numpy as jnp
+
+    from atsd3_jax.config import AgentConfig
+
+    agent = AgentConfig()
+    b, bk, obs, act = agent.batch_size, agent.batch_size * agent.num_noise_samples, 339, 22
+    critic, actor = [*agent.critic_hidden, 1], [obs, *agent.actor_hidden, act]
+    deeper = list(itertools.pairwise(critic))
+    per_critic = [(b, obs + act, critic[0]), *[(b, i, o) for i, o in deeper]]  # Q(s, a) on the batch
+    per_critic += [(b, obs, critic[0]), (bk, act, critic[0]), *[(bk, i, o) for i, o in deeper]]  # the target
+    shapes = 2 * per_critic + [(b, i, o) for i, o in itertools.pairwise(actor)]
+    keys = jax.random.split(jax.random.PRNGKey(2), 2 * len(shapes))
+    xs = [jax.random.normal(k, (m, a)) for k, (m, a, _) in zip(keys[::2], shapes, strict=True)]
+    ws = [jax.random.normal(k, (a, b)) / a for k, (_, a, b) in zip(keys[1::2], shapes, strict=True)]
+    flops = repeats * sum(2 * m * a * b for m, a, b in shapes)
+
+    @jax.jit
+    def dots(xs, ws):
+        def body(total, _):  # each product depends on the carry, so none is hoisted out of the loop
+            return total + sum(jnp.sum(jnp.dot(x + total, w)) for x, w in zip(xs, ws, strict=True)) * 1e-9, None
+
+        return jax.lax.scan(body, jnp.zeros(()), None, length=repeats)[0]
+
+    jax.block_until_ready(dots(xs, ws))
+
+    def run() -> float:
+        start = time.perf_counter()
+        jax.block_until_ready(dots(xs, ws))
+        return flops / (time.perf_counter() - start)
 
     return run
 

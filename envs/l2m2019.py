@@ -533,6 +533,17 @@ class L2M2019Env(MjxEnv):
         return obs
 
 
+ASSIST_SCALE = "assist_scale"  # info key: the training wheels' gains x this
+
+
+def with_assist_scale(state, scale):
+    """``state`` (one env's or a batch's) with its training wheels at ``scale`` x their gains;
+    unchanged if the env has no wheels (no ``info["assist_scale"]``)."""
+    if ASSIST_SCALE not in state.info:
+        return state
+    return state.replace(info={**state.info, ASSIST_SCALE: jnp.full_like(state.info[ASSIST_SCALE], scale)})
+
+
 def leg_length(mj_model: mujoco.MjModel) -> float:
     """Hip joint centre height above the soles (lowest contact sphere) in the zero pose, m: the
     leg length that scales Schwartz 2008's dimensionless speeds (``gait_reward.walking_speed``)."""

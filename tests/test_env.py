@@ -7,7 +7,15 @@ import pytest
 
 import envs
 from envs import gait_reward, target_field
-from envs.l2m2019 import BODY_OBS_SIZE, MAP_SIZE, L2M2019Config, basic_reward, leg_length, new_footstep
+from envs.l2m2019 import (
+    BODY_OBS_SIZE,
+    MAP_SIZE,
+    L2M2019Config,
+    basic_reward,
+    leg_length,
+    new_footstep,
+    with_assist_scale,
+)
 from envs.leg_model import COORDINATES, PLANAR_LOCKED_COORDINATES
 from envs.model.osim_reference import load_reference
 from envs.wrappers import wrap_for_training
@@ -383,8 +391,12 @@ def test_the_training_wheels_torque_and_its_checks(reset_state):
     expected[env._dadr["pelvis_rotation"]] = -500.0 * 0.3 - 100.0 * -2.0
     np.testing.assert_allclose(torque, expected, rtol=1e-6)
     np.testing.assert_allclose(np.asarray(env._assist(d, 0.25)), 0.25 * expected, rtol=1e-6)  # a curriculum's scale
-    assert "assist_scale" in jax.eval_shape(env.reset, jax.random.PRNGKey(0)).info
+    assisted = jax.eval_shape(env.reset, jax.random.PRNGKey(0))
+    assert "assist_scale" in assisted.info
     assert "assist_scale" not in reset_state.info  # an env without wheels keeps its state as it was
+    batch = assisted.replace(info={**assisted.info, "assist_scale": jnp.ones(3)})  # a batch of 3 envs' scales
+    np.testing.assert_array_equal(with_assist_scale(batch, 0.25).info["assist_scale"], [0.25] * 3)
+    assert with_assist_scale(reset_state, 0.25) is reset_state
     with pytest.raises(ValueError, match=r"assist_damping must be \(\) or 3 numbers >= 0"):
         L2M2019Config().replace(assist_damping=[1.0, 2.0])
     with pytest.raises(ValueError, match="assist_stiffness must be"):

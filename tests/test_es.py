@@ -335,6 +335,20 @@ def test_the_steering_controller_starts_without_steering_and_can_move_its_gains_
         load_config(ROOT / "configs" / "reflex_3d.yaml", {"es.optimise": "steering"})
 
 
+def test_the_yaw_torque_controller_starts_from_a_steering_walker_with_its_four_gains_at_zero():
+    """es.controller 3d_yaw: a 52-value 3d_steer start gets the four yaw-torque gains at 0 (46 values
+    get all ten extension gains at 0); es.optimise steering moves the ten extension parameters."""
+    from atsd3_jax.agents.cmaes.es import initial_params, optimised_indices
+
+    yaw = load_config(ROOT / "configs" / "reflex_3d_yaw.yaml")
+    assert (yaw.es.controller, yaw.es.optimise, yaw.env.model, yaw.env.assisted) == ("3d_yaw", "steering", "3d", False)
+    steer_walker = reflex.load_params(ROOT / yaw.es.init_params)
+    np.testing.assert_array_equal(initial_params(yaw), np.r_[steer_walker, np.zeros(4)])
+    np.testing.assert_array_equal(optimised_indices(yaw), np.arange(46, 56))
+    from_3d = load_config(ROOT / "configs" / "reflex_3d_yaw.yaml", {"es.init_params": "params_3D_cmaes"})
+    np.testing.assert_array_equal(initial_params(from_3d), np.r_[reflex.load_params("params_3D_cmaes"), np.zeros(10)])
+
+
 def test_reflex_presets_load():
     planar = load_config(PLANAR)
     assert (planar.env.model, planar.es.controller, planar.es.init_params) == ("planar", "2d", "params_2D")

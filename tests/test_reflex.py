@@ -137,6 +137,48 @@ def test_steering_reads_the_heading_error_and_the_yaw_rate(reference):
         assert moved[muscles].max() > 1e-3, reflex.PARAM_NAMES[k]
 
 
+@pytest.mark.parametrize("fix_quirks", [False, True])
+def test_the_yaw_torque_at_zero_gains_is_the_steering_controller(reference, fix_quirks):
+    """3d_yaw with its four yaw-torque gains at 0 gives 3d_steer, bit for bit."""
+    seq = reference["3d_perturbed_fixed"]
+    steer_params = np.r_[seq["params"], np.linspace(-0.5, 0.5, 6)]
+    steer = run_sequence(reflex.ReflexController("3d_steer", fix_quirks), steer_params, seq["obs"])
+    yaw = reflex.ReflexController("3d_yaw", fix_quirks)
+    np.testing.assert_array_equal(run_sequence(yaw, np.r_[steer_params, np.zeros(4)], seq["obs"]), steer)
+
+
+def test_the_yaw_torque_moves_the_ab_adductors_alone_with_opposite_signs_on_the_two_legs():
+    """Each yaw-torque gain moves HAB/HAD and nothing else; with both feet loaded, both hips flexed
+    and a yaw rate, the stance gain raises one leg's HAD and the other leg's HAB, and its opposite
+    sign the other two."""
+    yaw = reflex.ReflexController("3d_yaw", fix_quirks=True)
+    base = np.r_[reflex.load_params("params_3D_cmaes"), np.zeros(10)]
+    obs = np.zeros(339, np.float32)
+    obs[60], obs[121 + 60], obs[242 + 8] = 1.0, 0.3, 0.5  # the target 0.29 rad to the left; yaw rate 0.5 rad/s
+    legs = 242 + 9  # the two legs' 44-value blocks follow the pelvis's 9 values
+    for leg, load in enumerate((1.0, 0.0)):  # right foot loaded (stance), left in swing
+        obs[legs + leg * 44 + 2] = load
+        obs[legs + leg * 44 + 4] = 0.4  # hip flexion (block: 3 GRF, then hip_abd, hip, knee, ankle)
+        obs[legs + leg * 44 + 5] = -0.3  # knee
+    hab_had = [0, 1, 11, 12]  # right HAB, HAD; left HAB, HAD
+    _, plain = yaw.step(yaw.init(base), obs)
+    for k in reflex.YAW_TORQUE:
+        gains = base.copy()
+        gains[k] = 2.0
+        _, moved = yaw.step(yaw.init(gains), obs)
+        change = np.abs(np.asarray(moved) - np.asarray(plain))
+        assert change[hab_had].max() > 1e-3, reflex.PARAM_NAMES[k]
+        assert np.delete(change, hab_had).max() == 0, reflex.PARAM_NAMES[k]
+    obs[legs + 44 + 2] = 1.0  # both feet loaded: both legs in stance
+    _, plain = yaw.step(yaw.init(base), obs)
+    for gain, pushed, held in ((1.0, [1, 11], [0, 12]), (-1.0, [0, 12], [1, 11])):
+        gains = base.copy()
+        gains[reflex.PARAMS_INDEX["yaw_hip_st_DG"]] = gain
+        _, moved = yaw.step(yaw.init(gains), obs)
+        change = np.asarray(moved) - np.asarray(plain)
+        assert change[pushed].min() > 1e-3 and np.all(change[held] == 0), (gain, change[hab_had])
+
+
 def test_jit_and_vmap_over_parameters_and_envs(reference):
     """A population x envs batch is one program and gives each member's own sequence."""
     seq = reference["3d_perturbed"]

@@ -8,8 +8,9 @@ GLU, HAM, RF, VAS, BFSH, GAS, SOL, TA). ``tests/test_reflex.py`` checks it again
 NumPy files on recorded sequences (``benchmarks/reflex_reference.py`` makes the data).
 
 ``ReflexController(mode)`` with mode ``"2d"`` (37 parameters; HAB/HAD held at 0.1 and
-0.1 Fmax_ADD / Fmax_ABD), ``"3d"`` (46), or ``"3d_steer"`` (52: this project's steering
-extension, not osim-rl's; see below). ``init(params) -> ReflexState`` maps osim-rl's
+0.1 Fmax_ADD / Fmax_ABD), ``"3d"`` (46), ``"3d_steer"`` (52: this project's steering
+extension, not osim-rl's; see below) or ``"3d_yaw"`` (56: steering plus a yaw torque through the
+hip ab/adductors; see below). ``init(params) -> ReflexState`` maps osim-rl's
 parameter vector to physical values (``set_control_params``) and sets the reset phases (right leg
 in stance, left in swing); ``step(state, obs) -> (state, excitations)`` is one control step. Both
 are pure, so they jit and vmap over parameter sets and envs.
@@ -28,6 +29,15 @@ the yaw rate ``w`` (pelvis ``vel[5]``) into the three frontal/sagittal placement
 opposite signs on the two legs: the swing leg angle target ``alpha_tgt += sign * (k_P e - k_D w)``,
 the frontal placement target ``alpha_tgt_f`` likewise, and the stance roll target ``theta_tgt_f``.
 All six at 0 give the ``"3d"`` controller exactly (tested).
+
+Yaw torque (``"3d_yaw"``, this project's): the model has no hip rotation, but its hip adduction
+axis turns with hip flexion (MuJoCo and OpenSim apply the flexion first), so with the hip flexed by
+``phi`` an adduction torque has a vertical component ``sin(phi)`` on the pelvis, of opposite sign on
+the two legs. Four more parameters ask each leg's ab/adductors for the yaw torque
+``k_P e - k_D w`` (stance and swing gains apart): excitation ``u = -sign * sin(phi) * (k_P e - k_D w)``
+goes to HAD where positive and to HAB where negative. With the four at 0 it is ``"3d_steer"``
+exactly (tested). This is the controller's own version of the pelvis yaw wheels
+(``env.assist_stiffness``), which it is designed to replace.
 """
 
 from __future__ import annotations
@@ -67,14 +77,25 @@ PARAM_MAP: tuple[tuple[str, float, float], ...] = (
     # 3d_steer: rad of target offset per rad of heading error (P) and per rad/s of yaw rate (D)
     ("yaw_alpha_PG", 0.5, 0.0), ("yaw_alpha_DG", 0.25, 0.0), ("yaw_f_PG", 0.5, 0.0), ("yaw_f_DG", 0.25, 0.0),
     ("yaw_roll_PG", 0.25, 0.0), ("yaw_roll_DG", 0.1, 0.0),
+    # 3d_yaw: ab/adductor excitation per rad of heading error (P) and per rad/s of yaw rate (D), x sin(hip flexion)
+    ("yaw_hip_st_PG", 1.0, 0.0), ("yaw_hip_st_DG", 0.25, 0.0), ("yaw_hip_sw_PG", 1.0, 0.0),
+    ("yaw_hip_sw_DG", 0.25, 0.0),
 )  # fmt: skip
 PARAM_NAMES = tuple(name for name, _, _ in PARAM_MAP)
 NUM_PARAMS = REFLEX_PARAM_COUNT
 PARAMS_INDEX = {name: k for k, name in enumerate(PARAM_NAMES)}
 # LocoCtrl.par_space: bounds in parameter units (what osim-rl's CMA-ES would respect).
-PARAM_LOWER = np.array([0.0, -1.0, 0.0, 0.0, -2.0, -90 / 15, -1.0] + [0.0] * 39 + [-3.0] * 6)
-PARAM_UPPER = np.array([6.0, 3.0, 5.0, 3.0, 3.0, 20 / 15, 15 / 10] + [3.0] * 30 + [2.0] + [3.0] * 8 + [3.0] * 6)
+PARAM_LOWER = np.array([0.0, -1.0, 0.0, 0.0, -2.0, -90 / 15, -1.0] + [0.0] * 39 + [-3.0] * 10)
+PARAM_UPPER = np.array([6.0, 3.0, 5.0, 3.0, 3.0, 20 / 15, 15 / 10] + [3.0] * 30 + [2.0] + [3.0] * 8 + [3.0] * 10)
 STEERING = tuple(range(NUM_PARAMS["3d"], NUM_PARAMS["3d_steer"]))  # the 3d_steer extension's indices
+YAW_TORQUE = tuple(range(NUM_PARAMS["3d_steer"], NUM_PARAMS["3d_yaw"]))  # 3d_yaw's four more
+
+
+def extension_indices(mode: str) -> tuple[int, ...]:
+    """The indices of this project's parameters beyond osim-rl's 3-D 46 in ``mode`` (none for 2d/3d)."""
+    return tuple(range(NUM_PARAMS["3d"], max(NUM_PARAMS["3d"], NUM_PARAMS[mode])))
+
+
 # OsimReflexCtrl's 2-D hip ab/adduction excitations.
 FMAX_ABD, FMAX_ADD = 4460.290481, 3931.8
 PLANAR_HAB, PLANAR_HAD = 0.1, 0.1 * FMAX_ADD / FMAX_ABD
@@ -88,7 +109,7 @@ PHASES = ("ph_st", "ph_st_csw", "ph_st_sw0", "ph_st_st", "ph_sw", "ph_sw_flex_k"
 class ReflexState:
     """Per-leg ([2]: right, left) phase flags and contact memory, plus the physical control values."""
 
-    control: jax.Array  # [2 legs, 46 (52 for 3d_steer)] set_control_params' values (the 2-D tail unused)
+    control: jax.Array  # [2 legs, 46 (52 for 3d_steer, 56 for 3d_yaw)] set_control_params' values (the 2-D tail unused)
     in_contact: jax.Array  # [2] bool: contact at the previous step
     phase: jax.Array  # [2, 9] bool, PHASES order
 
@@ -109,7 +130,7 @@ def save_params(path: str | Path, params) -> None:
 
 
 class ReflexController:
-    """osim-rl 3.0.11's reflex controller; ``mode`` ``"2d"`` or ``"3d"``."""
+    """osim-rl 3.0.11's reflex controller (``mode`` 2d, 3d) or this project's extensions (3d_steer, 3d_yaw)."""
 
     def __init__(self, mode: str = "3d", fix_quirks: bool = False):
         mode = str(mode).lower()
@@ -117,7 +138,8 @@ class ReflexController:
             raise ValueError(f"reflex mode must be one of {', '.join(NUM_PARAMS)}, got {mode!r}")
         self.mode = mode
         self.frontal = mode != "2d"  # HAB/HAD from the frontal reflexes
-        self.steering = mode == "3d_steer"
+        self.steering = mode in ("3d_steer", "3d_yaw")
+        self.yaw_torque = mode == "3d_yaw"
         self.num_params = NUM_PARAMS[mode]
         self.fix_quirks = fix_quirks
         n = self.num_params
@@ -288,6 +310,12 @@ class ReflexController:
             stim["HAD"] = st * load * relu(cp["HAD_3_PG"] * err_f + cp["HAD_3_DG"] * dtheta_f) + swing_drive * relu(
                 -cp["HAD_6_PG"] * leg_f
             )
+            if self.yaw_torque:
+                flexion = jnp.sin(s["phi_hip"] - np.pi)  # sin of the hip flexion angle
+                asked = st * self._turn(s, cp, "yaw_hip_st") + sw * self._turn(s, cp, "yaw_hip_sw")
+                u = -sign * flexion * asked
+                stim["HAD"] = stim["HAD"] + relu(u)
+                stim["HAB"] = stim["HAB"] + relu(-u)
         err = theta - cp["theta_tgt"]
         s_hfl_3 = st * load * relu(-cp["HFL_3_PG"] * err - cp["HFL_3_DG"] * dtheta)
         s_hfl_6 = swing_drive * relu(cp["HFL_6_PG"] * (alpha - alpha_tgt) + cp["HFL_6_DG"] * dalpha)

@@ -20,15 +20,16 @@ class ESConfig:
     ``agent.algorithm`` is ``cmaes``. From ``train``: seed, num_devices, watchdog and checkpoints
     (``train.checkpoint_every_chunks`` counts generations)."""
 
-    # reflex controller mode: 2d (37 parameters, hip ab/adduction fixed), 3d (46), or 3d_steer (52: 3d
-    # plus heading-error and yaw-rate feedback into the placement targets, atsd3_jax.agents.reflex)
+    # reflex controller mode: 2d (37 parameters, hip ab/adduction fixed), 3d (46), 3d_steer (52: 3d
+    # plus heading-error and yaw-rate feedback into the placement targets, atsd3_jax.agents.reflex),
+    # or 3d_yaw (56: 3d_steer plus a yaw torque asked of the hip ab/adductors)
     controller: str = "3d"
     fix_quirks: bool = False  # the fixed versions of osim-rl's two controller quirks (atsd3_jax.agents.reflex)
     # start mean: a shipped set (params_2D, params_3D_init, ...) or a file; 37 values pad to 46 with 1.0,
-    # and 46 to 3d_steer's 52 with 0.0 (no steering)
+    # and 46 or 52 to the controller's count with 0.0 (the extensions off)
     init_params: str = "params_3D_init"
-    # which parameters move: all, frontal (the 9 frontal-plane ones, and with 3d_steer the 6 steering
-    # ones too), or steering (3d_steer's 6 alone); the rest stay at the start
+    # which parameters move: all, frontal (the 9 frontal-plane ones, and with 3d_steer / 3d_yaw their
+    # 6 / 10 extension ones too), or steering (the extension's alone); the rest stay at the start
     optimise: str = "all"
     # one parameter set per leg (right, then left; 2x the count), both starting from init_params (or
     # a file of 2x the count): an asymmetric controller, for a patient whose legs differ
@@ -71,8 +72,8 @@ class ESConfig:
         return [
             ("es.controller", e.controller in REFLEX_PARAM_COUNT, f"one of {', '.join(REFLEX_PARAM_COUNT)}"),
             ("es.optimise", e.optimise in ("all", "frontal", "steering") and (e.optimise == "all" or e.controller
-             in ("3d", "3d_steer")) and (e.optimise != "steering" or e.controller == "3d_steer"),
-             "'all', 'frontal' (needs es.controller 3d or 3d_steer) or 'steering' (needs 3d_steer)"),
+             != "2d") and (e.optimise != "steering" or e.controller in ("3d_steer", "3d_yaw")),
+             "'all', 'frontal' (needs a 3-D es.controller) or 'steering' (needs 3d_steer or 3d_yaw)"),
             ("es.population", e.population >= 2, ">= 2"),
             ("es.sigma", e.sigma > 0, "> 0"),
             ("es.generations", e.generations >= 0, ">= 0"),

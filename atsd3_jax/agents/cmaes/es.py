@@ -39,7 +39,7 @@ from atsd3_jax.agents import reflex
 from atsd3_jax.config import Config
 from atsd3_jax.training import sharding
 from atsd3_jax.training.checkpoint import abstract_like
-from envs.l2m2019 import MAP_SIZE
+from envs.l2m2019 import MAP_SIZE, with_assist_scale
 
 YAW_RATE = MAP_SIZE + 8  # the observation's pelvis yaw rate (rad/s)
 # The 9 frontal-plane parameters (LocoCtrl's 3-D tail: theta_tgt_f ... HAD_6_PG).
@@ -64,8 +64,8 @@ def initial_params(config: Config) -> np.ndarray:
     sets = values.reshape(legs, -1)
     if sets.shape[1] == reflex.NUM_PARAMS["2d"] and n > sets.shape[1]:
         sets = np.concatenate([sets, np.ones((legs, reflex.NUM_PARAMS["3d"] - sets.shape[1]))], axis=1)
-    if sets.shape[1] == reflex.NUM_PARAMS["3d"] and n > sets.shape[1]:
-        sets = np.concatenate([sets, np.zeros((legs, n - sets.shape[1]))], axis=1)
+    if sets.shape[1] in (reflex.NUM_PARAMS["3d"], reflex.NUM_PARAMS["3d_steer"]) and n > sets.shape[1]:
+        sets = np.concatenate([sets, np.zeros((legs, n - sets.shape[1]))], axis=1)  # extensions off
     if sets.shape[1] != n:
         counts = f"{n} (or {2 * n}, one set per leg, with es.per_leg)"
         raise ValueError(f"config key 'es.init_params': {es.init_params!r} holds {len(values)} values, "
@@ -77,8 +77,8 @@ def optimised_indices(config: Config) -> np.ndarray:
     """Which controller parameters CMA-ES moves (``es.optimise``), on both legs' sets with
     ``es.per_leg``; the others stay at the start."""
     n = reflex.NUM_PARAMS[config.es.controller]
-    chosen = {"all": range(n), "frontal": FRONTAL + reflex.STEERING[: n - reflex.NUM_PARAMS["3d"]],
-              "steering": reflex.STEERING}  # fmt: skip
+    extension = reflex.extension_indices(config.es.controller)
+    chosen = {"all": range(n), "frontal": FRONTAL + extension, "steering": extension}
     one = np.array(chosen[config.es.optimise])
     return np.concatenate([one, one + n]) if config.es.per_leg else one
 
@@ -110,8 +110,8 @@ def rollout_stats(
 
     def run(params, keys, noise_scale=None, assist_scale=None):
         state = reset(constrain(keys))
-        if assist_scale is not None and "assist_scale" in state.info:
-            state = state.replace(info={**state.info, "assist_scale": jnp.full(keys.shape[0], assist_scale)})
+        if assist_scale is not None:
+            state = with_assist_scale(state, assist_scale)
         noise_std = excitation_noise * (jnp.ones(keys.shape[0]) if noise_scale is None else noise_scale)
         x0 = state.data.qpos[:, pelvis_x]
 

@@ -53,6 +53,7 @@ from atsd3_jax.training.program_cache import CachedProgram, ProgramCache
 from atsd3_jax.training.run_dir import RunDir, StopRequest
 from atsd3_jax.training.watchdog import Watchdog
 from envs.gait_reward import load_normative
+from envs.l2m2019 import ASSIST_SCALE, with_assist_scale
 from envs.mjx_env import State
 from envs.wrappers import AutoResetWrapper, VmapWrapper, with_starts, without_starts
 
@@ -250,10 +251,9 @@ class Trainer:
         self, state: TrainState, starts: State, env_steps: jax.Array, updates_from: jax.Array, assist_scale: jax.Array
     ):
         train = self.config.train
-        assisted = "assist_scale" in starts.info  # the env's training wheels, at this chunk's scale
-        if assisted:
-            state = state.replace(env_state=_with_info(state.env_state, "assist_scale", assist_scale))
-            starts = _with_info(starts, "assist_scale", assist_scale)
+        assisted = ASSIST_SCALE in starts.info  # the env's training wheels, at this chunk's scale
+        state = state.replace(env_state=with_assist_scale(state.env_state, assist_scale))
+        starts = with_assist_scale(starts, assist_scale)
         n, low, high = train.num_envs, self.action_low, self.action_high
         empty_learner_metrics = jax.eval_shape(
             lambda ls, b, k: self.learner.update(ls, b, k)[1], state.learner, state.buffer, state.key
@@ -348,7 +348,7 @@ class Trainer:
                 metrics[k] = jnp.mean(v)
         metrics["buffer_size"] = state.buffer.size
         if assisted:
-            metrics["assist_scale"] = assist_scale
+            metrics[ASSIST_SCALE] = assist_scale
         stats = state.learner.obs_stats
         if stats is not None:  # their drift from chunk to chunk: what the features' inputs shift by
             metrics["obs_stats/mean_rms"] = jnp.sqrt(jnp.mean(stats.mean**2))
@@ -385,8 +385,7 @@ class Trainer:
         there (``agent.gamma``; an episode cut at ``eval_steps`` misses gamma^T of its value)."""
         e = self.config.train.eval_envs
         env_state = self.eval_env.reset(jax.random.split(key, e))
-        if "assist_scale" in env_state.info:  # judged without the training wheels
-            env_state = _with_info(env_state, "assist_scale", 0.0)
+        env_state = with_assist_scale(env_state, 0.0)  # judged without the training wheels
         zeros = jnp.zeros((e,))
         record = self.gait_norm is not None
         trace = {
@@ -436,17 +435,17 @@ class Trainer:
     # ----- the public steps --------------------------------------------------------------------
     def init(self) -> TrainState:
         """The initial state of every seed (placed on the mesh)."""
-        keys = self.seed_keys()
-        if self.mesh.size == 1:
-            return self._init_program()(keys, self._starts_program()(keys, np.int32(0)))
-        return self._init(keys, self._starts(keys, np.int32(0)))
+        init = self._init_program() if self.mesh.size == 1 else self._init
+        return init(self.seed_keys(), self._draw_starts(0))
 
     def starts(self, env_steps: int) -> State:
         """Every seed's restart states for the chunk from ``env_steps`` transitions per seed."""
-        salt = np.int32(env_steps + 1)
-        if self.mesh.size == 1:
-            return self._starts_program()(self.seed_keys(), salt)
-        return self._starts(self.seed_keys(), salt)
+        return self._draw_starts(env_steps + 1)
+
+    def _draw_starts(self, salt: int) -> State:
+        """Every seed's env states drawn with ``salt`` (0: the initial states; env steps + 1: a chunk's restarts)."""
+        draw = self._starts_program() if self.mesh.size == 1 else self._starts
+        return draw(self.seed_keys(), np.int32(salt))
 
     def prepare_chunk(self) -> None:
         """Build the chunk program (load or trace it, then compile) in a background thread, so that it
@@ -533,11 +532,6 @@ PER_SEED_DIAGNOSTICS = (
 )  # fmt: skip
 
 
-def _with_info(state: State, key: str, value) -> State:
-    """``state`` with ``info[key]`` filled with ``value`` (its shape and dtype kept)."""
-    return state.replace(info={**state.info, key: jnp.full_like(state.info[key], value)})
-
-
 def _summary(metrics: dict[str, np.ndarray]) -> dict[str, Any]:
     """Per-seed arrays -> floats (mean over seeds) plus the per-seed lists of the returns and the
     evaluation's gait (the cycle RMSE: mean over the seeds that have one, None per seed without),
@@ -574,7 +568,7 @@ def format_progress(record: dict[str, Any]) -> str:
         parts.append(f"gait {record['eval/gait_cycle_rmse_sd']:.2f} SD")
     if record.get("updates", 0) > 0:
         parts.append(f"critic {record['learner/critic_loss']:.3g}")
-    if "assist_scale" in record:
+    if ASSIST_SCALE in record:
         parts.append(f"wheels x {record['assist_scale']:.3g}")
     parts.append(f"{record['sps']:,.0f} steps/s")
     parts.append(f"ETA {record['eta_s'] / 60:.1f} min")
