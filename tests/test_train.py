@@ -321,3 +321,23 @@ def test_the_training_wheels_anneal_from_the_start_of_the_updates():
             make_config({**bad, "train.assist_anneal_transitions": 400})
     bare = without_training_wheels(config)
     assert not bare.env.assisted and bare.train.assist_anneal_transitions == 0
+
+
+def test_the_eta_counts_the_update_phase_before_it_starts():
+    """The progress line's ETA: chunks cost a + b x updates (``eta_seconds``); until a chunk with
+    updates has been timed it counts the warm-up's cost alone and says it is a lower bound. The
+    schedule's updates per chunk (``chunk_updates``) start at the first batched step past the warm-up."""
+    from atsd3_jax.agents.sd3.train import chunk_updates
+    from atsd3_jax.training.loop import eta_seconds
+
+    config = make_config({"train.num_envs": 32, "train.steps_per_chunk": 50, "train.replay_ratio": 1 / 32,
+                          "train.warmup_transitions": 10_000, "train.learning_starts": -1})  # fmt: skip
+    # the first update at batched step ceil(10,000 / 32) = 313, in chunk 6 (steps 300-349)
+    assert [chunk_updates(config, i) for i in (0, 5, 6, 7)] == [0, 0, 37, 50]
+    halved = make_config({"train.num_envs": 32, "train.steps_per_chunk": 50, "train.replay_ratio": 1 / 64,
+                          "train.warmup_transitions": 0, "agent.batch_size": 32})  # fmt: skip
+    assert chunk_updates(halved, 3) == 25  # 1 update every 2 batched steps
+    assert eta_seconds([(0, 2.0)], [0, 50, 50]) == (6.0, True)  # no update timed yet: a lower bound
+    assert eta_seconds([(0, 2.0), (50, 12.0)], [50, 50]) == pytest.approx((24.0, False))  # 2 + 0.2 s x 50
+    assert eta_seconds([(50, 12.0)], [0, 50]) == pytest.approx((12.0, False))  # no warm-up timed: a = 0
+    assert eta_seconds([(0, 2.0)], [0, 0]) == (4.0, False)

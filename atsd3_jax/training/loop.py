@@ -94,6 +94,23 @@ class CheckpointSchedule:
         return path
 
 
+def eta_seconds(timed: list[tuple[float, float]], remaining_work: list[float]) -> tuple[float, bool]:
+    """The time left: ``timed`` holds (work, seconds) of the chunks run so far, ``remaining_work``
+    each chunk still to run's work (its learner updates). A chunk is taken to cost a + b x work:
+    a is the mean time of the work-free chunks timed (0 if none), b the mean of (seconds - a) / work
+    over those with work. Returns (seconds, lower_bound): with work ahead and none timed yet, the
+    estimate counts the work-free part alone and is a lower bound."""
+    if not timed:
+        return 0.0, bool(remaining_work)
+    free = [s for w, s in timed if w <= 0]
+    a = sum(free) / len(free) if free else 0.0
+    worked = [(w, s) for w, s in timed if w > 0]
+    if not worked:
+        return a * len(remaining_work), any(w > 0 for w in remaining_work)
+    b = sum(max(s - a, 0.0) / w for w, s in worked) / len(worked)
+    return sum(a + b * w for w in remaining_work), False
+
+
 def run_chunks(
     config: Config,
     state: Any,
@@ -109,6 +126,7 @@ def run_chunks(
     evaluate: Callable[[Any, int, bool], dict[str, Any] | None] | None = None,
     after_chunk: Callable[[Any, dict[str, Any], Position, bool], bool] | None = None,
     result: TrainResult | None = None,
+    chunk_work: Callable[[int], float] | None = None,
 ) -> TrainResult:
     """Advance ``state`` from ``position`` to ``total`` chunks with ``chunk(state, position)``.
 
@@ -117,7 +135,10 @@ def run_chunks(
     an evaluation, ``progress(record)`` reports it, and ``after_chunk(state, record, position,
     last)`` (files, checkpoints) returns True to stop there. ``train.time_budget_s`` and
     ``train.watchdog_s`` apply; ``length_key`` is the config key that sets ``total``; ``compiling``
-    names the program the first chunk builds."""
+    names the program the first chunk builds. ``chunk_work(i)``: chunk i's work in learner updates
+    (0-based), for an ETA that counts the update phase before it starts (``eta_seconds``; the record's
+    ``eta_lower_bound`` says when no update has been timed yet); without it, the ETA is the chunks left
+    x the last one's time."""
     log = log or (lambda msg: print(msg, file=sys.stderr, flush=True))
     t = config.train
     result = result or TrainResult(state, [], None, position)
@@ -133,6 +154,7 @@ def run_chunks(
     watchdog = Watchdog(t.watchdog_s).start()
     try:
         first = position.chunk
+        timed: list[tuple[float, float]] = []  # (work, seconds) of the chunks this process ran
         for i in range(first, total):
             watchdog.beat(f"{unit} {i + 1}/{total}" + (" (compiling)" if i == first else ""))
             if i == first and compiling:
@@ -155,7 +177,13 @@ def run_chunks(
                 watchdog.beat(f"evaluating after {unit} {i + 1}")
                 record.update(evaluate(state, i + 1, last) or {})
             record["wall_s"] = wall_before + time.perf_counter() - start_time
-            record["eta_s"] = (total - i - 1) * chunk_s
+            if chunk_work is None:
+                record["eta_s"] = (total - i - 1) * chunk_s
+            else:
+                timed.append((chunk_work(i), chunk_s))
+                record["eta_s"], record["eta_lower_bound"] = eta_seconds(
+                    timed, [chunk_work(j) for j in range(i + 1, total)]
+                )
             result.history.append(record)
             (progress or (lambda r: None))(record)
             if after_chunk is not None:

@@ -571,7 +571,10 @@ def format_progress(record: dict[str, Any]) -> str:
     if ASSIST_SCALE in record:
         parts.append(f"wheels x {record['assist_scale']:.3g}")
     parts.append(f"{record['sps']:,.0f} steps/s")
-    parts.append(f"ETA {record['eta_s'] / 60:.1f} min")
+    if record.get("eta_lower_bound"):
+        parts.append(f"ETA > {record['eta_s'] / 60:.1f} min (updates not yet timed)")
+    else:
+        parts.append(f"ETA {record['eta_s'] / 60:.1f} min")
     return " | ".join(parts)
 
 
@@ -587,6 +590,15 @@ def describe_updates(config: Config) -> str:
         f"replay ratio: {t.replay_ratio:g} updates per transition ({schedule} of {t.num_envs} envs); "
         f"about {total:,} updates per seed over the run, none in the first {start:,} transitions"
     )
+
+
+def chunk_updates(config: Config, chunk: int) -> float:
+    """Learner updates per seed in chunk ``chunk`` (0-based) of the run's schedule (the ETA's work)."""
+    t = config.train
+    per_update, every = t.update_schedule
+    first_step = math.ceil(update_start(config) / t.num_envs)  # the first batched step that updates
+    begin, end = chunk * t.steps_per_chunk, (chunk + 1) * t.steps_per_chunk
+    return per_update * max(0, end - max(begin, first_step)) / every
 
 
 def update_start(config: Config) -> int:
@@ -664,7 +676,7 @@ def train(
                   f"{train_cfg.num_seeds} seeds)",
         log=log, progress=progress or (lambda r: log(format_progress(r))), evaluate=evaluate,
         after_chunk=None if after_chunk is None else (lambda s, r, p, last: after_chunk(trainer, s, r, p, last)),
-        result=TrainResult(None, [], trainer),
+        result=TrainResult(None, [], trainer), chunk_work=lambda i: chunk_updates(config, i),
     )  # fmt: skip
 
 
