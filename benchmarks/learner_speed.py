@@ -10,10 +10,12 @@ PYTHON`` (an interpreter with torch, e.g. from the ``bench-torch`` extra), the P
 (``torch_sd3_reference.py``, 2 threads) runs in the same session, alternating with the JAX
 timings, and the ratio is reported.
 
-The machine's bound: XLA's cost analysis of each compiled scan gives the FLOPs of one update; the
-same session times float32 ``jnp.dot`` over the update's own dense-layer shapes (the critics on the
-batch and on the K-sample target's batch x K rows, the actor on the batch), and each update's
-achieved FLOP/s is reported as a fraction of that measured matmul throughput.
+The machine's bound: the matmul FLOPs of one update are counted from its jaxpr (2 m n k per
+``dot_general``, times the length of each enclosing ``lax.scan``: XLA's cost analysis counts a
+loop's body once, which halves SD3's two-half update and more); the same session times float32
+``jnp.dot`` over the update's own dense-layer shapes (the critics on the batch and on the K-sample
+target's batch x K rows, the actor on the batch), and each update's achieved matmul FLOP/s is
+reported as a fraction of that measured throughput.
 
     python benchmarks/learner_speed.py --torch .venv/bin/python --json benchmarks/results/learner_speed.json
 """
@@ -23,6 +25,7 @@ from __future__ import annotations
 import argparse
 import itertools
 import json
+import math
 import os
 import platform
 import resource
@@ -91,7 +94,7 @@ def main() -> int:
         results["at_sd3_vs_sd3"] = results["at_sd3_updates_per_s"] / results["sd3_updates_per_s"]
         print(f"AT_SD3 / SD3: {results['at_sd3_vs_sd3']:.2f}x (target >= 0.5x)")
     for alg in learners:
-        print(f"{alg.upper()}: {results[f'{alg}_flops_per_update'] / 1e9:.3f} GFLOP per update (XLA's count), "
+        print(f"{alg.upper()}: {results[f'{alg}_flops_per_update'] / 1e9:.3f} GFLOP of matmuls per update, "
               f"{results[f'{alg}_of_bound']:.0%} of the measured matmul bound (target >= 70 %)")  # fmt: skip
     if torch_rates:
         print(f"SD3 JAX / PyTorch: {results['sd3_vs_torch']:.2f}x (target >= 3x)")
@@ -152,7 +155,7 @@ def _compiled_updates(algorithm: str, n: int, devices: int):
         return jax.lax.scan(lambda s, k: learner.update(s, buffer, k), state, jax.random.split(key, n))
 
     compiled = updates.lower(state, keys[0]).compile()
-    flops = _flops(jax.jit(learner.update).lower(state, buffer, keys[0]))  # one update (a scan's is counted once)
+    flops = matmul_flops(jax.make_jaxpr(learner.update)(state, buffer, keys[0]).jaxpr)
     holder = {"state": state, "key": keys[0]}
     jax.block_until_ready(compiled(state, keys[0]))
 
@@ -167,11 +170,28 @@ def _compiled_updates(algorithm: str, n: int, devices: int):
     return run, flops
 
 
-def _flops(lowered) -> float:
-    """XLA's FLOP count of a lowered program (its HLO cost analysis; a dict, or a list of one)."""
-    cost = lowered.cost_analysis()
-    cost = cost[0] if isinstance(cost, (list, tuple)) else cost
-    return float(cost["flops"])
+def matmul_flops(jaxpr) -> float:
+    """The FLOPs of a jaxpr's matrix products: 2 x the output's size x the contracted size per
+    ``dot_general``, times each enclosing ``scan``'s length (a ``cond``: its costliest branch; a
+    ``while``: its body once)."""
+    total = 0.0
+    for eqn in jaxpr.eqns:
+        name = eqn.primitive.name
+        if name == "dot_general":
+            (contracted, _), _ = eqn.params["dimension_numbers"]
+            lhs = eqn.invars[0].aval.shape
+            total += 2.0 * math.prod(eqn.outvars[0].aval.shape) * math.prod(lhs[d] for d in contracted)
+        elif name == "scan":
+            total += eqn.params["length"] * matmul_flops(eqn.params["jaxpr"].jaxpr)
+        elif name == "cond":
+            total += max(matmul_flops(branch.jaxpr) for branch in eqn.params["branches"])
+        elif name == "while":
+            total += matmul_flops(eqn.params["body_jaxpr"].jaxpr)
+        else:  # pjit, custom_jvp / custom_vjp, remat: their inner jaxpr
+            for key in ("jaxpr", "call_jaxpr", "fun_jaxpr"):
+                if key in eqn.params:
+                    total += matmul_flops(getattr(eqn.params[key], "jaxpr", eqn.params[key]))
+    return total
 
 
 def _matmul_bound(repeats: int = 20):

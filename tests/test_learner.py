@@ -317,3 +317,19 @@ def test_behaviour_cloning_clones_the_expert_labels_when_the_buffer_has_them():
     assert float(jnp.mean(((policy - taken) / 0.5) ** 2)) > 0.1
     nstep = rb.sample_n_step(buffer, jax.random.PRNGKey(2), 8, 3, 0.99, 1)
     assert nstep.expert_action.shape == (8, ACT)
+
+
+def test_the_speed_benchmark_counts_matmul_flops_inside_loops(benchmark_script):
+    """``benchmarks/learner_speed.py``'s FLOP count: 2 m n k per product, times each enclosing scan's
+    length (XLA's cost analysis counts a loop's body once) and a cond's costliest branch."""
+    flops = benchmark_script("learner_speed").matmul_flops
+    x, w, v = jnp.ones((8, 5)), jnp.ones((5, 3)), jnp.ones((3, 2))
+
+    def body(carry, _):
+        return carry + jnp.sum((x @ w) @ v), None  # 2*8*5*3 + 2*8*3*2 = 336
+
+    def looped(x):
+        total = jax.lax.scan(body, 0.0, None, length=4)[0]
+        return total + jax.lax.cond(total > 0, lambda: jnp.sum(x @ w), lambda: 0.0)  # + 240
+
+    assert flops(jax.make_jaxpr(looped)(x).jaxpr) == 4 * 336 + 240
