@@ -182,6 +182,28 @@ def _paper_mode(r: Records) -> tuple[str, bool]:
     return figure, ok
 
 
+WALK3D = "walk3d"  # issue 31's shipped 3-D walker
+
+
+def _walk3d(r: Records) -> tuple[str, bool]:
+    """Issue 31: the 3-D walker walks 10 s in >= 15 of 16 episodes at 1.2-1.5 m/s."""
+    basics = r.json(f"{WALK3D}/gait_metrics.json")["basics"]
+    walked = basics["episodes"] - basics["falls"]
+    ok = walked >= 15 and 1.2 <= basics["walking_speed_mps"] <= 1.5
+    figure = (f"{walked} of {basics['episodes']} walk 10 s, {basics['survival_s_mean']:.2f} s mean survival, "
+              f"{basics['walking_speed_mps']:.2f} m/s")  # fmt: skip
+    return figure, ok
+
+
+def _learner_bound(r: Records) -> tuple[str, bool]:
+    """Issue 32: the SD3 and AT_SD3 updates at >= 70 % of the machine's measured matmul bound."""
+    data = r.json("learner_speed_bound.json")
+    shares = {alg: data[f"{alg}_of_bound"] for alg in ("sd3", "at_sd3")}
+    figure = ", ".join(f"{alg.upper()} {share:.0%}" for alg, share in shares.items())
+    figure += f" of {data['matmul_bound_flop_per_s'] / 1e9:.0f} GFLOP/s; {data['sd3_vs_torch']:.2f}x PyTorch"
+    return figure, min(shares.values()) >= 0.7 and data["sd3_vs_torch"] >= 3.0
+
+
 # the latest learned ankle assistance of the weak-plantarflexor patient, and the patient unassisted
 EXO_WEAK_LATEST = "patients/exo_weak_plantarflexors"
 EXO_WEAK_UNASSISTED = "patients/unassisted_weak_plantarflexors"
@@ -337,6 +359,20 @@ CHECKS = (
         known="measured (65 min of the 2 h): symmetry index 17.3 % against 1.5 % unassisted (11.7x), 3 of 16 "
         "fall (unassisted 6, the device unpowered 8; benchmarks/HISTORY.md section 10); the patient's own per-leg "
         "walker already steps symmetrically, so the target asks for <= 0.74 %",
+    ),
+    Check(
+        "walk3d/*",
+        "issue 31: the 3-D walker walks 10 s in >= 15 of 16 episodes at 1.2-1.5 m/s (init_qpos_noise 0.02)",
+        _walk3d,
+        known="measured 2026-12-22: the 3d_yaw walker (the reflex controller with a yaw torque from its hip "
+        "ab/adductors) 14 of 16, 1.23 m/s (benchmarks/HISTORY.md section 18)",
+    ),
+    Check(
+        "learner_speed_bound.json",
+        "issue 32: the SD3 and AT_SD3 updates at >= 70 % of the measured matmul bound, SD3 >= 3x PyTorch",
+        _learner_bound,
+        known="measured 2026-12-22: SD3 60-66 %, AT_SD3 69-70 %, 2.60-2.63x PyTorch (two runs; benchmarks/HISTORY.md "
+        "section 18)",
     ),
     Check(
         "benchmarks/results/",

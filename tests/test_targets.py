@@ -10,6 +10,7 @@ import shutil
 from pathlib import Path
 
 import pytest
+import yaml
 
 from envs.gait_reward import JOINTS as GAIT_JOINTS
 
@@ -86,6 +87,20 @@ def test_paper_mode_at_sd3_walks_5_s_in_excitations(tmp_path):
     assert result["run"]["variant"] == "AT_SD3"  # not "AT_SD3+reflex": no reflex controller under it
     basics = result["basics"]
     assert basics["survival_s_mean"] >= 5.0 and basics["forward_speed_mps"] >= 0.5, basics
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "issue 31, measured (the 3d_yaw walker, generation 80's mean of the second search, 2026-12-22): 14 of 16 "
+    "walk 10 s, 9.49 s mean survival, 1.23 m/s; target: >= 15 of 16 at 1.2-1.5 m/s"))  # fmt: skip
+def test_the_3d_walker_walks_15_of_16_episodes_at_1_2_to_1_5_m_s(tmp_path):
+    """Issue 31's 3-D target: the shipped walker (``benchmarks/results/walk3d``: the 3-D model,
+    init_qpos_noise >= 0.02) walks 10 s in >= 15 of 16 episodes at 1.2-1.5 m/s."""
+    result, _ = _evaluate_shipped("walk3d", None, tmp_path)
+    basics = result["basics"]
+    env = yaml.safe_load((RESULTS / "walk3d" / "config.yaml").read_text())["env"]
+    assert env["model"] == "3d" and env["init_qpos_noise"] >= 0.02, env
+    assert basics["episodes"] - basics["falls"] >= 15, basics
+    assert 1.2 <= basics["walking_speed_mps"] <= 1.5, basics
 
 
 @pytest.mark.xfail(strict=True, reason=(
