@@ -263,6 +263,22 @@ def test_actor_warmup_updates_train_the_critics_only(filled_buffer):
     assert float(logs[0]["learner/actor_input_rms"]) > 0
 
 
+def test_actor_learning_rate_decays_over_the_actors_own_updates(filled_buffer):
+    """agent.actor_lr_decay_updates: the cosine decay counts the actor's updates (not the critics'
+    warm-up), and at its end the step size is the final fraction (here 0: the actor stops)."""
+    agent = _agent(algorithm="sd3", actor_warmup_updates=1, actor_lr_decay_updates=2, actor_lr_final_fraction=0.0)
+    learner = Learner(make_networks(OBS, ACT, agent, 0.0, 1.0), agent)
+    state = learner.init(jax.random.PRNGKey(0))
+    update = jax.jit(learner.update)
+    moved = []
+    for k in range(5):
+        new, _ = update(state, filled_buffer, jax.random.PRNGKey(k))
+        moved.append((any(_changed(state.actor_params, new.actor_params)),
+                      all(_changed(state.critic_params, new.critic_params))))  # fmt: skip
+        state = new
+    assert moved == [(False, True), (True, True), (True, True), (False, True), (False, True)]
+
+
 def test_behaviour_cloning_pulls_the_actor_to_the_buffer_actions():
     """bc_warmup_updates: the actor's loss is mean(((pi(s) - a) / half range)^2) alone, and it falls
     to near 0 on a buffer whose actions are a function of the state; bc_weight adds it to TD3's -Q."""

@@ -57,6 +57,11 @@ class AgentConfig:
     actor_hidden: tuple = (256, 128, 64)  # actor MLP widths
     critic_hidden: tuple = (256, 128, 64)  # critic MLP widths (on concat(obs, action))
     actor_learning_rate: float = 1e-4  # Adam
+    # the actor's learning rate decays (cosine) from actor_learning_rate to actor_learning_rate x
+    # actor_lr_final_fraction over its first this many updates, then stays there (0: constant);
+    # issue 32's lever against a policy that walks and then unlearns it
+    actor_lr_decay_updates: int = 0
+    actor_lr_final_fraction: float = 0.1
     critic_learning_rate: float = 1e-4  # Adam
     batch_size: int = 256  # minibatch per update (per SD3 half)
     gamma: float = 0.99  # discount
@@ -198,6 +203,8 @@ class AgentConfig:
             ("agent.actor_hidden", len(a.actor_hidden) >= 1 and min(a.actor_hidden) >= 1, "positive widths"),
             ("agent.critic_hidden", len(a.critic_hidden) >= 1 and min(a.critic_hidden) >= 1, "positive widths"),
             ("agent.actor_learning_rate", a.actor_learning_rate > 0, "> 0"),
+            ("agent.actor_lr_decay_updates", a.actor_lr_decay_updates >= 0, ">= 0 (0: a constant learning rate)"),
+            ("agent.actor_lr_final_fraction", 0 <= a.actor_lr_final_fraction <= 1, "in [0, 1]"),
             ("agent.critic_learning_rate", a.critic_learning_rate > 0, "> 0"),
             ("agent.batch_size", a.batch_size >= 1, ">= 1"),
             ("agent.gamma", 0 <= a.gamma <= 1, "in [0, 1]"),

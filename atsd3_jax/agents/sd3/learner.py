@@ -38,6 +38,16 @@ class LearnerState:
     obs_stats: Any = None  # running observation mean / std (brax's running_statistics); None: not normalised
 
 
+def actor_learning_rate(agent) -> float | optax.Schedule:
+    """The actor's Adam step size: ``agent.actor_learning_rate``, or its cosine decay to
+    ``agent.actor_lr_final_fraction`` of it over the actor's first ``agent.actor_lr_decay_updates``
+    updates (Adam's count advances only with the actor's own updates)."""
+    if agent.actor_lr_decay_updates == 0:
+        return agent.actor_learning_rate
+    return optax.cosine_decay_schedule(agent.actor_learning_rate, agent.actor_lr_decay_updates,
+                                       agent.actor_lr_final_fraction)  # fmt: skip
+
+
 def soft_update(target: Params, online: Params, tau: float) -> Params:
     return jax.tree.map(lambda t, o: t + tau * (o - t), target, online)
 
@@ -64,7 +74,7 @@ class Learner:
         self.representation = representation or Representation(networks.critic.obs_size, agent)
         if self.representation.feature_size != networks.critic.obs_size:
             raise ValueError("the networks' input size must be the representation's feature size (use make_learner)")
-        self.actor_optimizer = optax.adam(agent.actor_learning_rate)
+        self.actor_optimizer = optax.adam(actor_learning_rate(agent))
         self.critic_optimizer = optax.adam(agent.critic_learning_rate)
         self.ae_optimizer = optax.adam(agent.ae_learning_rate)
         self.actor_trains_ae = agent.ae_actor_gradient or agent.ae_paper_features
