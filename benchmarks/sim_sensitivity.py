@@ -10,8 +10,7 @@ of a list of small changes, one at a time, each in a process of its own:
 - muscle strength (every Fmax) x 0.9 and x 1.1 (``env.patient.strength``);
 - activation and deactivation time constants x 0.8 and x 1.25 (``env.patient.activation_time_scale``);
 - one control step (10 ms) of excitation delay (``env.patient.excitation_delay``);
-- the physics step at 0.5 and 0.25 ms (20 and 40 physics steps per control step; a what-if on the
-  model file);
+- the physics step at 0.5 and 0.25 ms (``env.sim_dt``: 20 and 40 physics steps per control step);
 - the feet's friction transition velocity at 0.05 and 0.2 m/s (osim-rl's 0.1; a what-if).
 
 A part whose small change costs many episodes is one the walker's margin depends on, and a place
@@ -46,8 +45,8 @@ CONDITIONS: dict[str, tuple[dict, tuple[str, float] | None, str]] = {
     "activation_1.25": ({"env.patient.activation_time_scale": ["all=1.25"]}, None,
                         "activation / deactivation time constants x 1.25"),
     "delay_10ms": ({"env.patient.excitation_delay": ["all=1"]}, None, "excitations 10 ms late"),
-    "timestep_0.5ms": ({}, ("timestep", 0.0005), "physics step 0.5 ms, not 1 ms"),
-    "timestep_0.25ms": ({}, ("timestep", 0.00025), "physics step 0.25 ms, not 1 ms"),
+    "timestep_0.5ms": ({"env.sim_dt": 0.0005}, None, "physics step 0.5 ms, not 1 ms"),
+    "timestep_0.25ms": ({"env.sim_dt": 0.00025}, None, "physics step 0.25 ms, not 1 ms"),
     "friction_v_0.05": ({}, ("transition_velocity", 0.05), "friction transition velocity 0.05 m/s, not 0.1"),
     "friction_v_0.2": ({}, ("transition_velocity", 0.2), "friction transition velocity 0.2 m/s, not 0.1"),
 }  # fmt: skip
@@ -65,11 +64,8 @@ def _patch_model(field: str, value: float) -> None:
 
     def load_with(*args, **kwargs):
         model = load(*args, **kwargs)
-        if field == "timestep":
-            model.opt.timestep = value
-        else:
-            for name in CONTACT_SPHERES:
-                model.site_user[model.site(name).id, CONTACT_USER_FIELDS.index(field)] = value
+        for name in CONTACT_SPHERES:
+            model.site_user[model.site(name).id, CONTACT_USER_FIELDS.index(field)] = value
         return model
 
     l2m2019.load_mj_model = load_with
@@ -97,8 +93,6 @@ def run_condition(args: argparse.Namespace, name: str) -> dict:
     })  # fmt: skip
     policy = reflex_policy(config, reflex.load_params(args.params))
     env = gait_env(policy)
-    if what_if is not None and what_if[0] == "timestep":
-        assert env.n_substeps == round(env.config.ctrl_dt / what_if[1]), "the physics step did not change"
     start = time.perf_counter()
     record = record_rollout(policy, args.episodes, args.seconds)
     wall = time.perf_counter() - start

@@ -24,6 +24,9 @@ class L2M2019Config:
 
     difficulty: int = 2  # 0: constant 1.4 m/s; 1: straight; 2: +/-90 deg (the paper's code); 3: +/-180, 2 targets
     ctrl_dt: float = 0.01  # s per control step (10 physics steps of 1 ms)
+    # s per physics step (ctrl_dt must be a multiple); the model file's 1 ms. Smaller steps are
+    # closer to OpenSim's variable-step integrator in closed loop (benchmarks/sim_sensitivity.py)
+    sim_dt: float = 0.001
     model: str = "3d"  # leg: "3d" (L2M2019's) or "planar" (osim-rl's 2D: pelvis list/rotation/tz, hip adduction locked)
     reset_pelvis_height: float = 0.94  # m; every joint angle 0 (unused with init_pose)
     # osim-rl's reset(init_pose=...): 12 values (fwd speed, right speed, pelvis height, trunk lean, then right
@@ -140,6 +143,8 @@ def validate_config(c) -> None:
             raise ValueError(f"difficulty must be one of 0, 1, 2, 3, got {c.difficulty}")
         if c.ctrl_dt <= 0 or c.time_limit < 0 or not 0.0 < c.init_activation <= 1.0:
             raise ValueError("ctrl_dt must be > 0, time_limit >= 0 and init_activation in (0, 1]")
+        if not 0 < c.sim_dt <= c.ctrl_dt:
+            raise ValueError(f"sim_dt must be in (0, ctrl_dt = {c.ctrl_dt}], got {c.sim_dt}")
         if c.gait_speed not in SPEED_GROUPS:
             raise ValueError(f"gait_speed must be one of {', '.join(SPEED_GROUPS)}, got {c.gait_speed!r}")
         if c.gait_phase not in ("contact", "clock"):

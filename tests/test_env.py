@@ -85,6 +85,13 @@ def test_config_overrides_are_checked():
     with pytest.raises(ValueError, match="init_pose and reset_from_gait"):
         envs.load("l2m2019", {"init_pose": list(POSE), "reset_from_gait": True})
     assert target_field.field_params(envs.load("l2m2019", {"reach_radius": 0.5}).config).reach_radius == 0.5
+    # the physics step: a multiple of ctrl_dt's, in (0, ctrl_dt]
+    assert envs.load("l2m2019", {"sim_dt": 0.0005}).n_substeps == 20
+    assert envs.load("l2m2019").n_substeps == 10
+    with pytest.raises(ValueError, match=r"ctrl_dt 0\.01 is not a multiple of the physics step 0\.0003"):
+        envs.load("l2m2019", {"sim_dt": 0.0003})
+    with pytest.raises(ValueError, match="sim_dt must be in"):
+        envs.load("l2m2019", {"sim_dt": 0.02})
     c = envs.get_default_config("l2m2019")
     assert c.episode_steps == 1000 and c.replace(difficulty=3).episode_steps == 2500
     assert c.velocity_penalty == 1.0 and c.replace(difficulty=3).velocity_penalty == 3.0
