@@ -106,6 +106,8 @@ class L2M2019Env(MjxEnv):
         self._action_to_muscle = np.array([order.index(n) for n in names])  # excitation = action[this]
         self._muscle_to_obs = np.array([names.index(n) for n in order])  # obs muscle k = muscle[this]
         self.impairment = impairment.Impairment.from_config(self.config.patient)
+        # the excitations kept for the delays: the patient's and the randomised one's
+        self._history_length = self.impairment.history_length + self.config.random_excitation_delay
         healthy = self.physics.params.muscle
         patient = impairment.muscle_params(healthy, self.impairment, self._action_to_muscle)
         self.physics.params = self.physics.params._replace(muscle=patient)
@@ -227,8 +229,9 @@ class L2M2019Env(MjxEnv):
             "target_reached": jnp.zeros((), bool),
             "phase": phase,
         }
-        if self.impairment.history_length:
-            info["excitation_history"] = jnp.full((self.impairment.history_length, N_MUSCLES), c.init_activation)
+        if self._history_length:
+            info["excitation_history"] = jnp.full((self._history_length, N_MUSCLES), c.init_activation)
+        info.update(self._random_muscle_timing(rng))
         if self.exo is not None:
             info["exo_torque"] = jnp.zeros(self.exo.size)
             info["exo_assist"] = self._exo_assist(leg, forces)
@@ -279,14 +282,39 @@ class L2M2019Env(MjxEnv):
                 out = out.at[dof].set(-k * d.qpos[self._qadr[name]] - b * d.qvel[dof])
         return scale * out
 
+    def _random_muscle_timing(self, rng: jax.Array) -> dict[str, jax.Array]:
+        """An episode's draws of ``random_activation_time_scale`` and ``random_excitation_delay``
+        (info entries; none when both are off), from a key of their own: the reset's other draws
+        stay as they are without them."""
+        c, out = self.config, {}
+        k_scale, k_delay = jax.random.split(jax.random.fold_in(rng, 0x7133))
+        if c.random_activation_time_scale:
+            lo, hi = c.random_activation_time_scale
+            out["activation_time_scale"] = jax.random.uniform(k_scale, (), minval=lo, maxval=hi)
+        if c.random_excitation_delay:
+            out["excitation_delay"] = jax.random.randint(k_delay, (), 0, c.random_excitation_delay + 1)
+        return out
+
+    def _muscle_params(self, info: dict):
+        """The force laws' parameters of an episode: ``self.physics.params`` with its time constants
+        x the episode's ``activation_time_scale`` (None: the env's own, no randomisation)."""
+        if "activation_time_scale" not in info:
+            return None
+        p, scale = self.physics.params, info["activation_time_scale"]
+        muscle = p.muscle._replace(activation_time_constant=p.muscle.activation_time_constant * scale,
+                                   deactivation_time_constant=p.muscle.deactivation_time_constant * scale)  # fmt: skip
+        return p._replace(muscle=muscle)
+
     def _excitation(self, state: State, action: jax.Array) -> tuple[jax.Array, dict]:
         """The muscles' excitations (actuator order) for ``action``'s commands: delayed and with
-        the spastic reflex of the patient; and the info entries this moves."""
+        the spastic reflex of the patient (and the episode's random delay); and the info entries
+        this moves."""
         u, info = action[:N_MUSCLES], {}
-        if self.impairment.history_length:
-            u, info["excitation_history"] = impairment.delayed_excitation(
-                state.info["excitation_history"], u, self.impairment.delay
-            )
+        if self._history_length:
+            delay = self.impairment.delay
+            if "excitation_delay" in state.info:
+                delay = delay + state.info["excitation_delay"]
+            u, info["excitation_history"] = impairment.delayed_excitation(state.info["excitation_history"], u, delay)
         if self.impairment.spastic:
             legs = state.obs[MAP_SIZE + PELVIS_OBS_SIZE : MAP_SIZE + BODY_OBS_SIZE].reshape(2, LEG_OBS_SIZE)
             velocity = legs[:, 11:].reshape(2, len(MUSCLE_LABELS), 3)[..., 2].reshape(-1)  # lopt/s, action order
@@ -309,7 +337,7 @@ class L2M2019Env(MjxEnv):
             assist = self._assist(state.data, info["assist_scale"])
             qfrc = assist if qfrc is None else qfrc + assist
         leg = LegState(state.data, info["muscle"])
-        leg = self.physics.step(leg, excitation, self.n_substeps, qfrc)
+        leg = self.physics.step(leg, excitation, self.n_substeps, qfrc, self._muscle_params(info))
         forces = self.physics.observe(leg)
         if self.exo is not None:
             moved["exo_assist"] = self._exo_assist(leg, forces)

@@ -10,7 +10,7 @@ from typing import Any
 
 from envs.config_utils import replace_fields
 from envs.leg_model import MODELS
-from envs.patient_config import ExoConfig, PatientConfig, validate_exo, validate_patient
+from envs.patient_config import MAX_EXCITATION_DELAY, ExoConfig, PatientConfig, validate_exo, validate_patient
 
 INIT_POSE_SIZE = 12  # osim-rl 3.0.11's init_pose
 DIFFICULTY_LEVELS = (0, 1, 2, 3)  # envs.target_field.DIFFICULTY's keys
@@ -106,6 +106,11 @@ class L2M2019Config:
     # is the upright pelvis facing +x. The planar leg has only the tilt
     assist_stiffness: tuple = ()
     assist_damping: tuple = ()  # the training wheels' damping (N m s/rad) on pelvis tilt, list and yaw; () = 0
+    # domain randomisation of the muscles' timing, which the reflex walkers' margins hang on
+    # (benchmarks/sim_sensitivity.py): per episode, drawn at reset, on top of env.patient's values.
+    # Every muscle's activation and deactivation time constants x a factor U(lo, hi); () = off
+    random_activation_time_scale: tuple = ()
+    random_excitation_delay: int = 0  # every excitation k control steps late, k uniform in 0..this
     impl: str = "jax"  # MJX implementation (only jax: the force laws are JAX)
 
     def replace(self, **overrides: Any) -> L2M2019Config:
@@ -173,6 +178,16 @@ def validate_config(c) -> None:
                                  f" got {gains!r}")  # fmt: skip
             if c.model == "planar" and any(gains[1:]):
                 raise ValueError(f"{name}: the planar leg has no pelvis list or rotation, got {gains!r}")
+        scale = c.random_activation_time_scale
+        if (
+            len(scale) not in (0, 2)
+            or not all(isinstance(v, numbers.Real) and v > 0 for v in scale)
+            or (scale and scale[0] > scale[1])
+        ):
+            raise ValueError(f"random_activation_time_scale must be () or [lo, hi] with 0 < lo <= hi, got {scale!r}")
+        if not 0 <= c.random_excitation_delay <= MAX_EXCITATION_DELAY:
+            raise ValueError(f"random_excitation_delay must be in 0..{MAX_EXCITATION_DELAY} control steps,"
+                             f" got {c.random_excitation_delay}")  # fmt: skip
         for name in ("w_metabolic", "w_exo_torque", "w_exo_power", "w_step_symmetry"):
             if not getattr(c, name) >= 0:
                 raise ValueError(f"{name} must be >= 0 (a penalty's weight), got {getattr(c, name)}")

@@ -202,17 +202,19 @@ class LegPhysics:
             d.qpos, d.qvel, d.ten_length, d._impl.ten_velocity, d.site_xpos, d.xipos, d.cvel, d.subtree_com, d.cdof
         )
 
-    def _forces(self, state: LegState, excitation) -> Forces:
+    def _forces(self, state: LegState, excitation, params: ForceLawParams | None = None) -> Forces:
         d = state.data
         solve = jax.vmap(lambda x: mjx_solve_m(self.mjx_model, d, x))
-        return force_laws(self.params, self.kinematics(d), state.muscle, excitation, self.sim_dt, jnp, solve)
+        params = self.params if params is None else params
+        return force_laws(params, self.kinematics(d), state.muscle, excitation, self.sim_dt, jnp, solve)
 
-    def substep(self, state: LegState, excitation, qfrc_extra=None) -> LegState:
+    def substep(self, state: LegState, excitation, qfrc_extra=None, params: ForceLawParams | None = None) -> LegState:
         """One physics step: forces at the state, MuJoCo's acceleration and Euler stages, then the
         position and velocity stages of the new state (so its data is current). ``qfrc_extra``
-        [nv]: generalised forces added to the force laws' (an exoskeleton's joint torques)."""
+        [nv]: generalised forces added to the force laws' (an exoskeleton's joint torques);
+        ``params``: force-law parameters other than ``self.params`` (an episode's randomised muscles)."""
         m = self.mjx_model
-        f = self._forces(state, excitation)
+        f = self._forces(state, excitation, params)
         qfrc = f.qfrc_applied if qfrc_extra is None else f.qfrc_applied + qfrc_extra
         d = state.data.replace(ctrl=f.tension, xfrc_applied=f.xfrc_applied, qfrc_applied=qfrc)
         d = mjx.fwd_acceleration(m, mjx.fwd_actuation(m, d))
@@ -225,11 +227,12 @@ class LegPhysics:
         f = self._forces(state, state.muscle.activation)
         return StepInfo(f.fiber, f.contact)
 
-    def step(self, state: LegState, excitation, n_substeps: int, qfrc_extra=None) -> LegState:
+    def step(self, state: LegState, excitation, n_substeps: int, qfrc_extra=None,
+             params: ForceLawParams | None = None) -> LegState:  # fmt: skip
         """Hold ``excitation`` (and ``qfrc_extra``) for ``n_substeps`` physics steps (one control step)."""
 
         def body(s, _):
-            return self.substep(s, excitation, qfrc_extra), None
+            return self.substep(s, excitation, qfrc_extra, params), None
 
         return jax.lax.scan(body, state, None, length=n_substeps)[0]
 

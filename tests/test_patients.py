@@ -3,6 +3,7 @@ muscles (strength, activation time, delay, spasticity), the exoskeleton's torque
 masses, power and observation, and the exo controller trained at CI size."""
 
 from pathlib import Path
+from types import SimpleNamespace
 
 import jax
 import jax.numpy as jnp
@@ -485,3 +486,60 @@ def test_the_3d_leg_takes_a_patient_and_a_bilateral_exoskeleton():
     expected = [[wanted.get(f"{j}_{s}", 0.0) for j in ("hip", "knee", "ankle")] for s in "rl"]
     np.testing.assert_allclose(record["exo_torque"], expected, atol=1e-4)
     assert np.isfinite(float(state.reward)) and float(state.metrics["metabolic"]) > 0
+
+
+def test_random_muscle_timing_draws_per_episode_and_acts_on_the_muscles():
+    """``random_activation_time_scale`` / ``random_excitation_delay``: each reset draws a factor in
+    [lo, hi] and a delay in 0..k; the factor scales every muscle's time constants, the delay hands
+    each muscle the command of that many steps before; off, the env draws and changes nothing."""
+    env = L2M2019Env(L2M2019Config().replace(**PLANAR, random_activation_time_scale=(0.9, 1.3),
+                                               random_excitation_delay=2))  # fmt: skip
+    draws = jax.vmap(env._random_muscle_timing)(jax.random.split(jax.random.PRNGKey(0), 64))
+    scale, delay = np.asarray(draws["activation_time_scale"]), np.asarray(draws["excitation_delay"])
+    assert scale.min() >= 0.9 and scale.max() <= 1.3 and scale.std() > 0.05
+    assert set(delay.tolist()) == {0, 1, 2}
+    healthy = env.physics.params.muscle
+    params = env._muscle_params({"activation_time_scale": jnp.float32(1.25)}).muscle
+    np.testing.assert_allclose(params.activation_time_constant, 1.25 * healthy.activation_time_constant, rtol=1e-6)
+    np.testing.assert_allclose(params.deactivation_time_constant, 1.25 * healthy.deactivation_time_constant,
+                               rtol=1e-6)  # fmt: skip
+    np.testing.assert_array_equal(params.max_isometric_force, healthy.max_isometric_force)
+    assert env._muscle_params({}) is None
+    history = jnp.stack([jnp.full(22, 0.3), jnp.full(22, 0.6)])  # the last two commands, newest first
+    for k, expected in ((0, 0.9), (1, 0.3), (2, 0.6)):
+        state = SimpleNamespace(info={"excitation_history": history, "excitation_delay": jnp.int32(k)})
+        got, _ = env._excitation(state, jnp.full(22, 0.9))
+        np.testing.assert_allclose(got, expected)
+    off = L2M2019Env(L2M2019Config().replace(**PLANAR))
+    assert off._random_muscle_timing(jax.random.PRNGKey(0)) == {} and off._history_length == 0
+    with pytest.raises(ValueError, match="random_activation_time_scale must be"):
+        L2M2019Config().replace(random_activation_time_scale=(1.2, 0.9))
+    with pytest.raises(ValueError, match=r"random_excitation_delay must be in 0\.\.20"):
+        L2M2019Config().replace(random_excitation_delay=21)
+
+
+@pytest.mark.extended
+def test_random_muscle_timing_is_the_patient_of_the_episodes_draw():
+    """An episode that drew delay 1 and factor 1.3 steps exactly as the patient with every muscle
+    1.3x slower and 1 step late; one that drew delay 0 does not (two env compiles: extended)."""
+    keys = jax.random.split(jax.random.PRNGKey(3), 8)  # delays drawn: 7 of 0, 1 of 1
+    actions = jax.random.uniform(jax.random.PRNGKey(4), (4, 8, N_MUSCLES))  # [steps, episodes, 22]
+
+    def rollout(env):
+        def run(keys, actions):
+            state = jax.vmap(env.reset)(keys)
+            state = jax.lax.scan(lambda s, a: (jax.vmap(env.step)(s, a), None), state, actions)[0]
+            return state.obs, state.info
+
+        return jax.jit(run)(keys, actions)
+
+    random = L2M2019Env(L2M2019Config().replace(**PLANAR, random_activation_time_scale=(1.3, 1.3),
+                                                  random_excitation_delay=1))  # fmt: skip
+    patient = L2M2019Env(L2M2019Config().replace(**PLANAR, patient={"activation_time_scale": ["all=1.3"],
+                                                                    "excitation_delay": ["all=1"]}))  # fmt: skip
+    (obs, info), (patient_obs, _) = rollout(random), rollout(patient)
+    np.testing.assert_allclose(np.asarray(info["activation_time_scale"]), 1.3, rtol=1e-6)
+    delayed = np.asarray(info["excitation_delay"]) == 1
+    assert delayed.any() and not delayed.all(), np.asarray(info["excitation_delay"])
+    np.testing.assert_array_equal(np.asarray(obs)[delayed], np.asarray(patient_obs)[delayed])
+    assert np.all(np.abs(np.asarray(obs)[~delayed] - np.asarray(patient_obs)[~delayed]).max(axis=-1) > 1e-4)
