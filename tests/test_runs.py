@@ -16,7 +16,7 @@ import pytest
 import yaml
 
 from atsd3_jax import cli
-from atsd3_jax.agents.sd3.best import BestPolicies
+from atsd3_jax.agents.sd3.best import BestPolicies, rollback_seeds
 from atsd3_jax.agents.sd3.checkpoint import ACTING_FIELDS
 from atsd3_jax.config import make_config
 from atsd3_jax.training import run as runs
@@ -160,6 +160,27 @@ def test_keep_best_keeps_each_seeds_best_evaluation_across_a_resume(full_run, tm
     _assert_same(_policy_params(path, 0, "best"), final)
     _assert_same(_policy_params(path, 1, "best"), _policy_params(path, 1, chunks[1]))
     best.close()
+
+    # train.rollback_drop: a seed whose evaluation return falls by more than the fraction gets its
+    # best's learner back (here from disk, as after a resume), placed as the live one; the other
+    # seed (best return inf: nothing is below it by a fraction) keeps its own
+    rollback = BestPolicies(runs.RunDir.open(path), make_config({**best_run, "train.total_env_steps": 500,
+                                                                  "train.rollback_drop": 0.5}))  # fmt: skip
+    best_1 = rollback.returns[1]
+    record = {"eval/episode_return_per_seed": [-1e9, best_1 - 0.6 * abs(best_1) - 1e-3]}
+    state = rollback.rollback(result.trainer, result.state, record, lambda _: None)
+    rollback.close()
+    assert record["rollback_seeds"] == 1
+    rolled = jax.device_get(state.learner.replace(**{f.name: None for f in dataclasses.fields(learner)
+                                                      if f.name not in ACTING_FIELDS}))  # fmt: skip
+    _assert_same(jax.tree.leaves(jax.tree.map(lambda x: np.asarray(x)[1], rolled)), _policy_params(path, 1, chunks[1]))
+    _assert_same(jax.tree.leaves(jax.tree.map(lambda x: np.asarray(x)[0], rolled)), final)
+    live = jax.tree.leaves(result.state.learner)
+    assert all(a.sharding == b.sharding for a, b in zip(jax.tree.leaves(state.learner), live, strict=True))
+    np.testing.assert_array_equal(rollback_seeds([1.0, 4.0, 0.0], [2.0, 5.0, -np.inf], 0.25), [True, False, False])
+    assert not rollback_seeds([0.0], [10.0], 0.0).any()
+    with pytest.raises(ValueError, match=r"train\.rollback_drop"):
+        make_config({**RUN, "train.rollback_drop": 0.5})  # without keep_best
     with pytest.raises(CheckpointError, match="kept no best policy"):
         runs.load_policy(full_run[0], checkpoint="best")
     with pytest.raises(ValueError, match="'last'"):

@@ -59,6 +59,11 @@ class TrainConfig:
     # episodes that ran the whole evaluation, then the lowest RMSE from the normative joint curves
     # in SDs: the most adjusted gait among the ones that walk, which the bounded R_g's return does not rank)
     best_by: str = "return"
+    # with keep_best: an evaluation whose return falls below its seed's best so far by more than
+    # this fraction of it restores that seed's learner (networks, autoencoder, observation
+    # statistics, optimisers) to the best evaluation's; the envs and the replay buffer go on. Early
+    # stopping that keeps training from the best (issue 32's lever); 0: off
+    rollback_drop: float = 0.0
     tensorboard: bool = False  # also write TensorBoard event files (tensorboardX) to <run>/tensorboard
     # with the env's training wheels (env.assist_stiffness / assist_damping; off-policy learners): the
     # transitions per seed over which their scale falls linearly from 1, where the updates start, to
@@ -109,6 +114,8 @@ class TrainConfig:
              f"false unless agent.algorithm is one of {', '.join(OFF_POLICY)} and train.eval_envs >= 1 "
              "(the best policy is chosen by the in-training evaluation)"),
             ("train.best_by", t.best_by in BEST_BY, f"one of {', '.join(BEST_BY)}"),
+            ("train.rollback_drop", 0 <= t.rollback_drop < 1 and (t.rollback_drop == 0 or t.keep_best),
+             "in [0, 1), and 0 unless train.keep_best is true (the rollback restores the best's learner)"),
             ("train.learning_starts", t.learning_starts >= -1, ">= 0, or -1 (the end of the warm-up)"),
             ("train.buffer_capacity", t.buffer_capacity >= max(a.batch_size, t.num_envs),
              f">= agent.batch_size ({a.batch_size}) and >= train.num_envs ({t.num_envs})"),

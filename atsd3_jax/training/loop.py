@@ -125,6 +125,7 @@ def run_chunks(
     progress: Callable[[dict[str, Any]], None] | None = None,
     evaluate: Callable[[Any, int, bool], dict[str, Any] | None] | None = None,
     after_chunk: Callable[[Any, dict[str, Any], Position, bool], bool] | None = None,
+    revise: Callable[[Any, dict[str, Any]], Any] | None = None,
     result: TrainResult | None = None,
     chunk_work: Callable[[int], float] | None = None,
 ) -> TrainResult:
@@ -133,12 +134,13 @@ def run_chunks(
     Each chunk's record gets its position (``chunk``, ``env_steps``, ``episodes_total``),
     ``<unit>_s``, steps/s, the run's wall time and ETA; then ``evaluate(state, chunk, last)`` may add
     an evaluation, ``progress(record)`` reports it, and ``after_chunk(state, record, position,
-    last)`` (files, checkpoints) returns True to stop there. ``train.time_budget_s`` and
-    ``train.watchdog_s`` apply; ``length_key`` is the config key that sets ``total``; ``compiling``
-    names the program the first chunk builds. ``chunk_work(i)``: chunk i's work in learner updates
-    (0-based), for an ETA that counts the update phase before it starts (``eta_seconds``; the record's
-    ``eta_lower_bound`` says when no update has been timed yet); without it, the ETA is the chunks left
-    x the last one's time."""
+    last)`` (files, checkpoints) returns True to stop there; ``revise(state, record)``, between the
+    evaluation and the rest, may return a changed state to go on from (``train.rollback_drop``).
+    ``train.time_budget_s`` and ``train.watchdog_s`` apply; ``length_key`` is the config key that
+    sets ``total``; ``compiling`` names the program the first chunk builds. ``chunk_work(i)``: chunk
+    i's work in learner updates (0-based), for an ETA that counts the update phase before it starts
+    (``eta_seconds``; the record's ``eta_lower_bound`` says when no update has been timed yet);
+    without it, the ETA is the chunks left x the last one's time."""
     log = log or (lambda msg: print(msg, file=sys.stderr, flush=True))
     t = config.train
     result = result or TrainResult(state, [], None, position)
@@ -176,6 +178,8 @@ def run_chunks(
             if evaluate is not None:
                 watchdog.beat(f"evaluating after {unit} {i + 1}")
                 record.update(evaluate(state, i + 1, last) or {})
+            if revise is not None:
+                state = revise(state, record)
             record["wall_s"] = wall_before + time.perf_counter() - start_time
             if chunk_work is None:
                 record["eta_s"] = (total - i - 1) * chunk_s

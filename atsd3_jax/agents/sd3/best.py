@@ -22,6 +22,26 @@ def _inf_for_none(values) -> np.ndarray:
     return np.array([np.inf if x is None else x for x in values], np.float64)
 
 
+def rollback_seeds(returns, best_returns, drop: float) -> np.ndarray:
+    """The seeds whose evaluation return fell below their best so far by more than ``drop`` x its
+    size (``train.rollback_drop``; none without a best yet, or with ``drop`` 0)."""
+    returns, best = np.asarray(returns, np.float64), np.asarray(best_returns, np.float64)
+    if drop <= 0:
+        return np.zeros(returns.shape, bool)
+    return np.isfinite(best) & (returns < best - drop * np.abs(best))
+
+
+def merge_seeds(take: np.ndarray, source, target):
+    """``target`` (device arrays, leading axis the seed) with the seeds where ``take`` holds replaced
+    by ``source``'s (host arrays of the same structure), each leaf placed as ``target``'s."""
+
+    def merge(new, old):
+        mask = take.reshape((-1,) + (1,) * (np.ndim(new) - 1))
+        return jax.device_put(np.where(mask, np.asarray(new), np.asarray(old)), old.sharding)
+
+    return jax.tree.map(merge, source, target)
+
+
 class BestPolicies:
     """``train.keep_best``: per seed, the state at the best in-training evaluation so far
     (``train.best_by``: the highest return, or the most episodes walking the whole evaluation and
@@ -88,6 +108,26 @@ class BestPolicies:
             seeds = ", ".join(f"{s} (walked {self.walked[s]:.2f}, gait RMSE {self.gait_rmse[s]:.3f} SD)"
                               for s in np.flatnonzero(improved))  # fmt: skip
             log(f"best evaluation gait so far at chunk {position.chunk} for seed(s) {seeds}: saved to {BEST}/")
+
+    def rollback(self, trainer, state, record: dict[str, Any], log: Callable[[str], None]):
+        """``train.rollback_drop``: the state with the learner of every seed whose evaluation in
+        ``record`` fell below its best so far restored to that best's (``record`` gets
+        ``rollback_seeds``, their count); before ``update`` sees the record."""
+        if "eval/episode_return_per_seed" not in record or self.config.train.rollback_drop == 0:
+            return state
+        returns = record["eval/episode_return_per_seed"]
+        seeds = rollback_seeds(returns, self.returns, self.config.train.rollback_drop)
+        record["rollback_seeds"] = int(seeds.sum())
+        if not seeds.any():
+            return state
+        held = self.held
+        if held is None:  # resumed: the best is on disk
+            held = jax.device_get(restore_policy_items(self.config, self.checkpoints, self.checkpoints.latest(),
+                                                       trainer))  # fmt: skip
+        listed = ", ".join(f"{s} ({returns[s]:.2f} against {self.returns[s]:.2f})" for s in np.flatnonzero(seeds))
+        log(f"evaluation return dropped for seed(s) {listed}: learner restored to the best's (chunk "
+            f"{', '.join(str(self.chunks[s]) for s in np.flatnonzero(seeds))})")  # fmt: skip
+        return state.replace(learner=merge_seeds(seeds, held["state"].learner, state.learner))
 
     def close(self) -> None:
         self.checkpoints.close()

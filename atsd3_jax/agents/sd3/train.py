@@ -18,6 +18,7 @@ Python runs only between chunks: logging, deterministic evaluation, the watchdog
 from __future__ import annotations
 
 import concurrent.futures
+import functools
 import math
 import os
 import sys
@@ -628,13 +629,15 @@ def train(
     *,
     start: Callable[[Trainer], tuple[TrainState, Position]] | None = None,
     after_chunk: Callable[[Trainer, TrainState, dict[str, Any], Position, bool], bool] | None = None,
+    revise: Callable[[Trainer, TrainState, dict[str, Any]], TrainState] | None = None,
 ) -> TrainResult:
     """Run ``config`` to ``train.total_env_steps`` transitions per seed; returns the final state and
     one record per chunk (env steps, wall time, returns, reward terms, losses, SPS, eval).
 
     ``start(trainer)`` gives the state and position to continue from (a checkpoint); default: a
     fresh ``trainer.init()``. ``after_chunk(trainer, state, record, position, last)`` runs after
-    every chunk (checkpoints, files) and returns True to stop the run there."""
+    every chunk (checkpoints, files) and returns True to stop the run there; ``revise(trainer,
+    state, record)`` before it may change the state to go on from (``train.rollback_drop``)."""
     log = log or (lambda msg: print(msg, file=sys.stderr, flush=True))
     train_cfg = config.train
     trainer = Trainer(config)
@@ -676,6 +679,7 @@ def train(
                   f"{train_cfg.num_seeds} seeds)",
         log=log, progress=progress or (lambda r: log(format_progress(r))), evaluate=evaluate,
         after_chunk=None if after_chunk is None else (lambda s, r, p, last: after_chunk(trainer, s, r, p, last)),
+        revise=None if revise is None else (lambda s, r: revise(trainer, s, r)),
         result=TrainResult(None, [], trainer), chunk_work=lambda i: chunk_updates(config, i),
     )  # fmt: skip
 
@@ -730,9 +734,9 @@ def train_run(config: Config, run: RunDir, resume_step: int | None, stop: StopRe
         return stop.signal_name is not None
 
     try:
-        return train(
-            config, progress=lambda r: run.log(format_progress(r)), log=run.log, start=start, after_chunk=after_chunk
-        )
+        rollback = functools.partial(best.rollback, log=run.log) if best and train_cfg.rollback_drop > 0 else None
+        return train(config, progress=lambda r: run.log(format_progress(r)), log=run.log, start=start,
+                     after_chunk=after_chunk, revise=rollback)  # fmt: skip
     finally:
         checkpoints.close()
         if best is not None:
