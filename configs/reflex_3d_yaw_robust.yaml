@@ -5,6 +5,12 @@
 # little white noise on the excitations, for a walker that does not need the exact sim it was found in.
 #   atsd3 train --cpu-devices 2 --config configs/reflex_3d_yaw_robust.yaml --run-dir runs/r3d_yaw3
 #   atsd3 train --cpu-devices 2 --resume runs/r3d_yaw3          # continue after a stop
+# Measured (benchmarks/HISTORY.md section 19): flat over 14 generations (the population's full
+# episodes 0.73-0.89, as generation 1's), stopped. The same with the muscles 1.2x slower and no
+# noise (benchmarks/results/reflex/r3d_yaw4: env.patient.activation_time_scale=[all=1.2]
+# es.excitation_noise=0 es.noise_free_episodes=0 es.sigma=0.03 train.seed=4, 48 generations, 55.8
+# min) found a walker that keeps walking with slow muscles (26 of 32 at 1.25x, the start 17 of 32)
+# and as often here (56 of 64), but walks 0 of 8 in OpenSim (the start: 5 of 8).
 env_name: l2m2019
 env:
   model: 3d
