@@ -61,7 +61,7 @@ class AgentConfig:
     # actor_lr_final_fraction over its first this many updates, then stays there (0: constant);
     # issue 32's lever against a policy that walks and then unlearns it
     actor_lr_decay_updates: int = 0
-    actor_lr_final_fraction: float = 0.1
+    actor_lr_final_fraction: float = 0.1  # the actor's step at the decay's end, as a fraction of the initial
     critic_learning_rate: float = 1e-4  # Adam
     batch_size: int = 256  # minibatch per update (per SD3 half)
     gamma: float = 0.99  # discount
