@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import subprocess
 import sys
 import time
@@ -52,33 +51,16 @@ CONDITIONS: dict[str, tuple[dict, tuple[str, float] | None, str]] = {
 }  # fmt: skip
 
 
-def _patch_model(field: str, value: float) -> None:
-    """Make the env load its leg with ``field`` changed (the exported programs off: their key is the
-    config, which this does not change)."""
-    os.environ["ATSD3_JAX_PROGRAM_CACHE"] = "off"
-    from envs import l2m2019
-    from envs.contact import CONTACT_SPHERES
-    from envs.model.build_mjcf import CONTACT_USER_FIELDS
-
-    load = l2m2019.load_mj_model
-
-    def load_with(*args, **kwargs):
-        model = load(*args, **kwargs)
-        for name in CONTACT_SPHERES:
-            model.site_user[model.site(name).id, CONTACT_USER_FIELDS.index(field)] = value
-        return model
-
-    l2m2019.load_mj_model = load_with
-
-
 def run_condition(args: argparse.Namespace, name: str) -> dict:
     """One condition's rollout in this process: survival, falls, speed."""
     from atsd3_jax.training.runtime import enable_compilation_cache
 
     enable_compilation_cache()
     overrides, what_if, _ = CONDITIONS[name]
-    if what_if is not None:
-        _patch_model(*what_if)
+    if what_if is not None:  # the feet's friction transition velocity: yaw_diagnosis's what-if
+        from yaw_diagnosis import _set_transition_velocity
+
+        _set_transition_velocity(what_if[1])
     import numpy as np
 
     from atsd3_jax.agents import reflex
