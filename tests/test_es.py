@@ -207,6 +207,7 @@ def test_the_training_wheels_scale_falls_as_the_population_walks():
         load_config(THREE_D, {"es.assist_decay": 0.5})  # no wheels to lower
 
 
+@pytest.mark.extended  # 86 s (a 3-D generation's compile) in a cold suite (2026-12-23); the wheels' checks stay in CI
 def test_a_curriculum_run_lowers_the_wheels_restarts_its_best_and_resumes_with_its_scale(tmp_path):
     """A tiny 3-D CMA-ES with training wheels on the yaw whose every episode (0.1 s) walks: the scale
     halves after each generation (1, 0.5, 0.25, then 0 below the floor), the best-so-far restarts at

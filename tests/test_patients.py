@@ -328,6 +328,7 @@ def test_the_step_symmetry_term_is_the_symmetry_index_at_each_heel_strike():
         L2M2019Config().replace(w_step_symmetry=-1.0)
 
 
+@pytest.mark.extended  # 159 s in a cold suite (2026-12-23); the exo step, wrapper and adapting human stay in CI
 def test_the_exo_controller_trains_over_the_impaired_reflex_walker(tmp_path):
     """CI size: AT_SD3 commands the ankle exoskeleton of the weak-plantarflexor patient under the
     reflex walker for a few chunks; no NaN, commands in [-1, 1], exo terms logged, the policy
