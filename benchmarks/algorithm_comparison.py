@@ -21,6 +21,10 @@ kept in transitions (40,000), so the actors move from transition 50,000 on:
     python benchmarks/algorithm_comparison.py --setup gait_adjust --budget 96000 \
         --out runs/comparison_gait_adjust
 
+``--setup gait_adjust_3d`` is the same on the 3-D leg (issue 33's Fig. 8 in 3-D): each policy offsets
+the 3-D walker's 56 reflex parameters (``configs/gait_adjust_3d.yaml``: benchmarks/results/walk3d,
+the ``3d_yaw`` controller, ``agent.residual_space: reflex_params``), R_b + R_g on the four joints.
+
 brax PPO trains in iterations of ppo.batch_size * ppo.num_minibatches * ppo.unroll_length =
 10,240 transitions and rounds its run up to whole iterations per evaluation epoch; with
 ``ppo.num_evals=3`` it takes 81,920 transitions for a budget of 64,000 (the log says so).
@@ -55,12 +59,17 @@ def common_overrides(budget: int) -> list[str]:
     ]
 
 
-GAIT_ADJUST = ROOT / "configs" / "gait_adjust_planar.yaml"
-# what --setup gait_adjust takes from configs/gait_adjust_planar.yaml: the env, the reflex walker
-# under a residual, and (off-policy only) the residual's pull, the critics-first actor warm-up and
-# warm-up actions from the policy; each algorithm keeps its own learner settings, except AT_SD3's
-# parameter noise (Table 2's sigma 1.55 saturates every correction and topples the walker)
-GAIT_ADJUST_AGENT = ("base_controller", "base_params", "base_mode", "residual_scale")
+SETUP_CONFIGS = {
+    "gait_adjust": ROOT / "configs" / "gait_adjust_planar.yaml",
+    "gait_adjust_3d": ROOT / "configs" / "gait_adjust_3d.yaml",
+}
+# what a gait-adjustment setup takes from its config: the env, the reflex walker under a residual
+# (and the residual's space where the config names one), and (off-policy only) the residual's pull,
+# the critics-first actor warm-up and warm-up actions from the policy; each algorithm keeps its own
+# learner settings, except AT_SD3's parameter noise (Table 2's sigma 1.55 saturates every
+# correction and topples the walker)
+GAIT_ADJUST_AGENT = ("base_controller", "base_params", "base_mode", "base_fix_quirks", "residual_space",
+                     "residual_scale")  # fmt: skip
 GAIT_ADJUST_OFF_POLICY = ("residual_penalty",)
 
 
@@ -72,15 +81,16 @@ def actor_warmup_updates(agent: dict, train: dict) -> int:
 
 def setup_overrides(setup: str, preset: str) -> list[str]:
     """Dotted overrides that put a preset on ``setup``: "paper" (the default env, excitations
-    directly) or "gait_adjust" (each algorithm's policy a residual over the planar reflex walker)."""
+    directly), "gait_adjust" (each algorithm's policy a residual over the planar reflex walker) or
+    "gait_adjust_3d" (the same over the 3-D walker, in its reflex parameters)."""
     if setup == "paper":
         return []
     import yaml
 
-    adjust = yaml.safe_load(GAIT_ADJUST.read_text())
+    adjust = yaml.safe_load(SETUP_CONFIGS[setup].read_text())
     agent, train = adjust["agent"], adjust["train"]
     out = [f"env.{k}={json.dumps(v)}" for k, v in adjust["env"].items()]
-    out += [f"agent.{k}={agent[k]}" for k in GAIT_ADJUST_AGENT]
+    out += [f"agent.{k}={agent[k]}" for k in GAIT_ADJUST_AGENT if k in agent]
     if preset != "ppo":
         out += [f"agent.{k}={agent[k]}" for k in GAIT_ADJUST_OFF_POLICY]
         out.append(f"agent.actor_warmup_updates={actor_warmup_updates(agent, train)}")
@@ -212,9 +222,10 @@ def add_common_arguments(parser: argparse.ArgumentParser, out: str, budget: int)
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     add_common_arguments(parser, "runs/comparison", 64_000)
-    parser.add_argument("--setup", choices=("paper", "gait_adjust"), default="paper",
+    parser.add_argument("--setup", choices=("paper", *SETUP_CONFIGS), default="paper",
                         help="paper: the default env, excitations directly; gait_adjust: a residual over the "
-                             "planar reflex walker (configs/gait_adjust_planar.yaml)")  # fmt: skip
+                             "planar reflex walker (configs/gait_adjust_planar.yaml); gait_adjust_3d: over the "
+                             "3-D walker's reflex parameters (configs/gait_adjust_3d.yaml)")  # fmt: skip
     args = parser.parse_args()
     if args.evaluate:
         evaluate_and_write(args.out, args)

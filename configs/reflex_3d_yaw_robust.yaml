@@ -11,6 +11,10 @@
 # es.excitation_noise=0 es.noise_free_episodes=0 es.sigma=0.03 train.seed=4, 48 generations, 55.8
 # min) found a walker that keeps walking with slow muscles (26 of 32 at 1.25x, the start 17 of 32)
 # and as often here (56 of 64), but walks 0 of 8 in OpenSim (the start: 5 of 8).
+# At a 0.5 ms physics step with the time constants drawn per episode in [0.9, 1.1] (runs/r3d_yaw5:
+# env.sim_dt=0.0005 "env.random_activation_time_scale=[0.9,1.1]" es.excitation_noise=0
+# es.noise_free_episodes=0 train.seed=5; 20 generations, 48.0 min, 2026-12-23): flat as well, the
+# population's full episodes 0.75-0.96 with no trend (0.89 at generation 1); stopped.
 env_name: l2m2019
 env:
   model: 3d

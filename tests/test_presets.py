@@ -214,10 +214,11 @@ def test_configs_saved_before_the_replay_ratio_read_as_the_runs_they_were():
         from_dict({**saved, "agent": {**saved["agent"], "attention_stop_gradient": False}})
 
 
-@pytest.mark.parametrize("setup", ["paper", "gait_adjust"])
+@pytest.mark.parametrize("setup", ["paper", "gait_adjust", "gait_adjust_3d"])
 def test_the_fig8_runs_share_one_set_up_and_budget(setup):
     """``benchmarks/algorithm_comparison.py``: the six algorithms' runs load, at one budget and on
-    one env; with ``--setup gait_adjust`` every policy is a residual over the planar reflex walker."""
+    one env; with ``--setup gait_adjust`` every policy is a residual over the planar reflex walker,
+    with ``gait_adjust_3d`` an offset of the 3-D walker's reflex parameters."""
     from atsd3_jax.cli import parse_overrides
 
     runs = _comparison_script().planned_runs(64_000, 3, setup)
@@ -232,20 +233,24 @@ def test_the_fig8_runs_share_one_set_up_and_budget(setup):
     }
     assert {c.train.total_env_steps for c in configs.values()} == {64_000}
     assert len({c.env for c in configs.values()}) == 1
-    adjust = load_config(CONFIGS / "gait_adjust_planar.yaml")
+    adjust = load_config(CONFIGS / ("gait_adjust_3d.yaml" if setup == "gait_adjust_3d" else "gait_adjust_planar.yaml"))
     for config in configs.values():
         if setup == "paper":
             assert config.agent.base_controller == "none" and config.env == make_config({}).env
         else:
             assert config.env == adjust.env and config.agent.base_controller == "reflex"
             assert config.agent.base_params == adjust.agent.base_params
+            for key in ("base_mode", "base_fix_quirks", "residual_space", "residual_scale"):
+                assert getattr(config.agent, key) == getattr(adjust.agent, key), key
             if config.agent.algorithm != "ppo":
                 assert config.agent.residual_penalty == adjust.agent.residual_penalty
                 # the critics-first warm-up lasts as many transitions as the preset's
                 warmup = config.agent.actor_warmup_updates / config.train.replay_ratio
                 assert warmup == adjust.agent.actor_warmup_updates / adjust.train.replay_ratio
-    if setup == "gait_adjust":
+    if setup != "paper":
         assert configs["at_sd3"].agent.param_noise_sigma == adjust.agent.param_noise_sigma
+    if setup == "gait_adjust_3d":
+        assert adjust.env.model == "3d" and adjust.agent.residual_space == "reflex_params"
 
 
 def test_paper_mode_clones_the_reflex_walker_for_exactly_its_warmup():
