@@ -5,7 +5,6 @@ from pathlib import Path
 import jax
 import jax.numpy as jnp
 import numpy as np
-import pytest
 
 from atsd3_jax.agents.sd3.networks import Actor
 from atsd3_jax.agents.sd3.param_noise import action_distance, adapt_sigma, perturb
@@ -150,7 +149,6 @@ def test_sigma_settles_on_the_at_sd3_preset_with_the_proportional_rule():
     assert (steps > 0).sum() >= 3 and (steps < 0).sum() >= 3  # up and down: settled, not in transit
 
 
-@pytest.mark.extended  # 48 s in a cold suite (2026-12-23); CI keeps the same loop on the AT_SD3 preset
 def test_sigma_settles_inside_the_training_loop():
     """In training, adaptations every 2 env steps from sigma_0 = 0.3: sigma comes to where the
     perturbation of the current actors strays by about delta = 0.05 (and stays there)."""

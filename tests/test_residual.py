@@ -87,8 +87,7 @@ def test_reflex_modulation_steps_the_reflex_with_its_parameters_offset():
 
 def test_zero_residual_walks_the_reflex_gait():
     """At the start the policy is the reflex walker: the actor's last layer is 0, and the planar
-    walk under it equals the reflex controller's own walk (10 s, every step). (Its in-training
-    evaluation: test_the_in_training_evaluation_scores_the_zero_residual_walk, extended.)"""
+    walk under it equals the reflex controller's own walk (10 s, every step)."""
     from atsd3_jax.agents.cmaes.checkpoint import reflex_policy
     from atsd3_jax.agents.sd3.learner import make_learner
     from atsd3_jax.analysis.evaluation import record_rollout
@@ -111,20 +110,8 @@ def test_zero_residual_walks_the_reflex_gait():
     np.testing.assert_allclose(residual["angles"][:100], reflex_only["angles"][:100], atol=1.0)  # degrees
     np.testing.assert_allclose(residual["pelvis_xy"][-1], reflex_only["pelvis_xy"][-1], atol=0.05)
 
-
-@pytest.mark.extended  # its trainer programs: the test with them took 159 s in a cold suite (2026-12-23)
-def test_the_in_training_evaluation_scores_the_zero_residual_walk():
-    """The in-training evaluation records the zero residual's walk: its gait score (train.best_by:
-    gait) is the cycle RMSE that the evaluation's rollout gives, over the joints the planar leg moves."""
-    from atsd3_jax.agents.sd3.learner import make_learner
-    from atsd3_jax.analysis.evaluation import record_rollout
-    from atsd3_jax.training.run import Policy
-
-    config = load_config(PLANAR, RESIDUAL)
-    env = policy_env(config)
-    learner = make_learner(env.observation_size, env.action_size, config.agent, env.action_low, env.action_high)
-    residual = record_rollout(Policy(config, learner.init(jax.random.PRNGKey(0)), jax.jit(learner.policy)),
-                              episodes=1, seconds=10.0)  # fmt: skip
+    # the in-training evaluation records the same walk: its gait score (train.best_by: gait) is the
+    # cycle RMSE that the evaluation's rollout gives, over the joints the planar leg moves
     trainer = Trainer(config)
     evaluation = trainer.evaluate(trainer.init())
     expected = gait.cycle_rmse_sd(residual["angles"], residual["contact"], residual["alive"], trainer.base_env.dt,
