@@ -221,7 +221,8 @@ def test_the_fig8_runs_share_one_set_up_and_budget(setup):
     with ``gait_adjust_3d`` an offset of the 3-D walker's reflex parameters."""
     from atsd3_jax.cli import parse_overrides
 
-    runs = _comparison_script().planned_runs(64_000, 3, setup)
+    comparison = _comparison_script()
+    runs = comparison.planned_runs(64_000, 3, setup)
     configs = {name: load_config(argv[1], parse_overrides(argv[2:])) for name, argv in runs}
     assert {c.agent.variant.split("+")[0] for c in configs.values()} == {
         "AT_SD3",
@@ -233,7 +234,7 @@ def test_the_fig8_runs_share_one_set_up_and_budget(setup):
     }
     assert {c.train.total_env_steps for c in configs.values()} == {64_000}
     assert len({c.env for c in configs.values()}) == 1
-    adjust = load_config(CONFIGS / ("gait_adjust_3d.yaml" if setup == "gait_adjust_3d" else "gait_adjust_planar.yaml"))
+    adjust = load_config(comparison.SETUP_CONFIGS.get(setup, CONFIGS / "gait_adjust_planar.yaml"))
     for config in configs.values():
         if setup == "paper":
             assert config.agent.base_controller == "none" and config.env == make_config({}).env
