@@ -86,7 +86,7 @@ def trace(call, run: Path | None = None) -> tuple[list[str], int, list[str]]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("run_dir", nargs="?", type=Path, default=ROOT / "benchmarks/results/gait_adjust/v3")
+    parser.add_argument("run_dir", nargs="?", type=Path, default=ROOT / "benchmarks/results/gait_adjust/modulation")
     parser.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results" / "call_path.json")
     args = parser.parse_args()
     from atsd3_jax.analysis.evaluation import evaluate_run

@@ -10,8 +10,8 @@ cycle spans: the rollout's detail, read by nothing), figures as 256-colour PNGs 
 paths of this machine (the repository's, the home directory's) are rewritten.
 
     python benchmarks/ship_record.py runs/exo_hemiparetic_right benchmarks/results/patients/exo_hemiparetic_right
-    python benchmarks/ship_record.py runs/gait_adjust_pace benchmarks/results/gait_adjust/v3 --checkpoint 170
-    python benchmarks/ship_record.py --slim benchmarks/results/gait_adjust/v3   # an older record, in place
+    python benchmarks/ship_record.py runs/adjust3d benchmarks/results/adjust3d --checkpoint 538
+    python benchmarks/ship_record.py --slim benchmarks/results/RECORD   # a record shipped before, in place
     python benchmarks/ship_record.py --pack benchmarks/results/comparison/runs/*  # history records, in place
 
 The checkpoint defaults to the one ``atsd3 evaluate`` used (``eval/gait_metrics.json``'s

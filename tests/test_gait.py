@@ -184,6 +184,7 @@ def test_figure_functions_write_png_and_svg(tmp_path):
     norm = load_normative("free")
     data = gait.analyse(synthetic_record(curve=normative_curve(norm), noise=1.0), DT, norm, "free").to_json()
     paths = figures.joint_cycles(data, tmp_path / "joints") + figures.muscle_patterns(data, tmp_path / "muscles")
+    paths += figures.joint_cycles_compared({"walker": data, "adjusted": data}, tmp_path / "compared")
     curves = [figures.Curve("A", {"env_steps": np.arange(5.0), "episodes": np.arange(5.0), "wall_s": np.arange(5.0)},
                             np.arange(5.0) + s) for s in range(3)]  # fmt: skip
     paths += figures.learning_curves({"A": curves}, "episodes", tmp_path / "curve")
@@ -193,8 +194,8 @@ def test_figure_functions_write_png_and_svg(tmp_path):
               for i in range(4)]  # fmt: skip
     paths += figures.learner_diagnostics(chunks, tmp_path / "diagnostics")
     assert figures.learner_diagnostics(records, tmp_path / "none") is None  # no learner metrics: no figure
-    assert sorted(p.name for p in paths) == sorted(f"{n}.{x}" for n in ("joints", "muscles", "curve", "terms",
-                                                   "diagnostics") for x in ("png", "svg"))  # fmt: skip
+    assert sorted(p.name for p in paths) == sorted(f"{n}.{x}" for n in ("joints", "muscles", "compared", "curve",
+                                                   "terms", "diagnostics") for x in ("png", "svg"))  # fmt: skip
     assert all(p.stat().st_size > 1000 for p in paths)
 
 

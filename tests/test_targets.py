@@ -53,19 +53,13 @@ def _assert_the_hip_metabolic_target(result: dict, alone: dict) -> None:
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    "issue 14, measured (v3, 67 min of the 2 h): 100 % walk 10 s at 1.39 m/s, RMSE / the reflex walker's "
-    "0.96-1.00 on the four joints; target: >= 90 % walk, speed within 0.2 m/s, RMSE <= 0.5x on all four"))  # fmt: skip
-def test_gait_adjustment_halves_the_reflex_walkers_rmse(tmp_path):
-    """Issue 14's gait-adjustment target for AT_SD3 over the planar reflex walker (params_2D_pace)."""
-    _assert_the_gait_adjustment_target(*_evaluate_shipped("gait_adjust/v3", "reflex/planar_pace", tmp_path))
-
-
-@pytest.mark.xfail(strict=True, reason=(
     "issue 14, measured (the residual on the reflex parameters, the 2 h budget): 14 of 16 walk 10 s at 1.40 m/s, "
     "RMSE / the reflex walker's 0.79 / 0.83 / 0.98 on hip flexion, knee, ankle (hip adduction locked on the "
     "planar leg: 1.00); target: >= 90 % walk, speed within 0.2 m/s, RMSE <= 0.5x on all four"))  # fmt: skip
 def test_gait_adjustment_on_the_reflex_parameters_halves_the_walkers_rmse(tmp_path):
-    """The same target for AT_SD3 modulating the walker's reflex parameters (``gait_adjust_modulation``)."""
+    """Issue 14's gait-adjustment target for AT_SD3 over the planar reflex walker (params_2D_pace),
+    modulating its reflex parameters (``gait_adjust_modulation``, the best record; the residual on the
+    excitations, ``gait_adjust/v3``, is a history record without its policy since 2026-12-24)."""
     _assert_the_gait_adjustment_target(*_evaluate_shipped("gait_adjust/modulation", "reflex/planar_pace", tmp_path))
 
 
@@ -101,6 +95,21 @@ def test_the_3d_walker_walks_15_of_16_episodes_at_1_2_to_1_5_m_s(tmp_path):
     assert env["model"] == "3d" and env["init_qpos_noise"] >= 0.02, env
     assert basics["episodes"] - basics["falls"] >= 15, basics
     assert 1.2 <= basics["walking_speed_mps"] <= 1.5, basics
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "issue 33, measured (configs/gait_adjust_3d.yaml, its 3 h, the last checkpoint, 2026-12-24): 14 of 16 walk 10 s "
+    "at 1.24 m/s, RMSE / the 3-D walker's 0.98 / 0.99 / 0.99 / 0.99 on hip ad/abduction, hip flexion, knee, ankle; "
+    "target: >= 15 of 16 at 1.2-1.5 m/s, RMSE <= 0.5x on all four"))  # fmt: skip
+def test_the_3d_gait_adjustment_halves_the_3d_walkers_rmse(tmp_path):
+    """Issue 33's target: AT_SD3 over the 3-D walker (``benchmarks/results/adjust3d``, 3 h) walks 10 s
+    in >= 15 of 16 episodes at 1.2-1.5 m/s, every joint's RMSE at most half the walker's (``walk3d``)."""
+    result, alone = _evaluate_shipped("adjust3d", "walk3d", tmp_path)
+    basics = result["basics"]
+    assert basics["episodes"] - basics["falls"] >= 15, basics
+    assert 1.2 <= basics["walking_speed_mps"] <= 1.5, basics
+    ratios = {j: _rmse_sd(result, j) / _rmse_sd(alone, j) for j in GAIT_JOINTS}
+    assert all(x <= 0.5 for x in ratios.values()), ratios
 
 
 @pytest.mark.xfail(strict=True, reason=(

@@ -2,7 +2,7 @@
 
 - ``learning_curves``: Fig. 8, return vs episodes / env steps / wall time, mean over seeds +/- SD.
 - ``joint_cycles``: Figs. 9-10, per joint the simulated mean cycle +/- SD against the normative
-  mean and its +/-1 SD band.
+  mean and its +/-1 SD band; ``joint_cycles_compared`` draws several gaits on the same panels.
 - ``muscle_patterns``: mean activation of the 11 muscles over the gait cycle, per leg.
 - ``reward_terms``: each reward term (mean per step) over training.
 - ``es_curves``: a CMA-ES run's fitness, survival and step size per generation.
@@ -99,37 +99,62 @@ def learning_curves(groups: dict[str, list[Curve]], axis: str, out_stem: str | P
     return save(fig, out_stem)
 
 
-def joint_cycles(
-    analysis: dict[str, Any], out_stem: str | Path, legs: tuple[str, ...] = ("right", "left")
-) -> list[Path]:
-    """Figs. 9-10: per joint, the simulated mean cycle (+/- SD over cycles) of each leg against the
-    normative mean and its +/-1 SD band. ``analysis``: ``GaitAnalysis.to_json()``."""
+def _joint_panels(speed_group: str):
+    """Figs. 9-10's four panels, each with the normative mean and its +/-1 SD band: (fig, axes in
+    ``FIGURE_JOINTS`` order)."""
     from envs.gait_reward import load_normative
 
-    norm = load_normative(analysis["speed_group"])
-    pct = np.asarray(analysis["pct_gait_cycle"])
+    norm = load_normative(speed_group)
     fig, axes = plt.subplots(2, 2, figsize=(9, 6.5), sharex=True)
     for ax, joint in zip(axes.ravel(), FIGURE_JOINTS, strict=True):
         k = JOINTS.index(joint)
         ax.fill_between(norm.pct, norm.mean[k] - norm.sd[k], norm.mean[k] + norm.sd[k], color="tab:red", alpha=0.15,
                         linewidth=0, label="desired +/-1 SD")  # fmt: skip
-        ax.plot(norm.pct, norm.mean[k], color="tab:red", label=f"desired ({analysis['speed_group']})")
-        for leg, color in zip(legs, ("tab:blue", "tab:green"), strict=False):
-            mean = analysis["mean_cycle_deg"][leg]
-            if mean is None:
-                continue
-            m, s = np.asarray(mean[joint]), np.asarray(analysis["sd_cycle_deg"][leg][joint])
-            n = analysis["cycles"][leg]
-            ax.plot(pct, m, color=color, label=f"simulated, {leg} ({n} cycles)")
-            ax.fill_between(pct, m - s, m + s, color=color, alpha=0.15, linewidth=0)
+        ax.plot(norm.pct, norm.mean[k], color="tab:red", label=f"desired ({speed_group})")
         ax.set_title(gait.JOINT_LABELS[joint])
         ax.set_ylabel("degrees")
         ax.grid(alpha=0.3)
     for ax in axes[1]:
         ax.set_xlabel("gait cycle (%)")
-    axes[0, 0].legend(fontsize=7)
+    return fig, axes.ravel()
+
+
+def _mean_cycle(ax, analysis: dict[str, Any], leg: str, joint: str, color: str, label: str) -> None:
+    """One leg's (or ``both``) mean cycle of one joint +/- its SD over cycles."""
+    pct = np.asarray(analysis["pct_gait_cycle"])
+    m, s = np.asarray(analysis["mean_cycle_deg"][leg][joint]), np.asarray(analysis["sd_cycle_deg"][leg][joint])
+    ax.plot(pct, m, color=color, label=f"{label} ({analysis['cycles'][leg]} cycles)")
+    ax.fill_between(pct, m - s, m + s, color=color, alpha=0.15, linewidth=0)
+
+
+def joint_cycles(
+    analysis: dict[str, Any], out_stem: str | Path, legs: tuple[str, ...] = ("right", "left")
+) -> list[Path]:
+    """Figs. 9-10: per joint, the simulated mean cycle (+/- SD over cycles) of each leg against the
+    normative mean and its +/-1 SD band. ``analysis``: ``GaitAnalysis.to_json()``."""
+    fig, axes = _joint_panels(analysis["speed_group"])
+    for ax, joint in zip(axes, FIGURE_JOINTS, strict=True):
+        for leg, color in zip(legs, ("tab:blue", "tab:green"), strict=False):
+            if analysis["mean_cycle_deg"][leg] is not None:
+                _mean_cycle(ax, analysis, leg, joint, color, f"simulated, {leg}")
+    axes[0].legend(fontsize=7)
     if all(analysis["mean_cycle_deg"][leg] is None for leg in legs):
         fig.suptitle("no complete gait cycle in the rollout: desired curves only", fontsize=10)
+    return save(fig, out_stem)
+
+
+def joint_cycles_compared(analyses: dict[str, dict[str, Any]], out_stem: str | Path) -> list[Path]:
+    """Figs. 9-10 for several gaits on the same panels (a walker and its adjusted gait): each
+    analysis's mean cycle over both legs' cycles (+/- SD), by label, against the normative band of
+    the first one's speed group."""
+    first = next(iter(analyses.values()))
+    fig, axes = _joint_panels(first["speed_group"])
+    colors = ("tab:blue", "tab:green", "tab:purple", "tab:orange")
+    for ax, joint in zip(axes, FIGURE_JOINTS, strict=True):
+        for (label, analysis), color in zip(analyses.items(), colors, strict=False):
+            if analysis["mean_cycle_deg"]["both"] is not None:
+                _mean_cycle(ax, analysis, "both", joint, color, label)
+    axes[0].legend(fontsize=7)
     return save(fig, out_stem)
 
 
