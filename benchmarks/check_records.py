@@ -195,6 +195,21 @@ def _walk3d(r: Records) -> tuple[str, bool]:
     return figure, ok
 
 
+ADJUST3D = "adjust3d"  # issue 33's 3-D gait adjustment (AT_SD3 over walk3d)
+
+
+def _adjust3d(r: Records) -> tuple[str, bool]:
+    """Issue 33: >= 15 of 16 walk 10 s at 1.2-1.5 m/s, RMSE <= 0.5x the 3-D walker's on all four joints."""
+    run, alone = _gait_records(r, ADJUST3D, WALK3D)
+    basics = run["basics"]
+    walked = basics["episodes"] - basics["falls"]
+    ratios = _rmse_ratios(run, alone)
+    ok = walked >= 15 and 1.2 <= basics["walking_speed_mps"] <= 1.5 and all(x <= 0.5 for x in ratios.values())
+    figure = (f"{walked} of {basics['episodes']} walk 10 s at {basics['walking_speed_mps']:.2f} m/s, RMSE / the "
+              "3-D walker's: " + ", ".join(f"{GAIT_JOINTS[j]} {x:.2f}" for j, x in ratios.items()))  # fmt: skip
+    return figure, ok
+
+
 def _learner_bound(r: Records) -> tuple[str, bool]:
     """Issue 32: the SD3 and AT_SD3 updates at >= 70 % of the machine's measured matmul bound."""
     data = r.json("learner_speed_bound.json")
@@ -366,6 +381,14 @@ CHECKS = (
         _walk3d,
         known="measured 2026-12-22: the 3d_yaw walker (the reflex controller with a yaw torque from its hip "
         "ab/adductors) 14 of 16, 1.23 m/s (benchmarks/HISTORY.md section 18)",
+    ),
+    Check(
+        "adjust3d/*",
+        "issue 33: AT_SD3 adjusting the 3-D walker within 3 h: >= 15 of 16 walk 10 s at 1.2-1.5 m/s, RMSE "
+        "<= 0.5x the walker's on each of the four joints",
+        _adjust3d,
+        known="measured 2026-12-24 (configs/gait_adjust_3d.yaml, its 3 h): 14 of 16, 0.98-0.99x; the residual "
+        "shrinks to 0.009 of its 0.2 bound and the policy stays on its base (benchmarks/HISTORY.md section 21)",
     ),
     Check(
         "learner_speed_bound.json",

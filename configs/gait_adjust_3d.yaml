@@ -9,6 +9,10 @@
 #   atsd3 train --cpu-devices 2 --config configs/gait_adjust_3d.yaml --run-dir runs/adjust3d
 #   atsd3 train --cpu-devices 2 --resume runs/adjust3d          # continue after a stop
 #   atsd3 evaluate runs/adjust3d --checkpoint best --episodes 16
+# Measured (runs/adjust3d, the 3 h on this 2-core machine, 860,800 transitions, 2026-12-23/24; the
+# last checkpoint, benchmarks/results/adjust3d): 14 of 16 walk 10 s at 1.24 m/s, RMSE 0.98 / 0.99 /
+# 0.99 / 0.99x the walker's, 6 of 8 in OpenSim; the residual shrank to 0.009 of its 0.2 bound
+# (benchmarks/HISTORY.md section 21). best/ (4-episode evaluations) walks 9 of 16.
 env_name: l2m2019
 env:
   model: 3d

@@ -67,9 +67,11 @@ def _records(root: Path, sd3_vs_torch: float = 2.5) -> Path:
         (root / run).mkdir(parents=True)
         hemi_basics = {**basics, "falls": falls, "step_length_symmetry_index": index}
         files[f"{run}/gait_metrics.json"] = {"basics": hemi_basics, "metrics": {}}
-    (root / "walk3d").mkdir()
-    files["walk3d/gait_metrics.json"] = {"basics": {**basics, "falls": 2, "survival_s_mean": 9.49,
-                                                    "walking_speed_mps": 1.23}, "metrics": {}}  # fmt: skip
+    for run, falls, rmse in (("walk3d", 2, 2.9), ("adjust3d", 1, 1.2)):  # the 3-D adjustment met: 0.41x
+        (root / run).mkdir()
+        metrics = {"both": {j: {"rmse_sd": rmse} for j in joints}}
+        files[f"{run}/gait_metrics.json"] = {"basics": {**basics, "falls": falls, "survival_s_mean": 9.49,
+                                                        "walking_speed_mps": 1.23}, "metrics": metrics}  # fmt: skip
     files["learner_speed_bound.json"] = {"sd3_of_bound": 0.66, "at_sd3_of_bound": 0.71, "sd3_vs_torch": 2.6,
                                          "matmul_bound_flop_per_s": 1.25e11}  # fmt: skip
     for name, value in files.items():
@@ -93,9 +95,12 @@ def test_a_target_not_met_is_reported_with_its_reason_and_exit_0(tmp_path):
     lines = {line.split(" | ")[0].strip("| "): line for line in done.stdout.splitlines() if "issue" in line}
     sd3 = next(line for line in done.stdout.splitlines() if "5x the PyTorch peer" in line)
     assert "2.50x" in sd3 and "no (not met)" in sd3 and "matmul-bound" in sd3
-    assert lines["env_speed.json"].endswith("| yes |") and "9 of 16 targets met" in done.stdout
+    assert lines["env_speed.json"].endswith("| yes |") and "10 of 17 targets met" in done.stdout
     walk3d = next(line for line in done.stdout.splitlines() if "issue 31" in line)
     assert "14 of 16 walk 10 s, 9.49 s mean survival, 1.23 m/s" in walk3d and "no (not met)" in walk3d
+    adjust3d = next(line for line in done.stdout.splitlines() if "issue 33" in line)
+    assert "15 of 16 walk 10 s at 1.23 m/s, RMSE / the 3-D walker's: hip ad/abduction 0.41" in adjust3d
+    assert adjust3d.endswith("| yes |")
     bound = next(line for line in done.stdout.splitlines() if "matmul bound" in line)
     assert "SD3 66%, AT_SD3 71% of 125 GFLOP/s; 2.60x PyTorch" in bound and "no (not met)" in bound
     paper = next(line for line in done.stdout.splitlines() if "paper mode" in line)
