@@ -185,11 +185,16 @@ def _paper_mode(r: Records) -> tuple[str, bool]:
 WALK3D = "walk3d"  # issue 31's shipped 3-D walker
 
 
+def _walks_15_of_16(basics: dict) -> bool:
+    """The 3-D issues' walking target: >= 15 of 16 episodes walk 10 s, at 1.2-1.5 m/s."""
+    return basics["episodes"] - basics["falls"] >= 15 and 1.2 <= basics["walking_speed_mps"] <= 1.5
+
+
 def _walk3d(r: Records) -> tuple[str, bool]:
     """Issue 31: the 3-D walker walks 10 s in >= 15 of 16 episodes at 1.2-1.5 m/s."""
     basics = r.json(f"{WALK3D}/gait_metrics.json")["basics"]
     walked = basics["episodes"] - basics["falls"]
-    ok = walked >= 15 and 1.2 <= basics["walking_speed_mps"] <= 1.5
+    ok = _walks_15_of_16(basics)
     figure = (f"{walked} of {basics['episodes']} walk 10 s, {basics['survival_s_mean']:.2f} s mean survival, "
               f"{basics['walking_speed_mps']:.2f} m/s")  # fmt: skip
     return figure, ok
@@ -204,7 +209,7 @@ def _adjust3d(r: Records) -> tuple[str, bool]:
     basics = run["basics"]
     walked = basics["episodes"] - basics["falls"]
     ratios = _rmse_ratios(run, alone)
-    ok = walked >= 15 and 1.2 <= basics["walking_speed_mps"] <= 1.5 and all(x <= 0.5 for x in ratios.values())
+    ok = _walks_15_of_16(basics) and all(x <= 0.5 for x in ratios.values())
     figure = (f"{walked} of {basics['episodes']} walk 10 s at {basics['walking_speed_mps']:.2f} m/s, RMSE / the "
               "3-D walker's: " + ", ".join(f"{GAIT_JOINTS[j]} {x:.2f}" for j, x in ratios.items()))  # fmt: skip
     return figure, ok

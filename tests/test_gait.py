@@ -185,6 +185,8 @@ def test_figure_functions_write_png_and_svg(tmp_path):
     data = gait.analyse(synthetic_record(curve=normative_curve(norm), noise=1.0), DT, norm, "free").to_json()
     paths = figures.joint_cycles(data, tmp_path / "joints") + figures.muscle_patterns(data, tmp_path / "muscles")
     paths += figures.joint_cycles_compared({"walker": data, "adjusted": data}, tmp_path / "compared")
+    with pytest.raises(ValueError, match="1 to 4 gaits, got 5"):
+        figures.joint_cycles_compared({str(k): data for k in range(5)}, tmp_path / "five")
     curves = [figures.Curve("A", {"env_steps": np.arange(5.0), "episodes": np.arange(5.0), "wall_s": np.arange(5.0)},
                             np.arange(5.0) + s) for s in range(3)]  # fmt: skip
     paths += figures.learning_curves({"A": curves}, "episodes", tmp_path / "curve")

@@ -41,6 +41,12 @@ def _walked(result: dict) -> float:
     return (basics["episodes"] - basics["falls"]) / basics["episodes"]
 
 
+def _assert_walks_15_of_16_at_1_2_to_1_5_m_s(basics: dict) -> None:
+    """The 3-D issues' walking target (31, 33): >= 15 of 16 episodes walk 10 s, at 1.2-1.5 m/s."""
+    assert basics["episodes"] - basics["falls"] >= 15, basics
+    assert 1.2 <= basics["walking_speed_mps"] <= 1.5, basics
+
+
 def _assert_the_hip_metabolic_target(result: dict, alone: dict) -> None:
     """Issue 15's hip target: >= 90 % walk, the metabolic proxy >= 15 % below the reference's at its
     speed +/-0.1 m/s, and no joint's RMSE worse than the reference's."""
@@ -93,8 +99,7 @@ def test_the_3d_walker_walks_15_of_16_episodes_at_1_2_to_1_5_m_s(tmp_path):
     basics = result["basics"]
     env = yaml.safe_load((RESULTS / "walk3d" / "config.yaml").read_text())["env"]
     assert env["model"] == "3d" and env["init_qpos_noise"] >= 0.02, env
-    assert basics["episodes"] - basics["falls"] >= 15, basics
-    assert 1.2 <= basics["walking_speed_mps"] <= 1.5, basics
+    _assert_walks_15_of_16_at_1_2_to_1_5_m_s(basics)
 
 
 @pytest.mark.xfail(strict=True, reason=(
@@ -105,9 +110,7 @@ def test_the_3d_gait_adjustment_halves_the_3d_walkers_rmse(tmp_path):
     """Issue 33's target: AT_SD3 over the 3-D walker (``benchmarks/results/adjust3d``, 3 h) walks 10 s
     in >= 15 of 16 episodes at 1.2-1.5 m/s, every joint's RMSE at most half the walker's (``walk3d``)."""
     result, alone = _evaluate_shipped("adjust3d", "walk3d", tmp_path)
-    basics = result["basics"]
-    assert basics["episodes"] - basics["falls"] >= 15, basics
-    assert 1.2 <= basics["walking_speed_mps"] <= 1.5, basics
+    _assert_walks_15_of_16_at_1_2_to_1_5_m_s(result["basics"])
     ratios = {j: _rmse_sd(result, j) / _rmse_sd(alone, j) for j in GAIT_JOINTS}
     assert all(x <= 0.5 for x in ratios.values()), ratios
 

@@ -147,9 +147,11 @@ def joint_cycles_compared(analyses: dict[str, dict[str, Any]], out_stem: str | P
     """Figs. 9-10 for several gaits on the same panels (a walker and its adjusted gait): each
     analysis's mean cycle over both legs' cycles (+/- SD), by label, against the normative band of
     the first one's speed group."""
+    colors = ("tab:blue", "tab:green", "tab:purple", "tab:orange")
+    if not 1 <= len(analyses) <= len(colors):
+        raise ValueError(f"joint_cycles_compared draws 1 to {len(colors)} gaits, got {len(analyses)}")
     first = next(iter(analyses.values()))
     fig, axes = _joint_panels(first["speed_group"])
-    colors = ("tab:blue", "tab:green", "tab:purple", "tab:orange")
     for ax, joint in zip(axes, FIGURE_JOINTS, strict=True):
         for (label, analysis), color in zip(analyses.items(), colors, strict=False):
             if analysis["mean_cycle_deg"]["both"] is not None:
