@@ -13,6 +13,16 @@ falls, speed, the joint RMSE in normative SDs) as Fig. 8's script does.
         --json benchmarks/results/ablation/gait_summary.json                 # gait of every seed, and the table
     python benchmarks/ablation.py --table benchmarks/results/ablation/gait_summary.json  # the table again
 
+``--set hold`` is issue 32's ablation: the levers against a policy that walks and then unlearns
+it, each alone, on the default run itself (its own budget, evaluations every 25 chunks and
+checkpoints; ``HOLD_VARIANTS``), 2 seeds; its table adds, per seed, how many in-training
+evaluations after the first one that walked 4 of 4 walked 4 of 4 as well (the issue's moonshot is
+all of them):
+
+    python benchmarks/ablation.py --set hold --out runs/hold
+    python benchmarks/ablation.py --set hold --out runs/hold --evaluate --skip-evaluated \
+        --json benchmarks/results/ablation_hold/gait_summary.json
+
 The "all" row is the same config as Fig. 8's AT_SD3 on the walking leg
 (``benchmarks/algorithm_comparison.py --setup gait_adjust``; tests/test_presets.py checks it) but
 for its checkpoints (every 10 chunks, with the buffer, so that a row cut by a session's end
@@ -53,31 +63,71 @@ VARIANTS: dict[str, tuple[dict, str]] = {
 }  # fmt: skip
 
 
+# issue 32's levers, each alone on the default run (its own sizes), off in the default run; the
+# collapse that section 17 of benchmarks/HISTORY.md traced began with the autoencoder's latent
+ACTOR_UPDATES = (DEFAULT_RUN["train.total_env_steps"] // DEFAULT_RUN["train.num_envs"]
+                 - DEFAULT_RUN["agent.actor_warmup_updates"])  # one update per batched step  # fmt: skip
+HOLD_VARIANTS: dict[str, tuple[dict, str]] = {
+    "all": ({}, "the default run"),
+    "actor_lr_decay": ({"agent.actor_lr_decay_updates": ACTOR_UPDATES},
+                       "the actor's Adam step decays (cosine) to 0.1x (the default final fraction) over its updates"),
+    "rollback": ({"train.rollback_drop": 0.25},
+                 "an evaluation 25 % below the seed's best restores its learner to the best's"),
+    "ae_target": ({"agent.ae_target_tau": 0.05}, "a target encoder (SAC-AE's, tau 0.05) for the TD target"),
+    "ae_tanh": ({"agent.ae_latent_tanh": True}, "the latent bounded by tanh"),
+}  # fmt: skip
+HOLD_SEEDS = 2
+SETS = {"fixes": VARIANTS, "hold": HOLD_VARIANTS}
+
 # unlike Fig. 8's runs, a checkpoint with the buffer every 10 chunks, so a row cut by the end of a
 # session resumes on the same trajectory (resume keys: the runs' configs are otherwise Fig. 8's)
 CHECKPOINTS = ["train.checkpoint_every_chunks=10", "train.checkpoint_buffer=true"]
 
 
-def planned_runs(budget: int, seeds: int) -> list[tuple[str, list[str]]]:
-    """(name, ``atsd3 train`` arguments) per row: the default run (no --config), Fig. 8's train sizes."""
-    base = [*common_overrides(budget), *CHECKPOINTS, f"train.num_seeds={seeds}"]
-    return [(name, base + [f"{k}={v}" for k, v in overrides.items()]) for name, (overrides, _) in VARIANTS.items()]
+def planned_runs(budget: int, seeds: int, variant_set: str = "fixes") -> list[tuple[str, list[str]]]:
+    """(name, ``atsd3 train`` arguments) per row: the default run (no --config), with Fig. 8's train
+    sizes (``fixes``) or its own (``hold``: only the budget where it is not the default run's)."""
+    if variant_set == "hold":
+        base = [f"train.num_seeds={seeds}"]
+        if budget != DEFAULT_RUN["train.total_env_steps"]:
+            base.append(f"train.total_env_steps={budget}")
+    else:
+        base = [*common_overrides(budget), *CHECKPOINTS, f"train.num_seeds={seeds}"]
+    variants = SETS[variant_set]
+    return [(name, base + [f"{k}={v}" for k, v in overrides.items()]) for name, (overrides, _) in variants.items()]
+
+
+def evaluations_held(metrics_path: Path) -> list[tuple[int, int]]:
+    """Per seed, from a run's ``metrics.jsonl``: (in-training evaluations after the first one in
+    which every episode walked, how many of them every episode walked as well); (0, 0) for a seed
+    that never walked them all."""
+    walked = [json.loads(line)["eval/walked_per_seed"] for line in metrics_path.read_text().splitlines()
+              if '"eval/walked_per_seed"' in line]  # fmt: skip
+    held = []
+    for seed in range(len(walked[0]) if walked else 0):
+        series = [w[seed] for w in walked]
+        first = next((i for i, w in enumerate(series) if w == 1.0), None)
+        later = [] if first is None else series[first + 1 :]
+        held.append((len(later), sum(w == 1.0 for w in later)))
+    return held
 
 
 JOINTS = ("hip_adduction", "hip_flexion", "knee_flexion", "ankle_dorsiflexion")
 
 
-def markdown_table(summary: dict[str, dict]) -> str:
-    """The ablation table for RESULTS.md from ``--evaluate``'s summary, rows in ``VARIANTS`` order:
+def markdown_table(summary: dict[str, dict], variant_set: str = "fixes") -> str:
+    """The ablation table for RESULTS.md from ``--evaluate``'s summary, rows in the set's order:
     survival, falls, distance, speed, evaluation return and the joint RMSE in normative SDs (mean
-    over the seeds that completed gait cycles)."""
+    over the seeds that completed gait cycles); ``hold`` adds the in-training evaluations held."""
+    hold = variant_set == "hold"
+    held = " evaluations held, per seed |" if hold else ""
     lines = ["| row | what it changes | survival (s): mean, per seed | falls | distance (m) | speed (m/s) "
-             "| return | RMSE (SD): hip ad, hip flex, knee, ankle |",
-             "|---|---|---|---:|---:|---:|---:|---|"]  # fmt: skip
-    for name, (_, what) in VARIANTS.items():
+             "| return | RMSE (SD): hip ad, hip flex, knee, ankle |" + held,
+             "|---|---|---|---:|---:|---:|---:|---|" + ("---|" if hold else "")]  # fmt: skip
+    for name, (_, what) in SETS[variant_set].items():
         row = summary.get(name)
         if row is None:
-            lines.append(f"| {name} | {what} | not run | | | | | |")
+            lines.append(f"| {name} | {what} | not run | | | | | |" + (" |" if hold else ""))
             continue
         per_seed = ", ".join(f"{v:.2f}" for v in row["survival_s_per_seed"])
         distance = sum(row["distance_m_per_seed"]) / len(row["distance_m_per_seed"])
@@ -88,22 +138,38 @@ def markdown_table(summary: dict[str, dict]) -> str:
         lines.append(f"| {name} | {what} | {row['survival_s_mean']:.2f} ({per_seed}) "
                      f"| {row['falls']} / {row['seeds'] * row['episodes_per_seed']} | {distance:.1f} "
                      f"| {row['walking_speed_mps']:.2f} | {ret:.1f} | {rmse} |")  # fmt: skip
+        if hold:
+            lines[-1] += " " + ", ".join(f"{k} of {n}" for n, k in row["evaluations_held_per_seed"]) + " |"
     return "\n".join(lines)
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    add_common_arguments(parser, "runs/ablation", 96_000)
+    add_common_arguments(parser, "runs/ablation", None)
+    parser.add_argument("--set", choices=tuple(SETS), default="fixes", dest="variant_set",
+                        help="fixes: issue 14's rows at Fig. 8's sizes (96,000 transitions, 3 seeds); hold: "
+                             "issue 32's levers on the default run itself (its 500,000, 2 seeds)")  # fmt: skip
     parser.add_argument("--table", type=Path, default=None,
                         help="print the table of this gait summary (--evaluate's --json) and exit")  # fmt: skip
     args = parser.parse_args()
+    hold = args.variant_set == "hold"
+    if args.budget is None:
+        args.budget = DEFAULT_RUN["train.total_env_steps"] if hold else 96_000
+    if args.seeds is None:
+        args.seeds = HOLD_SEEDS if hold else 3
     if args.table:
-        print(markdown_table(json.loads(args.table.read_text())))
+        print(markdown_table(json.loads(args.table.read_text()), args.variant_set))
         return 0
     if args.evaluate:
-        print(markdown_table(evaluate_and_write(args.out, args, by_run=True)))
+        summary = evaluate_and_write(args.out, args, by_run=True)
+        if hold:
+            for name, row in summary.items():
+                row["evaluations_held_per_seed"] = evaluations_held(args.out / name / "metrics.jsonl")
+            if args.json:
+                args.json.write_text(json.dumps(summary, indent=1) + "\n")
+        print(markdown_table(summary, args.variant_set))
         return 0
-    return train_all(args.out, planned_runs(args.budget, args.seeds), args.only)
+    return train_all(args.out, planned_runs(args.budget, args.seeds, args.variant_set), args.only)
 
 
 if __name__ == "__main__":

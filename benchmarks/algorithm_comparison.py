@@ -206,11 +206,12 @@ def evaluate_and_write(out: Path, args: argparse.Namespace, by_run: bool = False
     return summary
 
 
-def add_common_arguments(parser: argparse.ArgumentParser, out: str, budget: int) -> None:
-    """The options this script shares with benchmarks/ablation.py."""
+def add_common_arguments(parser: argparse.ArgumentParser, out: str, budget: int | None) -> None:
+    """The options this script shares with benchmarks/ablation.py (``budget`` None: the seeds' and
+    the budget's defaults are the caller's)."""
     parser.add_argument("--out", type=Path, default=Path(out), help="parent of the run directories")
     parser.add_argument("--budget", type=int, default=budget, help="transitions per seed")
-    parser.add_argument("--seeds", type=int, default=3)
+    parser.add_argument("--seeds", type=int, default=None if budget is None else 3)
     parser.add_argument("--only", nargs="*", default=None, help="run names to run (default: all)")
     parser.add_argument("--evaluate", action="store_true", help="evaluate the finished runs' gait instead")
     parser.add_argument("--episodes", type=int, default=8, help="with --evaluate: episodes per seed")

@@ -122,6 +122,47 @@ def test_attention_scores_never_train_the_scoring_critic(buffer):
         make_config({"agent.attention_stop_gradient": False})
 
 
+def _allclose(a, b) -> bool:
+    return all(np.allclose(np.asarray(x), np.asarray(y), rtol=1e-5, atol=1e-7)
+               for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b), strict=True))  # fmt: skip
+
+
+def test_the_target_encoder_follows_the_online_one_by_tau_and_encodes_the_targets(buffer):
+    """agent.ae_target_tau: a Polyak copy of the autoencoder (none without it) moves by tau at each
+    of its updates (TD3: one a learner update), and it, not the online encoder, encodes the TD
+    target's next states."""
+    plain = make_learner(OBS, ACT, _agent(algorithm="td3", autoencoder=True, attention=True), 0.0, 1.0)
+    assert jax.tree.leaves(plain.init(jax.random.PRNGKey(2)).target_ae_params) == []
+    tau = 0.25
+    learner = make_learner(OBS, ACT, _agent(algorithm="td3", autoencoder=True, attention=True, ae_target_tau=tau), 0, 1)
+    state = learner.init(jax.random.PRNGKey(2))
+    assert _allclose(state.target_ae_params, state.ae_params)  # it starts as the online encoder
+    update = jax.jit(learner.update)
+    new, metrics = update(state, buffer, jax.random.PRNGKey(3))
+    moved = jax.tree.map(lambda t, o: t + tau * (o - t), state.ae_params, new.ae_params)
+    assert _allclose(new.target_ae_params, moved) and not _allclose(new.target_ae_params, new.ae_params)
+    # the same update from the same state, the plain learner's: identical while the two encoders agree
+    _, plain_metrics = jax.jit(plain.update)(state.replace(target_ae_params={}), buffer, jax.random.PRNGKey(3))
+    assert float(plain_metrics["learner/target_mean"]) == pytest.approx(float(metrics["learner/target_mean"]))
+    # a different target encoder gives different targets; the online one's features stay as they were
+    shifted = state.replace(target_ae_params=jax.tree.map(lambda x: 1.5 * x, state.ae_params))
+    _, shifted_metrics = update(shifted, buffer, jax.random.PRNGKey(3))
+    assert float(shifted_metrics["learner/target_mean"]) != pytest.approx(float(metrics["learner/target_mean"]))
+    assert float(shifted_metrics["learner/q_mean"]) == pytest.approx(float(metrics["learner/q_mean"]))
+
+
+def test_the_bounded_latent_is_the_tanh_of_the_unbounded_one(buffer):
+    """agent.ae_latent_tanh: the same parameters, the latent through tanh, inside (-1, 1)."""
+    bounded = Representation(OBS, _agent(autoencoder=True, ae_latent_tanh=True))
+    unbounded = Representation(OBS, _agent(autoencoder=True))
+    params = unbounded.init(jax.random.PRNGKey(5))
+    scaled = jax.tree.map(lambda x: 4.0 * x, params)  # a latent well beyond +/- 1
+    obs = buffer.data.obs[:32]
+    latent = np.asarray(unbounded.encode(scaled, obs))
+    assert np.max(np.abs(latent)) > 1.5
+    np.testing.assert_allclose(np.asarray(bounded.encode(scaled, obs)), np.tanh(latent), rtol=1e-6, atol=1e-7)
+
+
 def test_observations_are_normalised_by_running_statistics(buffer):
     agent = _agent(algorithm="td3")
     learner = make_learner(OBS, ACT, agent, 0.0, 1.0)

@@ -1,5 +1,6 @@
 """The YAML presets in configs/ and the config loader."""
 
+import json
 from pathlib import Path
 
 import pytest
@@ -114,6 +115,37 @@ def test_the_ablation_table_has_a_row_per_variant_with_the_seeds_means():
     assert lines[2] == ("| all | the default run | 7.50 (5.00, 10.00) | 3 / 16 | 10.5 | 1.40 | 150.0 "
                         "| 1.25 / 2.25 / 3.25 / 4.25 |")  # fmt: skip
     assert lines[3].startswith("| no_obs_norm |") and "not run" in lines[3]
+
+
+def test_each_hold_row_is_the_default_run_itself_with_its_one_lever(tmp_path):
+    """benchmarks/ablation.py --set hold (issue 32): the "all" row is the default run with 2 seeds,
+    every other row differs from it in its lever's overrides alone, every lever is off in the
+    default run; the table counts, per seed, the evaluations held after the first that walked all."""
+    from atsd3_jax.cli import parse_overrides, resolve_config
+
+    ablation = _benchmark_script("ablation")
+    budget = DEFAULT_RUN["train.total_env_steps"]
+    rows = {name: resolve_config(None, parse_overrides(argv))
+            for name, argv in ablation.planned_runs(budget, 2, "hold")}  # fmt: skip
+    assert set(differences(rows["all"], make_config(DEFAULT_RUN))) == {"train.num_seeds"}
+    for name, (overrides, what) in ablation.HOLD_VARIANTS.items():
+        assert set(differences(rows[name], rows["all"])) == set(overrides), name
+        assert what
+    metrics = tmp_path / "metrics.jsonl"
+    walked = [[0.5, 0.0], [1.0, 0.25], [0.75, 1.0], [1.0, 1.0], [1.0, 0.5]]  # per evaluation, per seed
+    metrics.write_text("".join(json.dumps({"chunk": i}) + "\n" + json.dumps({"eval/walked_per_seed": w}) + "\n"
+                               for i, w in enumerate(walked)))  # fmt: skip
+    assert ablation.evaluations_held(metrics) == [(3, 2), (2, 1)]
+    joints = {j: {"rmse_sd": 1.0} for j in ablation.JOINTS}
+    row = {"seeds": 2, "episodes_per_seed": 8, "survival_s_mean": 10.0, "survival_s_per_seed": [10.0, 10.0],
+           "falls": 0, "walking_speed_mps": 1.4, "distance_m_per_seed": [14.0, 14.0],
+           "eval_return_per_seed": [200.0, 200.0], "metrics_both_legs_per_seed_with_cycles": [joints, joints],
+           "evaluations_held_per_seed": [(3, 2), (2, 1)]}  # fmt: skip
+    lines = ablation.markdown_table({"rollback": row}, "hold").splitlines()
+    assert len(lines) == 2 + len(ablation.HOLD_VARIANTS)
+    assert lines[1].count("|") == lines[0].count("|")
+    assert lines[2].startswith("| all |") and "not run" in lines[2] and lines[2].count("|") == lines[0].count("|")
+    assert lines[4].startswith("| rollback |") and lines[4].endswith("| 2 of 3, 1 of 2 |")
 
 
 @pytest.mark.parametrize("name", ALGORITHM_PRESETS)

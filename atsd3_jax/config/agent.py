@@ -108,6 +108,12 @@ class AgentConfig:
     ae_actor_gradient: bool = False  # ... the actor loss does not
     ae_paper_features: bool = False  # the paper code's reading: features = a 100-wide decoder output, no recon loss
     ae_paper_feature_size: int = 100  # width of that decoder output (with ae_paper_features)
+    # issue 32's levers on the representation (the default run's collapse began with the latent):
+    # a Polyak copy of the autoencoder, moved by this fraction at each of its updates, encodes the
+    # TD target's next states (SAC-AE's target encoder, its tau 0.05); 0: the online encoder does
+    ae_target_tau: float = 0.0
+    # the latent through tanh, bounded to (-1, 1) (SAC-AE bounds its encoder's output the same way)
+    ae_latent_tanh: bool = False
 
     # gait adjustment (atsd3_jax.agents.residual): "reflex" makes the policy's actions corrections in
     # [-residual_scale, residual_scale] added to osim-rl's reflex controller's excitations (clipped
@@ -210,6 +216,7 @@ class AgentConfig:
             ("agent.gamma", 0 <= a.gamma <= 1, "in [0, 1]"),
             ("agent.n_step", a.n_step >= 1, ">= 1"),
             ("agent.tau", 0 < a.tau <= 1, "in (0, 1]"),
+            ("agent.ae_target_tau", 0 <= a.ae_target_tau <= 1, "in [0, 1] (0: no target encoder)"),
             ("agent.noise_scale", a.noise_scale in ("range", "absolute"), "'range' or 'absolute'"),
             ("agent.action_repeat", a.action_repeat >= 1, ">= 1"),
             ("agent.exploration_noise", a.exploration_noise >= 0, ">= 0"),

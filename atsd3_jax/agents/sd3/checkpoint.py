@@ -216,7 +216,8 @@ def acting_learner(config: Config):
 def _acting_state(acting: dict[str, Any]) -> LearnerState:
     """A learner state holding the acting fields and nothing else."""
     return LearnerState(target_actor_params=None, target_critic_params=None, actor_opt_state=None,
-                        critic_opt_state=None, num_updates=None, ae_opt_state=None, **acting)  # fmt: skip
+                        critic_opt_state=None, num_updates=None, ae_opt_state=None, target_ae_params=None,
+                        **acting)  # fmt: skip
 
 
 def _pool(obs, action, size) -> rb.ReplayBufferState:

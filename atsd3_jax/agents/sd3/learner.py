@@ -36,6 +36,8 @@ class LearnerState:
     ae_params: Params = struct.field(default_factory=dict)  # the autoencoder's ({} without one)
     ae_opt_state: optax.OptState = struct.field(default_factory=tuple)
     obs_stats: Any = None  # running observation mean / std (brax's running_statistics); None: not normalised
+    # with agent.ae_target_tau: the autoencoder's Polyak copy that encodes the TD target's next states
+    target_ae_params: Params = struct.field(default_factory=dict)
 
 
 def actor_learning_rate(agent) -> float | optax.Schedule:
@@ -78,6 +80,7 @@ class Learner:
         self.critic_optimizer = optax.adam(agent.critic_learning_rate)
         self.ae_optimizer = optax.adam(agent.ae_learning_rate)
         self.actor_trains_ae = agent.ae_actor_gradient or agent.ae_paper_features
+        self.target_encoder = agent.autoencoder and agent.ae_target_tau > 0
         self.penalty_scale = residual_penalty_scale(networks.actor.action_size, agent)
 
     def init(self, key: jax.Array) -> LearnerState:
@@ -95,6 +98,7 @@ class Learner:
             ae_params,
             self.ae_optimizer.init(ae_params) if ae_params else (),
             self.representation.init_stats(),
+            ae_params if self.target_encoder else {},
         )
 
     def update_stats(self, state: LearnerState, obs: jax.Array) -> LearnerState:
@@ -135,12 +139,14 @@ class Learner:
             batch = replay_buffer.sample(buffer, batch_key, agent.batch_size)
         batch = self._shard_batch(batch)
         ae_params, stats = state.ae_params, state.obs_stats
-        # the same pairs reconstruct s and s'; features of s computed once (and pulled back once)
+        # the same pairs reconstruct s and s'; features of s computed once (and pulled back once);
+        # s' through the target encoder where there is one
         pairs = rep.sample_pairs(buffer, pair_key, agent.batch_size)
+        next_ae = state.target_ae_params if self.target_encoder else ae_params
         next_features = jax.lax.stop_gradient(
-            rep.features(ae_params, state.critic_params, batch.next_obs, pairs, nets, stats)
+            rep.features(next_ae, state.critic_params, batch.next_obs, pairs, nets, stats)
         )
-        next_actor_features = jax.lax.stop_gradient(rep.actor_features(ae_params, batch.next_obs, next_features, stats))
+        next_actor_features = jax.lax.stop_gradient(rep.actor_features(next_ae, batch.next_obs, next_features, stats))
 
         def obs_features_of(ae):  # -> ((critics' phi, actor's phi), x): x the encoder's input, what it reconstructs
             inputs = rep.inputs(ae, state.critic_params, batch.obs, pairs, nets, stats)
@@ -211,7 +217,10 @@ class Learner:
             (feature_grads,) = features_vjp((d_features, d_actor_features))
             ae_grads = jax.tree.map(jnp.add, r_grads, feature_grads)
             ae_updates, ae_opt = self.ae_optimizer.update(ae_grads, state.ae_opt_state, ae_params)
-            state = state.replace(ae_params=optax.apply_updates(ae_params, ae_updates), ae_opt_state=ae_opt)
+            new_ae = optax.apply_updates(ae_params, ae_updates)
+            state = state.replace(ae_params=new_ae, ae_opt_state=ae_opt)
+            if self.target_encoder:
+                state = state.replace(target_ae_params=soft_update(state.target_ae_params, new_ae, agent.ae_target_tau))
             log["reconstruction_loss"] = r_loss
         a_updates, new_actor_opt = self.actor_optimizer.update(a_grads, actor_opt, actor)
         new_actor = optax.apply_updates(actor, a_updates)

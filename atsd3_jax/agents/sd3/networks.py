@@ -95,13 +95,15 @@ class Autoencoder(nn.Module):
     encoder_hidden: Sequence[int] = (256, 128, 64, 32, 16)
     latent_size: int = 3
     decoder_hidden: Sequence[int] = (16, 32, 64)
+    latent_tanh: bool = False  # the latent through tanh (bounded, as SAC-AE's)
 
     def setup(self):
         self.encoder = MLP(tuple(self.encoder_hidden), self.latent_size)
         self.decoder = MLP(tuple(self.decoder_hidden), self.out_size)
 
     def encode(self, obs):
-        return self.encoder(obs)
+        latent = self.encoder(obs)
+        return jnp.tanh(latent) if self.latent_tanh else latent
 
     def decode(self, latent):
         return self.decoder(latent)

@@ -39,7 +39,11 @@ class Representation:
         if agent.autoencoder:
             out = agent.ae_paper_feature_size if agent.ae_paper_features else obs_size
             self.autoencoder = Autoencoder(
-                out, tuple(agent.ae_encoder_hidden), agent.ae_latent_size, tuple(agent.ae_decoder_hidden)
+                out,
+                tuple(agent.ae_encoder_hidden),
+                agent.ae_latent_size,
+                tuple(agent.ae_decoder_hidden),
+                agent.ae_latent_tanh,
             )
             self.feature_size = out if agent.ae_paper_features else agent.ae_latent_size
 
