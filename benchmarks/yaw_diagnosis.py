@@ -170,7 +170,7 @@ def main() -> None:
               f"{e['yaw_rate_median_abs_rad_s'] or 0:16.2f} | {peak_text:>16} | {turns}")  # fmt: skip
     out = {"params": args.params, "controller": args.controller, "transition_velocity": args.transition_velocity or 0.1,
            "episodes": episodes, "seconds": args.seconds,
-           "init_qpos_noise": 0.02, "rollout_wall_s": wall, "date": time.strftime("%Y-%m-%d"),
+           "init_qpos_noise": config.env.init_qpos_noise, "rollout_wall_s": wall, "date": time.strftime("%Y-%m-%d"),
            "command": " ".join(["python benchmarks/yaw_diagnosis.py", *sys.argv[1:]])}  # fmt: skip
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(out, indent=1) + "\n")
