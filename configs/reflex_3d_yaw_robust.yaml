@@ -15,6 +15,10 @@
 # env.sim_dt=0.0005 "env.random_activation_time_scale=[0.9,1.1]" es.excitation_noise=0
 # es.noise_free_episodes=0 train.seed=5; 20 generations, 48.0 min, 2026-12-23): flat as well, the
 # population's full episodes 0.75-0.96 with no trend (0.89 at generation 1); stopped.
+# Under more start noise, where walk3d walks only 15 of 32 (benchmarks/results/reflex/r3d_yaw6:
+# env.init_qpos_noise=0.05 es.excitation_noise=0 es.noise_free_episodes=0 train.seed=6; 55
+# generations, 110.1 min, 2026-12-24): generation 50's mean walks as walk3d does here (15 of 32 at
+# 0.05, 28 of 32 at 0.02) and 6 of 8 in OpenSim (walk3d 5 of 8); stopped (HISTORY.md section 22).
 env_name: l2m2019
 env:
   model: 3d
