@@ -39,7 +39,14 @@ import json
 import sys
 from pathlib import Path
 
-from algorithm_comparison import REPLAY_RATIO, add_common_arguments, common_overrides, evaluate_and_write, train_all
+from algorithm_comparison import (
+    REPLAY_RATIO,
+    add_common_arguments,
+    common_overrides,
+    evaluate_all,
+    train_all,
+    write_summary,
+)
 
 from atsd3_jax.config import DEFAULT_RUN
 
@@ -161,13 +168,10 @@ def main() -> int:
         print(markdown_table(json.loads(args.table.read_text()), args.variant_set))
         return 0
     if args.evaluate:
-        summary = evaluate_and_write(args.out, args, by_run=True)
-        if hold:
-            for name, row in summary.items():
-                row["evaluations_held_per_seed"] = evaluations_held(args.out / name / "metrics.jsonl")
-            if args.json:
-                args.json.write_text(json.dumps(summary, indent=1) + "\n")
-        print(markdown_table(summary, args.variant_set))
+        summary = evaluate_all(args.out, args.episodes, args.seconds, args.only, args.skip_evaluated, by_run=True)
+        for name, row in summary.items() if hold else ():
+            row["evaluations_held_per_seed"] = evaluations_held(args.out / name / "metrics.jsonl")
+        print(markdown_table(write_summary(summary, args), args.variant_set))
         return 0
     return train_all(args.out, planned_runs(args.budget, args.seeds, args.variant_set), args.only)
 

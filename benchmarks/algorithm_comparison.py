@@ -198,7 +198,11 @@ def train_all(out: Path, planned: list[tuple[str, list[str]]], only=None) -> int
 
 def evaluate_and_write(out: Path, args: argparse.Namespace, by_run: bool = False) -> dict:
     """``--evaluate``: ``evaluate_all`` printed, and written to ``--json`` when given; returns it."""
-    summary = evaluate_all(out, args.episodes, args.seconds, args.only, args.skip_evaluated, by_run)
+    return write_summary(evaluate_all(out, args.episodes, args.seconds, args.only, args.skip_evaluated, by_run), args)
+
+
+def write_summary(summary: dict, args: argparse.Namespace) -> dict:
+    """``summary`` printed, and written to ``--json`` when given; returns it."""
     print(json.dumps(summary, indent=1))
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
