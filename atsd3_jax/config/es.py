@@ -38,6 +38,10 @@ class ESConfig:
     sigma: float = 0.05  # initial CMA-ES step size, in parameter units
     generations: int = 100  # run length (raise it on --resume to continue); 0 records init_params as the policy
     episodes: int = 2  # episodes per candidate (reset keys shared by the candidates, new each generation)
+    # every generation's episodes start from the same reset keys (drawn once from train.seed):
+    # common random numbers across the whole run, so that candidates of different generations, and
+    # the best-so-far, are compared on the same starts; False: new starts every generation
+    fixed_episodes: bool = False
     episode_seconds: float = 10.0  # rollout length of each episode (s)
     # return: the env's episode return; distance: forward travel + alive_weight per s alive; pace: as
     # distance, but travel beyond env.constant_target_speed x time alive counts against it

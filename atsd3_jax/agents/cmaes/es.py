@@ -4,7 +4,8 @@ One generation is one jitted program: evosax's ``ask``, the rollout of every can
 ``es.episodes`` envs (population x episodes env batch, sharded over the local devices, a
 ``lax.while_loop`` over the control steps with ``atsd3_jax.agents.reflex`` in the loop that ends when every
 episode has fallen), the fitness, and ``tell``. The episodes of a generation share their reset
-keys across candidates (common random numbers), and new keys are drawn every generation.
+keys across candidates (common random numbers), and new keys are drawn every generation, or with
+``es.fixed_episodes`` the same keys serve every generation (common random numbers across the run).
 
 Fitness (maximised; evosax minimises its negative), per episode, averaged over the episodes:
 - ``return``: the env's episode return up to the fall or the end (with the reflex presets, L2M2019's
@@ -43,6 +44,7 @@ from envs.l2m2019 import MAP_SIZE, with_assist_scale
 
 YAW_RATE = MAP_SIZE + 8  # the observation's pelvis yaw rate (rad/s)
 # The 9 frontal-plane parameters (LocoCtrl's 3-D tail: theta_tgt_f ... HAD_6_PG).
+FIXED_EPISODES_STREAM = 0x5EED  # folded into train.seed's key for es.fixed_episodes' reset keys
 FRONTAL = tuple(range(reflex.NUM_PARAMS["2d"], reflex.NUM_PARAMS["3d"]))
 
 
@@ -248,10 +250,17 @@ class ReflexES:
         stats = self._rollout(flat_params, flat_keys, jnp.tile(noisy, p), assist_scale)
         return jax.tree.map(lambda v: v.reshape(p, e), stats)
 
+    def episode_keys(self, key: jax.Array) -> jax.Array:
+        """A generation's ``es.episodes`` reset keys: split from ``key`` (the generation's own), or
+        with ``es.fixed_episodes`` the same ones every generation, drawn from ``train.seed``."""
+        if self.config.es.fixed_episodes:
+            key = jax.random.fold_in(jax.random.PRNGKey(self.config.train.seed), FIXED_EPISODES_STREAM)
+        return jax.random.split(key, self.config.es.episodes)
+
     def _generation_fn(self, state: ESState, assist_scale: jax.Array):
         key, k_ask, k_episodes, k_tell = jax.random.split(state.key, 4)
         population, strategy = self.strategy.ask(k_ask, state.strategy, self.strategy_params)
-        keys = jax.random.split(k_episodes, self.config.es.episodes)
+        keys = self.episode_keys(k_episodes)
         stats = self.evaluate(self.full_params(population), keys, assist_scale)
         fitness = fitness_of(self.config, stats).mean(axis=1)
         fitness = jnp.where(jnp.isfinite(fitness), fitness, -1e6)
