@@ -291,8 +291,10 @@ def test_fixed_episodes_start_every_generation_from_the_seed_s_keys():
     np.testing.assert_array_equal(first, np.asarray(jax.random.split(generation_keys[0], 3)))
     assert not np.array_equal(first, second)  # the default: new starts every generation
     fixed = {**TINY, "es.episodes": 3, "es.fixed_episodes": True}
-    same = [np.asarray(ReflexES(load_config(PLANAR, {**fixed, "train.seed": s})).episode_keys(k))
-            for s, k in ((0, generation_keys[0]), (0, generation_keys[1]), (1, generation_keys[0]))]
+    same = [
+        np.asarray(ReflexES(load_config(PLANAR, {**fixed, "train.seed": s})).episode_keys(k))
+        for s, k in ((0, generation_keys[0]), (0, generation_keys[1]), (1, generation_keys[0]))
+    ]
     np.testing.assert_array_equal(same[0], same[1])  # the same starts whatever the generation
     assert len({tuple(k) for k in same[0].reshape(3, -1).tolist()}) == 3  # 3 different episodes
     assert not np.array_equal(same[0], same[2])  # another seed, other starts
