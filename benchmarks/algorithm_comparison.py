@@ -22,7 +22,7 @@ kept in transitions (40,000), so the actors move from transition 50,000 on:
         --out runs/comparison_gait_adjust
 
 ``--setup gait_adjust_3d`` is the same on the 3-D leg (issue 33's Fig. 8 in 3-D): each policy offsets
-the 3-D walker's 56 reflex parameters (``configs/gait_adjust_3d.yaml``: benchmarks/results/walk3d,
+the 3-D walker's 56 reflex parameters (``configs/gait_adjust_3d.yaml``: benchmarks/results/reflex/walk3d_stage2,
 the ``3d_yaw`` controller, ``agent.residual_space: reflex_params``), R_b + R_g on the four joints.
 
 brax PPO trains in iterations of ppo.batch_size * ppo.num_minibatches * ppo.unroll_length =

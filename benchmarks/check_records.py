@@ -200,12 +200,13 @@ def _walk3d(r: Records) -> tuple[str, bool]:
     return figure, ok
 
 
-ADJUST3D = "adjust3d"  # issue 33's 3-D gait adjustment (AT_SD3 over walk3d)
+ADJUST3D = "adjust3d"  # issue 33's 3-D gait adjustment
+ADJUST3D_BASE = "reflex/walk3d_stage2"  # the 3-D walker it adjusted (walk3d before stage 3)
 
 
 def _adjust3d(r: Records) -> tuple[str, bool]:
     """Issue 33: >= 15 of 16 walk 10 s at 1.2-1.5 m/s, RMSE <= 0.5x the 3-D walker's on all four joints."""
-    run, alone = _gait_records(r, ADJUST3D, WALK3D)
+    run, alone = _gait_records(r, ADJUST3D, ADJUST3D_BASE)
     basics = run["basics"]
     walked = basics["episodes"] - basics["falls"]
     ratios = _rmse_ratios(run, alone)

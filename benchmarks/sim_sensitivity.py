@@ -17,7 +17,7 @@ A part whose small change costs many episodes is one the walker's margin depends
 where a difference between the two sims would show. Prints a table and writes ``--json``
 (default ``benchmarks/results/sim_sensitivity.json``).
 
-    python benchmarks/sim_sensitivity.py --params benchmarks/results/walk3d/params_best.txt \\
+    python benchmarks/sim_sensitivity.py --params benchmarks/results/reflex/walk3d_stage2/params_best.txt \\
         --controller 3d_yaw --episodes 32
     python benchmarks/sim_sensitivity.py --params params_2D_pace --controller 2d --model planar \\
         --json benchmarks/results/sim_sensitivity_planar.json

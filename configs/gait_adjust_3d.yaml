@@ -1,8 +1,8 @@
 # Issue 33, Table 4 in 3-D: AT_SD3 adjusting the 3-D walker's gait towards Schwartz 2008 on the
-# paper's four joints (hip ad/abduction, hip flexion, knee, ankle). The base is the shipped 3-D
-# walker (benchmarks/results/walk3d: the 3d_yaw reflex controller, 14 of 16 episodes walk 10 s; its
-# gait RMSE 2.92 / 1.10 / 2.91 / 1.55 SD, Table 3). As configs/gait_adjust_modulation.yaml, the
-# planar leg's best (0.79x / 0.83x / 0.98x): the actions offset the controller's 56 parameters at
+# paper's four joints (hip ad/abduction, hip flexion, knee, ankle). The base is the 3-D walker of
+# stage 2 (benchmarks/results/reflex/walk3d_stage2, shipped then: the 3d_yaw controller, 14 of 16
+# walk 10 s; its gait RMSE 2.92 / 1.10 / 2.91 / 1.55 SD, Table 3). As
+# configs/gait_adjust_modulation.yaml, the planar leg's best (0.79x / 0.83x / 0.98x): the actions offset the controller's 56 parameters at
 # every step (agent.residual_space: reflex_params), starting at 0, pulled towards 0
 # (agent.residual_penalty), learnt from R_b + R_g with the hip ad/abduction term now live.
 # best/ keeps the most episodes walking, then the lowest gait RMSE.
@@ -33,7 +33,7 @@ agent:
   param_noise_interval: 10
   critic_layer_norm: true
   base_controller: reflex
-  base_params: benchmarks/results/walk3d/params_best.txt
+  base_params: benchmarks/results/reflex/walk3d_stage2/params_best.txt
   base_mode: 3d_yaw
   base_fix_quirks: true       # as the walker's search ran it (es.fix_quirks: true)
   residual_space: reflex_params

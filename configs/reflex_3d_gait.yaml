@@ -1,5 +1,5 @@
-# Issue 33, the two-stage route's first stage: the 3-D walker (benchmarks/results/walk3d, the 3d_yaw
-# controller, 14 of 16 episodes walk 10 s; gait RMSE 2.92 / 1.10 / 2.91 / 1.55 SD on hip
+# Issue 33, the two-stage route's first stage: the stage-2 3-D walker (benchmarks/results/reflex/
+# walk3d_stage2, the 3d_yaw controller, 14 of 16 episodes walk 10 s; gait RMSE 2.92 / 1.10 / 2.91 / 1.55 SD on hip
 # ad/abduction, hip flexion, knee and ankle, Table 3) moved towards the normative gait by CMA-ES, as
 # configs/reflex_planar_gait.yaml moved the planar walker (0.78x / 0.90x / 0.84x): the pace fitness
 # minus es.gait_weight x the time integral of the squared distance from Schwartz 2008's curves in SDs
@@ -27,7 +27,7 @@ agent:
 es:
   controller: 3d_yaw
   fix_quirks: true
-  init_params: benchmarks/results/walk3d/params_best.txt
+  init_params: benchmarks/results/reflex/walk3d_stage2/params_best.txt
   optimise: all
   population: 16
   sigma: 0.02

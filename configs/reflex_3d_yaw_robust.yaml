@@ -1,5 +1,5 @@
-# Issue 31, stage 3: the 3-D walker (benchmarks/results/walk3d, the 3d_yaw controller, generation
-# 80's mean of stage 2: 14 of 16 episodes walk 10 s, 53 of 64; 5 of 8 in OpenSim) searched further
+# Issue 31, stage 3: the stage-2 3-D walker (benchmarks/results/reflex/walk3d_stage2, the 3d_yaw
+# controller, generation 80's mean of stage 2: 14 of 16 episodes walk 10 s, 53 of 64; 5 of 8 in OpenSim) searched further
 # for robustness. All 56 parameters from it, small steps, and twice stage 2's episodes a candidate
 # (16: with about 80 % of episodes walking, 8 tell candidates apart by little); half of them under a
 # little white noise on the excitations, for a walker that does not need the exact sim it was found in.
@@ -33,7 +33,7 @@ agent:
 es:
   controller: 3d_yaw
   fix_quirks: true
-  init_params: benchmarks/results/walk3d/init_params.txt
+  init_params: benchmarks/results/reflex/walk3d_stage2/params_best.txt
   optimise: all
   generations: 150
   population: 16

@@ -67,8 +67,8 @@ def _records(root: Path, sd3_vs_torch: float = 2.5) -> Path:
         (root / run).mkdir(parents=True)
         hemi_basics = {**basics, "falls": falls, "step_length_symmetry_index": index}
         files[f"{run}/gait_metrics.json"] = {"basics": hemi_basics, "metrics": {}}
-    for run, falls, rmse in (("walk3d", 2, 2.9), ("adjust3d", 1, 1.2)):  # the 3-D adjustment met: 0.41x
-        (root / run).mkdir()
+    for run, falls, rmse in (("walk3d", 2, 2.9), ("reflex/walk3d_stage2", 2, 2.9), ("adjust3d", 1, 1.2)):
+        (root / run).mkdir(parents=True)  # the 3-D adjustment met: 0.41x its base walker
         metrics = {"both": {j: {"rmse_sd": rmse} for j in joints}}
         files[f"{run}/gait_metrics.json"] = {"basics": {**basics, "falls": falls, "survival_s_mean": 9.49,
                                                         "walking_speed_mps": 1.23}, "metrics": metrics}  # fmt: skip

@@ -89,12 +89,11 @@ def test_paper_mode_at_sd3_walks_5_s_in_excitations(tmp_path):
     assert basics["survival_s_mean"] >= 5.0 and basics["forward_speed_mps"] >= 0.5, basics
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "issue 31, measured (the 3d_yaw walker, generation 80's mean of the second search, 2026-12-22): 14 of 16 "
-    "walk 10 s, 9.49 s mean survival, 1.23 m/s; target: >= 15 of 16 at 1.2-1.5 m/s"))  # fmt: skip
 def test_the_3d_walker_walks_15_of_16_episodes_at_1_2_to_1_5_m_s(tmp_path):
     """Issue 31's 3-D target: the shipped walker (``benchmarks/results/walk3d``: the 3-D model,
-    init_qpos_noise >= 0.02) walks 10 s in >= 15 of 16 episodes at 1.2-1.5 m/s."""
+    init_qpos_noise >= 0.02) walks 10 s in >= 15 of 16 episodes at 1.2-1.5 m/s (met 2026-12-24 by
+    stage 3's generation-39 mean, ``reflex/r3d_yaw7``: 15 of 16 at 1.33 m/s; the stage-2 walker
+    before it, ``reflex/walk3d_stage2``, 14 of 16)."""
     result, _ = _evaluate_shipped("walk3d", None, tmp_path)
     basics = result["basics"]
     env = yaml.safe_load((RESULTS / "walk3d" / "config.yaml").read_text())["env"]
@@ -108,8 +107,9 @@ def test_the_3d_walker_walks_15_of_16_episodes_at_1_2_to_1_5_m_s(tmp_path):
     "target: >= 15 of 16 at 1.2-1.5 m/s, RMSE <= 0.5x on all four"))  # fmt: skip
 def test_the_3d_gait_adjustment_halves_the_3d_walkers_rmse(tmp_path):
     """Issue 33's target: AT_SD3 over the 3-D walker (``benchmarks/results/adjust3d``, 3 h) walks 10 s
-    in >= 15 of 16 episodes at 1.2-1.5 m/s, every joint's RMSE at most half the walker's (``walk3d``)."""
-    result, alone = _evaluate_shipped("adjust3d", "walk3d", tmp_path)
+    in >= 15 of 16 episodes at 1.2-1.5 m/s, every joint's RMSE at most half its base walker's
+    (``reflex/walk3d_stage2``, the shipped 3-D walker when it ran)."""
+    result, alone = _evaluate_shipped("adjust3d", "reflex/walk3d_stage2", tmp_path)
     _assert_walks_15_of_16_at_1_2_to_1_5_m_s(result["basics"])
     ratios = {j: _rmse_sd(result, j) / _rmse_sd(alone, j) for j in GAIT_JOINTS}
     assert all(x <= 0.5 for x in ratios.values()), ratios

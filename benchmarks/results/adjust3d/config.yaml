@@ -139,7 +139,7 @@ agent:
   ae_paper_features: false
   ae_paper_feature_size: 100
   base_controller: reflex
-  base_params: benchmarks/results/walk3d/params_best.txt
+  base_params: benchmarks/results/reflex/walk3d_stage2/params_best.txt
   base_mode: 3d_yaw
   base_fix_quirks: true
   residual_scale: 0.2

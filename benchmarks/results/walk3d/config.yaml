@@ -2,6 +2,7 @@ env_name: l2m2019
 env:
   difficulty: 0
   ctrl_dt: 0.01
+  sim_dt: 0.001
   model: 3d
   reset_pelvis_height: 0.94
   init_pose:
@@ -78,6 +79,8 @@ env:
   w_step_symmetry: 0.0
   assist_stiffness: []
   assist_damping: []
+  random_activation_time_scale: []
+  random_excitation_delay: 0
   impl: jax
 agent:
   algorithm: cmaes
@@ -90,6 +93,8 @@ agent:
   - 128
   - 64
   actor_learning_rate: 0.0001
+  actor_lr_decay_updates: 0
+  actor_lr_final_fraction: 0.1
   critic_learning_rate: 0.0001
   batch_size: 256
   gamma: 0.99
@@ -133,6 +138,8 @@ agent:
   ae_actor_gradient: false
   ae_paper_features: false
   ae_paper_feature_size: 100
+  ae_target_tau: 0.0
+  ae_latent_tanh: false
   base_controller: none
   base_params: params_2D
   base_mode: 2d
@@ -178,12 +185,13 @@ es:
   controller: 3d_yaw
   fix_quirks: true
   init_params: benchmarks/results/walk3d/init_params.txt
-  optimise: steering
+  optimise: all
   per_leg: false
   population: 16
-  sigma: 0.3
+  sigma: 0.02
   generations: 0
-  episodes: 8
+  episodes: 16
+  fixed_episodes: false
   episode_seconds: 10.0
   fitness: pace
   alive_weight: 1.0
@@ -191,8 +199,8 @@ es:
   metabolic_weight: 0.0
   gait_weight: 0.0
   yaw_weight: 0.0
-  excitation_noise: 0.0
-  noise_free_episodes: 0
+  excitation_noise: 0.005
+  noise_free_episodes: 8
   assist_decay: 1.0
   assist_advance_at: 0.5
   assist_floor: 0.1
@@ -208,17 +216,18 @@ train:
   buffer_capacity: 5000000
   buffer_obs_dtype: float16
   num_seeds: 1
-  seed: 0
+  seed: 3
   eval_every_chunks: 10
   eval_envs: 4
   eval_max_steps: 0
   num_devices: 0
   watchdog_s: 1800.0
   time_budget_s: 0.0
-  checkpoint_every_chunks: 10
+  checkpoint_every_chunks: 5
   keep_checkpoints: 2
   checkpoint_buffer: true
   keep_best: false
   best_by: return
+  rollback_drop: 0.0
   tensorboard: false
   assist_anneal_transitions: 0

@@ -182,7 +182,7 @@ ppo:
 es:
   controller: 3d_yaw
   fix_quirks: true
-  init_params: benchmarks/results/walk3d/init_params.txt
+  init_params: benchmarks/results/reflex/walk3d_stage2/params_best.txt
   optimise: all
   per_leg: false
   population: 16
