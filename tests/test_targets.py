@@ -12,6 +12,7 @@ from pathlib import Path
 import pytest
 import yaml
 
+from atsd3_jax.analysis.opensim import opensim_available
 from envs.gait_reward import JOINTS as GAIT_JOINTS
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -99,6 +100,35 @@ def test_the_3d_walker_walks_15_of_16_episodes_at_1_2_to_1_5_m_s(tmp_path):
     env = yaml.safe_load((RESULTS / "walk3d" / "config.yaml").read_text())["env"]
     assert env["model"] == "3d" and env["init_qpos_noise"] >= 0.02, env
     _assert_walks_15_of_16_at_1_2_to_1_5_m_s(basics)
+
+
+def _opensim_walker(record: str, measured: str) -> pytest.param:
+    return pytest.param(
+        record,
+        marks=pytest.mark.xfail(
+            strict=True,
+            reason=(f"issue 31, measured (atsd3 opensim {record} --episodes 8): {measured}; target: >= 7 of 8"),
+        ),
+        id=record,
+    )
+
+
+@pytest.mark.skipif(not opensim_available(), reason="no OpenSim venv here (make opensim)")
+@pytest.mark.parametrize("record", [
+    _opensim_walker("reflex/planar_pace", "5 of 8 walk 10 s in OpenSim (8 of 8 here), 2026-12-22"),
+    _opensim_walker("walk3d", "3 of 8 (7 of 8 here; the stage-2 walker before it 5 of 8), 2026-12-24"),
+    _opensim_walker("paper_mode/at_sd3_dagger_freeze", "3 of 8 (7 of 8 here), 2026-12-22"),
+])  # fmt: skip
+def test_every_shipped_walker_walks_7_of_8_perturbed_episodes_in_opensim(record, tmp_path):
+    """Issue 31's OpenSim target: each shipped walker (planar, 3-D, learned), its whole controller run
+    in OpenSim 4.6's L2M2019Env from 8 perturbed starts (the run's env.init_qpos_noise), walks 10 s in
+    >= 7 of them. About 10 min a walker; skipped where the OpenSim venv is not."""
+    from atsd3_jax.analysis.opensim import compare_run
+
+    run = tmp_path / Path(record).name
+    shutil.copytree(RESULTS / record, run)
+    summary = compare_run(run, seconds=10.0, episodes=8, log=lambda *_: None)
+    assert summary["walked_opensim"] >= 7, [row["opensim"] for row in summary["episodes_rows"]]
 
 
 @pytest.mark.xfail(strict=True, reason=(
