@@ -184,7 +184,7 @@ ppo:
 es:
   controller: 3d_yaw
   fix_quirks: true
-  init_params: benchmarks/results/walk3d/init_params.txt
+  init_params: benchmarks/results/reflex/r3d_yaw7/params_mean_gen39.txt
   optimise: all
   per_leg: false
   population: 16
