@@ -89,7 +89,7 @@ class L2M2019Env(MjxEnv):
     def __init__(self, config: L2M2019Config | None = None, config_overrides: dict[str, Any] | None = None):
         self.config = apply_overrides(config or default_config(), config_overrides)
         validate_config(self.config)
-        self._mj_model = load_mj_model(model=self.config.model)
+        self._mj_model = load_mj_model(model=self.config.model, muscle_paths=self.config.muscle_paths)
         self._mj_model.opt.timestep = self.config.sim_dt
         self.human_mass = float(self._mj_model.body_mass.sum())  # kg, without the exoskeleton
         if self.config.exo.enabled:

@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from envs.config_utils import replace_fields
-from envs.leg_model import MODELS
+from envs.leg_model import MODELS, MUSCLE_PATHS
 from envs.patient_config import MAX_EXCITATION_DELAY, ExoConfig, PatientConfig, validate_exo, validate_patient
 
 INIT_POSE_SIZE = 12  # osim-rl 3.0.11's init_pose
@@ -28,6 +28,10 @@ class L2M2019Config:
     # closer to OpenSim's variable-step integrator in closed loop (benchmarks/sim_sensitivity.py)
     sim_dt: float = 0.001
     model: str = "3d"  # leg: "3d" (L2M2019's) or "planar" (osim-rl's 2D: pelvis list/rotation/tz, hip adduction locked)
+    # the muscle paths' fit where MJCF cannot state OpenSim's (envs/model/fit_paths.py): "full_range" (every
+    # record's) or "walking_range" (walking's joint ranges alone: nearer OpenSim's moment arms in walking,
+    # benchmarks/sim_step_agreement.py)
+    muscle_paths: str = "full_range"
     reset_pelvis_height: float = 0.94  # m; every joint angle 0 (unused with init_pose)
     # osim-rl's reset(init_pose=...): 12 values (fwd speed, right speed, pelvis height, trunk lean, then right
     # and left leg: hip adduct, hip flex, knee extend, ankle flex); () = the default pose above. The planar
@@ -163,6 +167,8 @@ def validate_config(c) -> None:
             raise ValueError(f"impl {c.impl!r} is not supported by the leg's force laws (only 'jax')")
         if c.model not in MODELS:
             raise ValueError(f"model must be one of {', '.join(MODELS)}, got {c.model!r}")
+        if c.muscle_paths not in MUSCLE_PATHS:
+            raise ValueError(f"muscle_paths must be one of {', '.join(MUSCLE_PATHS)}, got {c.muscle_paths!r}")
         if not all(isinstance(v, numbers.Real) and not isinstance(v, bool) for v in c.init_pose):
             raise TypeError(f"init_pose must hold numbers, got {c.init_pose!r}")
         if len(c.init_pose) not in (0, INIT_POSE_SIZE) or not all(math.isfinite(v) for v in c.init_pose):

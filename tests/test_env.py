@@ -77,6 +77,13 @@ def test_config_overrides_are_checked():
         envs.load("l2m2019", {"difficulty": 5})
     with pytest.raises(ValueError, match="model must be one of 3d, planar, got '2D'"):
         envs.load("l2m2019", {"model": "2D"})
+    with pytest.raises(ValueError, match="muscle_paths must be one of full_range, walking_range, got 'exact'"):
+        envs.load("l2m2019", {"muscle_paths": "exact"})
+    walking = envs.load("l2m2019", {"muscle_paths": "walking_range", "model": "planar"}).mj_model
+    iliopsoas = walking.site("iliopsoas_r-S3").id  # the walking-range fit's own site
+    assert walking.nq == 9 and not np.allclose(
+        walking.site_pos[iliopsoas], envs.load("l2m2019").mj_model.site_pos[iliopsoas]
+    )
     bad_poses = [([1.0] * 11, ValueError), ([*POSE[:-1], float("nan")], ValueError), ("pose", TypeError),
                  ([*POSE[:-1], "0"], TypeError), ([*POSE[:-1], True], TypeError)]  # fmt: skip
     for bad, error in bad_poses:

@@ -8,8 +8,16 @@ import pytest
 from mujoco import mjx
 
 from envs import COORDINATES, MUSCLES, coordinates_to_qpos, load_mj_model
-from envs.leg_model import MODELS, PLANAR_LOCKED_COORDINATES, TOTAL_MASS, coordinate_index, joint_coordinates
-from envs.model import build_mjcf, fit_paths
+from envs.leg_model import (
+    MODELS,
+    MUSCLE_PATHS,
+    PLANAR_LOCKED_COORDINATES,
+    TOTAL_MASS,
+    coordinate_index,
+    joint_coordinates,
+    model_file,
+)
+from envs.model import build_mjcf, fidelity, fit_paths
 from envs.model.osim_reference import OsimModel
 
 # OpenSim ground (x forward, y up, z right) inside MuJoCo's world (z up).
@@ -92,15 +100,18 @@ def test_coordinate_maps(mj_model, planar_model):
         load_mj_model(model="sagittal")
 
 
+@pytest.mark.parametrize("muscle_paths", list(MUSCLE_PATHS))
 @pytest.mark.parametrize("model", list(MODELS))
-def test_generated_model_is_up_to_date(model):
-    assert MODELS[model].read_text() == build_mjcf.build(model=model), "run: python -m envs.model.build_mjcf"
+def test_generated_model_is_up_to_date(model, muscle_paths):
+    text = build_mjcf.build(model=model, muscle_paths=muscle_paths)
+    assert model_file(model, muscle_paths).read_text() == text, "run: python -m envs.model.build_mjcf"
 
 
 def test_build_check_covers_both_models(tmp_path, capsys):
     assert build_mjcf.main(["--check"]) == 0
     assert build_mjcf.main(["--out-dir", str(tmp_path)]) == 0
-    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(p.name for p in MODELS.values())
+    expected = [model_file(m, p).name for m in MODELS for p in MUSCLE_PATHS]
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(expected)
     (tmp_path / MODELS["planar"].name).write_text("stale")
     assert build_mjcf.main(["--check", "--out-dir", str(tmp_path)]) == 1
     assert "gait14dof22musc_planar.xml differs" in capsys.readouterr().out
@@ -132,6 +143,29 @@ def test_path_fit_reproduces():
         for a, b in zip(refit["path"], committed["muscles"][muscle]["path"], strict=True):
             assert a["body"] == b["body"]
             assert a["pos"] == pytest.approx(b["pos"], abs=1e-4)
+
+
+def test_walking_range_paths_differ_only_in_the_fitted_sites_and_meet_the_targets(mj_model):
+    """The walking-range fit (``env.muscle_paths: walking_range``): the same model but for the fitted via
+    sites; the iliopsoas' conditional point, active over all of walking's hip flexion, back where the
+    .osim has it; and the geometry targets met at the reference poses."""
+    walking = load_mj_model(muscle_paths="walking_range")
+    for field in ("body_mass", "body_inertia", "body_pos", "jnt_pos", "actuator_user", "site_user", "site_size"):
+        np.testing.assert_array_equal(getattr(walking, field), getattr(mj_model, field), err_msg=field)
+    moved = {
+        walking.site(i).name for i in range(walking.nsite) if not np.allclose(walking.site_pos[i], mj_model.site_pos[i])
+    }
+    assert moved and all(name.split("-")[0].rsplit("_", 1)[0] in fit_paths.MUSCLE_COORDS for name in moved), moved
+    fit = json.loads(build_mjcf.PATH_FIT_WALKING_JSON.read_text())
+    osim = OsimModel()
+    p3 = next(p for p in osim.muscles["iliopsoas_r"]["path_points"] if p["type"] == "ConditionalPathPoint")
+    assert p3["active_range"][1] >= np.radians(fit_paths.FIT_RANGES["hip_flexion"][1][1]) - 1e-6  # all of walking
+    assert fit["muscles"]["iliopsoas"]["path"][2]["pos"] == pytest.approx(p3["location"], abs=1e-4)
+    summary = fidelity.geometry_summary(fidelity.geometry_errors(walking))
+    assert summary["max_length_error_pct"] <= fidelity.TARGETS["max_length_error_pct"]
+    assert summary["moment_arm_rms_mm"] <= fidelity.TARGETS["moment_arm_rms_mm"]
+    with pytest.raises(ValueError, match="unknown muscle paths 'exact'"):
+        load_mj_model(muscle_paths="exact")
 
 
 def test_loads_into_mjx_without_constraints(mj_model):

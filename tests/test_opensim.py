@@ -50,3 +50,32 @@ def test_the_planar_walker_takes_the_same_first_steps_in_opensim(tmp_path):
     assert abs(row["opensim"]["distance_m"] - row["here"]["distance_m"]) < 0.02, row
     assert row["joint_rmse_deg"] < 3.0, row
     assert json.loads((run / "eval" / "opensim.json").read_text())["walked_opensim"] == 1
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not opensim.opensim_available(), reason="no OpenSim venv here (make opensim)")
+def test_the_worker_reports_its_state_and_restarts_from_it():
+    """The probe, set_state, moment-arm and dynamics messages (benchmarks/sim_step_agreement.py): a
+    worker put in a probed state and given the same excitations retraces the episode (measured
+    2026-12-24: 0.001-0.005 degrees over 10 steps from 24 walking states); the probe's tendon force
+    is the tendon's at its length; the mass matrix is symmetric and positive definite."""
+    import numpy as np
+
+    action = np.full(22, 0.05)
+    action[[6, 17]] = 0.6  # the vasti
+    with opensim.OpenSimEnv("3d", ()) as sim:
+        first = sim.reset({"knee_angle_r": -0.3}, {"knee_angle_r": -1.0}, probe=True)["probe"]
+        probes = [sim.step(action, probe=True)["probe"] for _ in range(4)]
+        assert probes[-1]["time"] == pytest.approx(0.04)
+        assert set(first["q"]) >= {"knee_angle_r", "pelvis_ty"} and len(first["tendon_force"]) == 22
+        assert sum(first["feet"]["foot_r"]["ground"][:3]) < 0  # the ground is pushed down
+        sim.set_state(probes[0]["y"], probes[0]["time"])
+        again = [sim.step(action, probe=True)["probe"] for _ in range(3)]
+        for a, b in zip(again, probes[1:], strict=True):
+            assert max(abs(a["q"][c] - b["q"][c]) for c in a["q"]) < 1e-5
+        arms = sim.moment_arms(["knee_angle_r", "hip_flexion_r"])
+        assert arms["vasti_r"]["knee_angle_r"] > 0.02 and abs(arms["vasti_r"]["hip_flexion_r"]) < 1e-9
+        dyn = sim.dynamics()
+        mass = np.asarray(dyn["mass_matrix"])
+        np.testing.assert_allclose(mass, mass.T, atol=1e-9)
+        assert np.linalg.eigvalsh(mass).min() > 0 and mass[dyn["u_index"]["pelvis_ty"]].max() == pytest.approx(75.1646)

@@ -55,7 +55,8 @@ class OpenSimEnv:
     """osim-rl's L2M2019Env in its worker process: ``reset(...)`` and ``step(action)`` return the
     worker's replies (``obs`` [339], ``pelvis`` [3], ``coords`` by ``coordinates``, and ``done``)."""
 
-    def __init__(self, model: str, init_pose, difficulty: int = 0, python: Path | None = None):
+    def __init__(self, model: str, init_pose, difficulty: int = 0, python: Path | None = None,
+                 integrator_accuracy: float | None = None):  # fmt: skip
         python = python or opensim_python()
         if not python.is_file():
             raise EvaluationError(f"no OpenSim Python at {python}: run `make opensim` (its own venv, "
@@ -64,7 +65,7 @@ class OpenSimEnv:
         self._process = subprocess.Popen([str(python), "-I", str(WORKER)], stdin=subprocess.PIPE,
                                          stdout=subprocess.PIPE, stderr=self._log, text=True)  # fmt: skip
         setup = {"model": "3D" if model == "3d" else "2D", "difficulty": difficulty,
-                 "init_pose": list(init_pose) or None}  # fmt: skip
+                 "init_pose": list(init_pose) or None, "integrator_accuracy": integrator_accuracy}  # fmt: skip
         self.coordinates = self._ask(setup)["coordinates"]
 
     def _ask(self, message: dict) -> dict:
@@ -81,11 +82,26 @@ class OpenSimEnv:
             raise EvaluationError(f"the OpenSim worker stopped (exit {self._process.returncode}):\n{error}")
         return json.loads(line)
 
-    def reset(self, coordinates: dict[str, float], speeds: dict[str, float], seed: int = 0) -> dict:
-        return self._ask({"reset": {"seed": seed, "coordinates": coordinates, "speeds": speeds}})
+    def reset(
+        self, coordinates: dict[str, float], speeds: dict[str, float], seed: int = 0, probe: bool = False
+    ) -> dict:
+        """``probe``: the reply carries the worker's whole state as well (``opensim_worker._probe``)."""
+        return self._ask({"reset": {"seed": seed, "coordinates": coordinates, "speeds": speeds}, "probe": probe})
 
-    def step(self, action: np.ndarray) -> dict:
-        return self._ask({"action": [float(a) for a in action]})
+    def step(self, action: np.ndarray, probe: bool = False) -> dict:
+        return self._ask({"action": [float(a) for a in action], "probe": probe})
+
+    def moment_arms(self, coordinates: list[str]) -> dict[str, dict[str, float]]:
+        """Each muscle's moment arm (m) about each of ``coordinates`` in the worker's current state."""
+        return self._ask({"moment_arms": list(coordinates)})["moment_arms"]
+
+    def dynamics(self) -> dict:
+        """The worker's mass matrix and inertial forces by mobility, and each coordinate's mobility index."""
+        return self._ask({"dynamics": True})
+
+    def set_state(self, y: list[float], time: float) -> dict:
+        """The model put in state vector ``y`` (a probe's) at ``time``, its integrator started there."""
+        return self._ask({"set_state": {"y": list(y), "time": time}})
 
     def close(self) -> None:
         if self._process.poll() is None:

@@ -10,6 +10,18 @@ top-level ``envs`` package never meets ours. One JSON object per line each way:
   ``reset(init_pose=...)``, then the given coordinate values and speeds (a perturbed start), the
   muscles re-equilibrated as reset does; out: ``{"obs": [339], "pelvis": [x, y, z], "coords": [...]}``;
 - ``{"action": [22 excitations]}``: one ``env.step``; out: the same fields and ``"done"``, ``"reward"``;
+- ``{"set_state": {"y": [the state vector], "time": t}}``: the model put in a state a probe reported
+  (its integrator started afresh there), for open-loop comparisons from OpenSim's own states; out:
+  ``{"time": t}``;
+- ``{"moment_arms": [coordinate names]}``: each muscle's moment arm (m) about each of those coordinates
+  in the current state; out: ``{"moment_arms": {muscle: {coordinate: r}}}``;
+- ``{"dynamics": true}``: the mass matrix and the velocity-dependent inertial forces (Coriolis,
+  centrifugal, gyroscopic) in the current state, by mobility, and each coordinate's mobility index;
+  out: ``{"mass_matrix": [[...]], "inertial_forces": [...], "u_index": {coordinate: i}}``;
+- ``"probe": true`` in a reset or action message adds ``"probe"`` to its reply: the whole state after it
+  (the state vector; every coordinate's value, speed and acceleration; each muscle's activation,
+  fibre, tendon and muscle-tendon lengths and tendon force; each foot's Hunt-Crossley force and torque
+  on the ground and on each foot body; the time), for ``benchmarks/sim_step_agreement.py``;
 - ``{"close": true}`` ends the process.
 
 ``python -I opensim_worker.py --patch-osim-rl`` applies osim-rl 3.0.11's one change for OpenSim 4.6
@@ -66,6 +78,96 @@ def _observe(env, names: list[str]) -> dict:
     }
 
 
+def _realized(env, stage: str):
+    """The model, its current state realised to ``stage`` ("Position", "Velocity", "Acceleration"; no
+    state variable changes), and its coordinate set and muscles."""
+    model = env.osim_model.model
+    state = env.osim_model.state
+    getattr(model, f"realize{stage}")(state)
+    return model, state, model.getCoordinateSet(), model.getMuscles()
+
+
+def _probe(env, names: list[str]) -> dict:
+    """The state as it stands, realised to accelerations."""
+    model, state, coordinates, muscles = _realized(env, "Acceleration")
+    forces = model.getForceSet()
+    feet = {}
+    for foot in ("foot_r", "foot_l"):  # {body: [force X Y Z, torque X Y Z]} in ground, on the ground and each foot body
+        force = forces.get(foot)
+        labels, values = force.getRecordLabels(), force.getRecordValues(state)
+        for j in range(0, labels.getSize(), 6):
+            body = labels.get(j).split(".")[1]
+            feet.setdefault(foot, {})[body] = [float(values.get(j + i)) for i in range(6)]
+    by_muscle = [muscles.get(i) for i in range(muscles.getSize())]
+    y = state.getY()
+    return {
+        "time": float(state.getTime()),
+        "y": [float(y.get(i)) for i in range(y.size())],
+        "q": {n: float(coordinates.get(n).getValue(state)) for n in names},
+        "u": {n: float(coordinates.get(n).getSpeedValue(state)) for n in names},
+        "udot": {n: float(coordinates.get(n).getAccelerationValue(state)) for n in names},
+        "activation": {m.getName(): float(m.getActivation(state)) for m in by_muscle},
+        "fiber_length": {m.getName(): float(m.getFiberLength(state)) for m in by_muscle},
+        "tendon_force": {m.getName(): float(m.getTendonForce(state)) for m in by_muscle},
+        "tendon_length": {m.getName(): float(m.getTendonLength(state)) for m in by_muscle},
+        "mtu_length": {m.getName(): float(m.getLength(state)) for m in by_muscle},
+        "feet": feet,
+    }
+
+
+def _set_state(env, y: list[float], time: float) -> dict:
+    """Put the model in state vector ``y`` at ``time`` and start its integrator there."""
+    import opensim
+
+    model = env.osim_model
+    state = model.get_state()
+    vector = opensim.Vector(len(y), 0.0)
+    for i, value in enumerate(y):
+        vector.set(i, float(value))
+    state.setY(vector)
+    state.setTime(float(time))
+    model.set_state(state)
+    model.istep = round(time / model.stepsize)  # osim-rl's set_state floors, which can miss by one
+    model.state_desc_istep = None
+    return {"time": float(model.state.getTime())}
+
+
+def _moment_arms(env, names: list[str]) -> dict:
+    _, state, coordinates, muscles = _realized(env, "Position")
+    out = {}
+    for i in range(muscles.getSize()):
+        muscle = muscles.get(i)
+        out[muscle.getName()] = {n: float(muscle.computeMomentArm(state, coordinates.get(n))) for n in names}
+    return {"moment_arms": out}
+
+
+def _dynamics(env, names: list[str]) -> dict:
+    import opensim
+
+    model, state, coordinates, _ = _realized(env, "Velocity")
+    matter = model.getMatterSubsystem()
+    nu = state.getNU()
+    mass = opensim.Matrix(nu, nu)
+    matter.calcM(state, mass)
+    residual = opensim.Vector(nu, 0.0)
+    no_body_forces = opensim.VectorOfSpatialVec(
+        model.getBodySet().getSize() + 1,  # the bodies and ground
+        opensim.SpatialVec(opensim.Vec3(0), opensim.Vec3(0)),
+    )
+    # M udot + inertial forces - applied forces, with udot and the applied forces 0: the inertial forces
+    matter.calcResidualForceIgnoringConstraints(state, opensim.Vector(nu, 0.0), no_body_forces,
+                                                opensim.Vector(nu, 0.0), residual)  # fmt: skip
+    probe = opensim.State(state)
+    u_index = {}
+    for name in names:  # the mobility each coordinate's speed lands in
+        probe.updU().setToZero()
+        coordinates.get(name).setSpeedValue(probe, 1.0)
+        u = probe.getU()
+        u_index[name] = max(range(nu), key=lambda i: abs(u.get(i)))
+    return {"mass_matrix": [[float(mass.get(i, j)) for j in range(nu)] for i in range(nu)],
+            "inertial_forces": [float(residual.get(i)) for i in range(nu)], "u_index": u_index}  # fmt: skip
+
+
 def _reset(env, names: list[str], init_pose, seed: int, values: dict, speeds: dict) -> dict:
     """osim-rl's reset, then a perturbed start: the given coordinates and speeds, muscles equilibrated."""
     import numpy as np
@@ -111,7 +213,7 @@ def main() -> int:
     setup = json.loads(sys.stdin.readline())
     from osim.env import L2M2019Env
 
-    env = L2M2019Env(visualize=False, integrator_accuracy=setup.get("integrator_accuracy", 5e-5),
+    env = L2M2019Env(visualize=False, integrator_accuracy=setup.get("integrator_accuracy") or 5e-5,
                      difficulty=setup["difficulty"])  # fmt: skip
     if setup["model"] != "3D":
         env.change_model(model="2D", difficulty=setup["difficulty"])
@@ -126,8 +228,16 @@ def main() -> int:
         if "reset" in message:
             r = message["reset"]
             reply = _reset(env, names, init_pose, int(r.get("seed", 0)), r.get("coordinates", {}), r.get("speeds", {}))
+        elif "dynamics" in message:
+            reply = _dynamics(env, names)
+        elif "moment_arms" in message:
+            reply = _moment_arms(env, message["moment_arms"])
+        elif "set_state" in message:
+            reply = _set_state(env, message["set_state"]["y"], message["set_state"]["time"])
         else:
             reply = {**_step(env, message["action"]), **_observe(env, names)}
+        if message.get("probe"):
+            reply["probe"] = _probe(env, names)
         out.write(json.dumps(reply) + "\n")
     return 0
 

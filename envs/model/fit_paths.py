@@ -9,6 +9,11 @@ by least squares on musculotendon length and moment arms against ``envs.model.os
 over a grid of poses spanning the coordinate ranges used in walking. The fixed path points of
 the .osim are kept exactly. Run: ``python -m envs.model.fit_paths`` then
 ``python -m envs.model.build_mjcf``.
+
+``--walking-range`` fits the muscles over the walking sub-ranges of ``FIT_RANGES`` alone and writes
+``path_fit_walking.json`` (the ``env.muscle_paths: walking_range`` variant of the model): there the
+iliopsoas' conditional point, active below 45 deg of hip flexion, stays where the .osim has it, and
+the quadriceps' and gastrocnemius' stand-ins fit the knee angles of walking rather than deep flexion.
 """
 
 from __future__ import annotations
@@ -22,7 +27,7 @@ import mujoco
 import numpy as np
 from scipy.optimize import least_squares
 
-from envs.model.build_mjcf import PATH_FIT_JSON, build
+from envs.model.build_mjcf import PATH_FIT_JSON, PATH_FIT_WALKING_JSON, build
 from envs.model.osim_reference import OsimModel, rotation
 
 DEG = np.pi / 180.0
@@ -101,11 +106,12 @@ def osim_fn(point: dict, axis: str) -> float:
     return _function(point[f"{axis}_location"])(0.0)
 
 
-def sample_poses(coords: tuple[str, ...], n: int, seed: int) -> list[dict]:
+def sample_poses(coords: tuple[str, ...], n: int, seed: int, walking_only: bool = False) -> list[dict]:
+    """``n`` random poses of ``coords``: every other one in the walking sub-range (all with ``walking_only``)."""
     rng = np.random.default_rng(seed)
     poses = []
     for k in range(n):
-        walking = k % 2 == 0
+        walking = walking_only or k % 2 == 0
         pose = {}
         for c in coords:
             lo, hi = FIT_RANGES[c][1 if walking else 0]
@@ -141,7 +147,7 @@ def tendon_jacobian(m: mujoco.MjModel, d: mujoco.MjData) -> np.ndarray:
     return dense
 
 
-def fit_residuals(muscle: str, path_fit: dict, osim: OsimModel):
+def fit_residuals(muscle: str, path_fit: dict, osim: OsimModel, walking_only: bool = False):
     """The fit's weighted residuals of a muscle's path in ``path_fit`` against OpenSim, as a function.
 
     The returned function maps a candidate path spec of ``muscle`` to residuals over 160 sampled
@@ -149,11 +155,11 @@ def fit_residuals(muscle: str, path_fit: dict, osim: OsimModel):
     the others 0.5.
     """
     coords = MUSCLE_COORDS[muscle]
-    poses = sample_poses(coords, 160, seed=zlib.crc32(muscle.encode()))
+    poses = sample_poses(coords, 160, seed=zlib.crc32(muscle.encode()), walking_only=walking_only)
     dofs = [f"{c}_r" for c in coords]
     target_len = np.array([osim.mtu_length(f"{muscle}_r", p) for p in poses])
     target_arm = np.array([[osim.moment_arm(f"{muscle}_r", c, p) for c in dofs] for p in poses])
-    walking = np.array([1.0 if k % 2 == 0 else 0.5 for k in range(len(poses))])
+    walking = np.array([1.0 if walking_only or k % 2 == 0 else 0.5 for k in range(len(poses))])
 
     def residuals(spec: dict) -> np.ndarray:
         trial = copy.deepcopy(path_fit)
@@ -169,11 +175,11 @@ def fit_residuals(muscle: str, path_fit: dict, osim: OsimModel):
     return residuals
 
 
-def fit_muscle(muscle: str, path_fit: dict, osim: OsimModel, free_sites: list[int]) -> dict:
+def fit_muscle(muscle: str, path_fit: dict, osim: OsimModel, free_sites: list[int], walking_only: bool = False) -> dict:
     """Least-squares fit of the sagittal (x, y) positions of a muscle's free via sites."""
     spec = copy.deepcopy(path_fit["muscles"][muscle])
     fields = [(k, axis) for k in free_sites for axis in (0, 1)]  # sagittal (x, y) of each free site
-    residuals = fit_residuals(muscle, path_fit, osim)
+    residuals = fit_residuals(muscle, path_fit, osim, walking_only)
 
     def apply(theta):
         s = copy.deepcopy(spec)
@@ -189,15 +195,22 @@ def fit_muscle(muscle: str, path_fit: dict, osim: OsimModel, free_sites: list[in
     return fitted
 
 
-def main() -> int:
+def main(argv: list[str] | None = None) -> int:
+    import argparse
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--walking-range", action="store_true",
+                        help=f"fit over the walking sub-ranges alone; write {PATH_FIT_WALKING_JSON.name}")  # fmt: skip
+    args = parser.parse_args(argv)
+    out = PATH_FIT_WALKING_JSON if args.walking_range else PATH_FIT_JSON
     osim = OsimModel()
     path_fit = {"knee": fit_knee(osim), "muscles": initial_paths(osim)}
     for muscle, spec in path_fit["muscles"].items():
         free = [k for k, el in enumerate(spec["path"]) if el.get("fit_site")]
-        path_fit["muscles"][muscle] = fit_muscle(muscle, path_fit, osim, free)
-        print(muscle, json.dumps(path_fit["muscles"][muscle]))
-    PATH_FIT_JSON.write_text(json.dumps(path_fit, indent=1) + "\n")
-    print(f"wrote {PATH_FIT_JSON}")
+        path_fit["muscles"][muscle] = fit_muscle(muscle, path_fit, osim, free, args.walking_range)
+        print(muscle, json.dumps(path_fit["muscles"][muscle]), flush=True)
+    out.write_text(json.dumps(path_fit, indent=1) + "\n")
+    print(f"wrote {out}")
     return 0
 
 
