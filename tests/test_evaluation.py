@@ -254,3 +254,11 @@ def test_bad_evaluation_arguments_fail_in_one_line(argv, words, capsys, tmp_path
     assert err.startswith("atsd3: error:") and len(err.strip().splitlines()) == 1
     assert all(w in err for w in words), err
     assert not (tmp_path / "x").exists()
+
+
+def test_an_episode_return_counts_its_alive_steps_alone():
+    """The rollout goes on after a fall; what the body does then (here: NaN, as a 3-D leg lying on the
+    ground gave in Fig. 8's SD3 run) is not the episode's return."""
+    reward = np.array([[1.0, 2.0], [1.0, np.nan], [np.nan, 3.0]])
+    alive = np.array([[True, True], [True, False], [False, False]])
+    assert evaluation.episode_returns({"reward": reward, "alive": alive}) == [2.0, 2.0]

@@ -45,6 +45,12 @@ def gait_env(policy: Policy):
     return acting_env(policy)
 
 
+def episode_returns(record: dict[str, np.ndarray]) -> list[float]:
+    """Each episode's return over its alive steps of a ``record_rollout`` recording (the rollout
+    goes on after a fall, where a body on the ground may leave the numbers finite or not)."""
+    return [float(x) for x in np.where(record["alive"], record["reward"], 0.0).sum(axis=0)]
+
+
 def record_rollout(
     policy: Policy, episodes: int = 8, seconds: float = 10.0, seed: int = 0, on_start: Callable[[], None] | None = None
 ) -> dict[str, np.ndarray]:
@@ -127,7 +133,7 @@ def evaluate_run(run_dir: str | Path, episodes: int = 8, seconds: float = 10.0, 
     result["run"] = {"run_dir": str(run.path), "variant": policy.config.agent.variant, "seed": seed,
                      "checkpoint": checkpoint, "episodes": episodes, "seconds": seconds,
                      "rollout_s": rollout_s}  # fmt: skip
-    result["episode_return"] = [float(x) for x in (record["reward"] * record["alive"]).sum(axis=0)]
+    result["episode_return"] = episode_returns(record)
     out = eval_dir(run.path, seed)
     out.mkdir(parents=True, exist_ok=True)
     _write_json(out / "gait_metrics.json", result)
