@@ -90,6 +90,21 @@ def opensim_episode(policy, episode: int, seconds: float, log) -> dict:
     return {"states": states, "actions": np.asarray(actions), "fell_s": fell, "dt": env.dt, "model": config.model}
 
 
+KNEE_FIT: tuple[float, float] | None = None  # --knee-fit: the knee hinge refitted over this range (deg)
+
+
+def knee_refitted_model(model: str, muscle_paths: str):
+    """The leg with ``muscle_paths``' fit but the knee hinge's anchor fitted over ``KNEE_FIT`` alone."""
+    import mujoco
+
+    from envs.model import build_mjcf, fit_paths
+    from envs.model.osim_reference import OsimModel
+
+    path_fit = json.loads(build_mjcf.PATH_FITS[muscle_paths].read_text())
+    path_fit["knee"] = {**path_fit["knee"], **fit_paths.fit_knee(OsimModel(), KNEE_FIT)}
+    return mujoco.MjModel.from_xml_string(build_mjcf.build(path_fit=path_fit, model=model))
+
+
 class OurPhysics:
     """This project's native physics (float64) put in an OpenSim state."""
 
@@ -100,7 +115,10 @@ class OurPhysics:
         if explicit_friction:  # Simbody's friction law as it stands, without the implicit factor over the step
             envs.physics.tangential_mobility = lambda *args: None
 
-        mj_model = load_mj_model(model=model, muscle_paths=muscle_paths)
+        if KNEE_FIT:
+            mj_model = knee_refitted_model(model, muscle_paths)
+        else:
+            mj_model = load_mj_model(model=model, muscle_paths=muscle_paths)
         mj_model.opt.timestep = sim_dt
         self.physics = NativeLegPhysics(mj_model)
         self.joints = joint_names(mj_model)
@@ -521,6 +539,8 @@ def main() -> int:
         choices=list(MUSCLE_PATHS),
         help="this project's muscle-path fits to compare (default: the run's env.muscle_paths)",
     )
+    parser.add_argument("--knee-fit", type=float, nargs=2, default=None, metavar=("LO", "HI"),
+                        help="this sim's knee hinge anchored at the centre fitted over LO..HI deg alone")  # fmt: skip
     parser.add_argument(
         "--no-generalised-forces",
         dest="generalised_forces",
@@ -540,6 +560,8 @@ def main() -> int:
 
     from atsd3_jax.training.run import load_policy
 
+    global KNEE_FIT
+    KNEE_FIT = tuple(args.knee_fit) if args.knee_fit else None
     policy = load_policy(args.run, checkpoint=args.checkpoint)
     episode = opensim_episode(policy, args.episode, args.seconds, lambda s: print(s, flush=True))
     results, torques, observations = [], [], []
@@ -575,7 +597,8 @@ def main() -> int:
               + ", ".join(f"k={k} {e:.3f}" for k, e in row["open_loop_deg"].items()), flush=True)  # fmt: skip
     if args.json:
         record = {"command": " ".join(["python benchmarks/sim_step_agreement.py", *sys.argv[1:]]),
-                  "date": time.strftime("%Y-%m-%d"), "run": args.run, "checkpoint": args.checkpoint,
+                  "date": time.strftime("%Y-%m-%d"), "knee_fit_deg": args.knee_fit, "run": args.run,
+                  "checkpoint": args.checkpoint,
                   "episode": args.episode, "seconds": args.seconds, "opensim_steps": len(episode["actions"]),
                   "opensim_fell_s": episode["fell_s"], "stride": args.stride, "results": results,
                   "generalised_forces": torques, "observations": observations, "opensim_restarted": itself}  # fmt: skip

@@ -168,6 +168,18 @@ def test_walking_range_paths_differ_only_in_the_fitted_sites_and_meet_the_target
         load_mj_model(muscle_paths="exact")
 
 
+def test_a_knee_fitted_over_a_narrower_range_follows_the_tibia_closer_there():
+    """``fit_knee``'s range (``benchmarks/sim_step_agreement.py --knee-fit``): the default reproduces the
+    committed hinge; fitted over -30..5 deg alone, the tibia's origin stays within 0.6 mm there, where
+    the committed whole-range hinge is off by up to 1.5 mm over walking's range."""
+    osim = OsimModel()
+    committed = json.loads(build_mjcf.PATH_FIT_JSON.read_text())["knee"]
+    assert fit_paths.fit_knee(osim) == committed
+    narrow = fit_paths.fit_knee(osim, (-30.0, 5.0))
+    assert narrow["tibia_pos"] == committed["tibia_pos"] and narrow["hinge_pos"] != committed["hinge_pos"]
+    assert narrow["max_error_m"] < 0.6e-3 < committed["max_error_walking_range_m"]
+
+
 def test_loads_into_mjx_without_constraints(mj_model):
     mjx_model = mjx.put_model(mj_model)
     assert mjx_model.nu == 22

@@ -50,15 +50,18 @@ MUSCLE_COORDS = {
 }
 
 
-def fit_knee(osim: OsimModel) -> dict:
+def fit_knee(osim: OsimModel, knee_range_deg: tuple[float, float] = (-120.0, 10.0)) -> dict:
     """Fixed knee hinge best matching the spline tibia trajectory, exact at knee angle 0.
 
     The tibia body sits where OpenSim puts it at 0 (the L2M2019 reset pose); the hinge anchor is
-    the fitted centre of rotation over the knee range (walking range weighted x3).
+    the fitted centre of rotation over ``knee_range_deg`` (the model's: the whole range, walking's
+    above -80 deg weighted x3; a narrower range is nearer the instantaneous centre there,
+    ``benchmarks/sim_step_agreement.py --knee-fit``).
     """
     knee = next(j for j in osim.joints if j.name == "knee_r")
     fx, fy = knee.axes[3][3], knee.axes[4][3]
-    qs = np.radians(np.linspace(-120, 10, 131))
+    lo, hi = knee_range_deg
+    qs = np.radians(np.linspace(lo, hi, round(hi - lo) + 1))
     target = np.array([[fx(q), fy(q)] for q in qs])
     pos0 = np.array([fx(0.0), fy(0.0)])
     weight = np.where(qs > np.radians(-80), 1.0, 1.0 / 3.0)
