@@ -34,15 +34,18 @@ import json
 import sys
 import time
 from pathlib import Path
+from unittest import mock
 
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+import envs.physics  # noqa: E402
 from atsd3_jax.analysis.opensim import EPISODE_SEED, OpenSimEnv, _policy_actor  # noqa: E402
 from envs.leg_model import COORDINATES, MUSCLE_PATHS, MUSCLES, PLANAR_LOCKED_COORDINATES, joint_names, load_mj_model  # noqa: E402
 from envs.model.fidelity import action_to_excitation_index  # noqa: E402
+from envs.model.fit_paths import tendon_jacobian  # noqa: E402
 
 ANGLES = tuple(c for c in COORDINATES if c not in ("pelvis_tx", "pelvis_ty", "pelvis_tz"))
 # OpenSim's ground frame (x forward, y up, z right) in this project's world (x forward, y left, z up)
@@ -108,12 +111,8 @@ def knee_refitted_model(model: str, muscle_paths: str):
 class OurPhysics:
     """This project's native physics (float64) put in an OpenSim state."""
 
-    def __init__(self, model: str, sim_dt: float, explicit_friction: bool = False, muscle_paths: str = "full_range"):
-        import envs.physics
+    def __init__(self, model: str, sim_dt: float, muscle_paths: str = "full_range"):
         from envs.physics import NativeLegPhysics
-
-        if explicit_friction:  # Simbody's friction law as it stands, without the implicit factor over the step
-            envs.physics.tangential_mobility = lambda *args: None
 
         if KNEE_FIT:
             mj_model = knee_refitted_model(model, muscle_paths)
@@ -211,7 +210,10 @@ class OurPhysics:
 def compare(episode: dict, sim_dt: float, stride: int, horizons: list[int], explicit_friction: bool = False,
             muscle_paths: str = "full_range") -> dict:  # fmt: skip
     """The figures of the module docstring for one physics step, over every ``stride``-th state."""
-    ours = OurPhysics(episode["model"], sim_dt, explicit_friction, muscle_paths)
+    if explicit_friction:  # Simbody's friction law as it stands, without the implicit factor over the step
+        with mock.patch.object(envs.physics, "tangential_mobility", lambda *args: None):
+            return compare(episode, sim_dt, stride, horizons, False, muscle_paths) | {"explicit_friction": True}
+    ours = OurPhysics(episode["model"], sim_dt, muscle_paths)
     states, actions = episode["states"], episode["actions"]
     angles = [c for c in ANGLES if c in ours.joints]
     n = len(actions)
@@ -342,8 +344,7 @@ def compare_generalised_forces(episode: dict, stride: int, policy, horizons: lis
             their_all = np.array([[arms[mu][c] for c in angles] for mu in MUSCLES])
             ours.set_state(probe)
             at = ours.at_state(episode["actions"][t][ours.excitation_index], probe)  # leaves the state current
-            jac = np.zeros((m.ntendon, m.nv))
-            mujoco.mju_sparse2dense(jac, d.ten_J, m.ten_J_rownnz, m.ten_J_rowadr, m.ten_J_colind)
+            jac = tendon_jacobian(m, d)
             mine = -jac[[m.actuator_trnid[j, 0] for j in range(m.nu)]][:, dof]  # moment arm = -dL/dq
             force = np.array([probe["tendon_force"][mu] for mu in MUSCLES])
             arm_err.append(mine - theirs)
