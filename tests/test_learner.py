@@ -279,6 +279,26 @@ def test_actor_learning_rate_decays_over_the_actors_own_updates(filled_buffer):
     assert moved == [(False, True), (True, True), (True, True), (False, True), (False, True)]
 
 
+def test_the_step_factor_scales_every_optimisers_step(filled_buffer):
+    """LearnerState.step_log_scale (train.rollback_step_factor): log 0 is the configured steps, and
+    log f multiplies the actor's, the critics' and the autoencoder's steps by f."""
+    agent = _agent(algorithm="sd3", batch_size=16, autoencoder=True, ae_encoder_hidden=(8,), ae_latent_size=4,
+                   ae_decoder_hidden=(8,), ae_actor_gradient=True)  # fmt: skip
+    from atsd3_jax.agents.sd3.learner import make_learner
+
+    learner = make_learner(OBS, ACT, agent, 0.0, 1.0)
+    state = learner.init(jax.random.PRNGKey(0))
+    assert float(state.step_log_scale) == 0.0
+    update = jax.jit(learner.update)
+    full, _ = update(state, filled_buffer, jax.random.PRNGKey(1))
+    half, _ = update(state.replace(step_log_scale=jnp.log(jnp.float32(0.5))), filled_buffer, jax.random.PRNGKey(1))
+    for field in ("actor_params", "critic_params", "ae_params"):
+        before, after_full, after_half = (jax.tree.leaves(getattr(s, field)) for s in (state, full, half))
+        for x, f, h in zip(before, after_full, after_half, strict=True):
+            np.testing.assert_allclose(np.asarray(h) - np.asarray(x), 0.5 * (np.asarray(f) - np.asarray(x)),
+                                       rtol=1e-3, atol=1e-7, err_msg=field)  # fmt: skip
+
+
 def test_behaviour_cloning_pulls_the_actor_to_the_buffer_actions():
     """bc_warmup_updates: the actor's loss is mean(((pi(s) - a) / half range)^2) alone, and it falls
     to near 0 on a buffer whose actions are a function of the state; bc_weight adds it to TD3's -Q."""

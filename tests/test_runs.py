@@ -17,10 +17,10 @@ import yaml
 
 from atsd3_jax import cli
 from atsd3_jax.agents.sd3.best import BestPolicies, rollback_seeds
-from atsd3_jax.agents.sd3.checkpoint import ACTING_FIELDS
+from atsd3_jax.agents.sd3.checkpoint import ACTING_FIELDS, env_metric
 from atsd3_jax.config import make_config
 from atsd3_jax.training import run as runs
-from atsd3_jax.training.checkpoint import CheckpointError, Checkpoints
+from atsd3_jax.training.checkpoint import CheckpointError, Checkpoints, leaf_paths
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -177,6 +177,24 @@ def test_keep_best_keeps_each_seeds_best_evaluation_across_a_resume(full_run, tm
     _assert_same(jax.tree.leaves(jax.tree.map(lambda x: np.asarray(x)[0], rolled)), final)
     live = jax.tree.leaves(result.state.learner)
     assert all(a.sharding == b.sharding for a, b in zip(jax.tree.leaves(state.learner), live, strict=True))
+    np.testing.assert_array_equal(np.asarray(state.learner.step_log_scale), [0.0, 0.0])  # the factor: 1
+    # a checkpoint from before the step factor restores it as log 0 (zero-filled), and only it
+    learner_fillable = [p for p in leaf_paths(result.state) if env_metric(p) and "env_state" not in p]
+    assert learner_fillable == [".learner.step_log_scale"]
+    # train.rollback_step_factor: the rolled-back seed's steps shrink by the factor from its own
+    # factor before the rollback (here log 0.5), not the best's; the other seed's stay
+    lowering = BestPolicies(runs.RunDir.open(path), make_config({**best_run, "train.total_env_steps": 500,
+                                                                  "train.rollback_drop": 0.5,
+                                                                  "train.rollback_step_factor": 0.25}))  # fmt: skip
+    halved = jax.device_put(np.log(np.float32([1.0, 0.5])), result.state.learner.step_log_scale.sharding)
+    before = result.state.replace(learner=result.state.learner.replace(step_log_scale=halved))
+    record = {"eval/episode_return_per_seed": [-1e9, best_1 - 0.6 * abs(best_1) - 1e-3]}
+    lowered = lowering.rollback(result.trainer, before, record, lambda _: None)
+    lowering.close()
+    np.testing.assert_allclose(np.exp(np.asarray(lowered.learner.step_log_scale)), [1.0, 0.125], rtol=1e-6)
+    assert lowered.learner.step_log_scale.sharding == result.state.learner.step_log_scale.sharding
+    with pytest.raises(ValueError, match=r"train\.rollback_step_factor"):
+        make_config({**best_run, "train.rollback_step_factor": 0.5})  # without rollback_drop
     np.testing.assert_array_equal(rollback_seeds([1.0, 4.0, 0.0], [2.0, 5.0, -np.inf], 0.25), [True, False, False])
     assert not rollback_seeds([0.0], [10.0], 0.0).any()
     with pytest.raises(ValueError, match=r"train\.rollback_drop"):

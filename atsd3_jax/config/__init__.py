@@ -65,7 +65,8 @@ class Config:
 RESUME_KEYS = (
     "train.total_env_steps", "train.eval_every_chunks", "train.eval_envs", "train.eval_max_steps",
     "train.watchdog_s", "train.time_budget_s", "train.checkpoint_every_chunks", "train.keep_checkpoints",
-    "train.checkpoint_buffer", "train.keep_best", "train.rollback_drop", "train.tensorboard", "ppo.num_evals",
+    "train.checkpoint_buffer", "train.keep_best", "train.rollback_drop",
+    "train.rollback_step_factor", "train.tensorboard", "ppo.num_evals",
     "es.generations",
 )  # fmt: skip
 

@@ -64,6 +64,10 @@ class TrainConfig:
     # statistics, optimisers) to the best evaluation's; the envs and the replay buffer go on. Early
     # stopping that keeps training from the best (issue 32's lever); 0: off
     rollback_drop: float = 0.0
+    # with rollback_drop: each rollback also multiplies that seed's step sizes (actor, critics,
+    # autoencoder; on top of any decay) by this factor, so a seed that keeps losing its best learns
+    # ever more slowly from it (ReduceLROnPlateau's rule, on the evaluation); 1: the steps stay
+    rollback_step_factor: float = 1.0
     tensorboard: bool = False  # also write TensorBoard event files (tensorboardX) to <run>/tensorboard
     # with the env's training wheels (env.assist_stiffness / assist_damping; off-policy learners): the
     # transitions per seed over which their scale falls linearly from 1, where the updates start, to
@@ -116,6 +120,9 @@ class TrainConfig:
             ("train.best_by", t.best_by in BEST_BY, f"one of {', '.join(BEST_BY)}"),
             ("train.rollback_drop", 0 <= t.rollback_drop < 1 and (t.rollback_drop == 0 or t.keep_best),
              "in [0, 1), and 0 unless train.keep_best is true (the rollback restores the best's learner)"),
+            ("train.rollback_step_factor", 0 < t.rollback_step_factor <= 1
+             and (t.rollback_step_factor == 1 or t.rollback_drop > 0),
+             "in (0, 1], and 1 unless train.rollback_drop is on"),
             ("train.learning_starts", t.learning_starts >= -1, ">= 0, or -1 (the end of the warm-up)"),
             ("train.buffer_capacity", t.buffer_capacity >= max(a.batch_size, t.num_envs),
              f">= agent.batch_size ({a.batch_size}) and >= train.num_envs ({t.num_envs})"),

@@ -125,9 +125,16 @@ class BestPolicies:
             held = jax.device_get(restore_policy_items(self.config, self.checkpoints, self.checkpoints.latest(),
                                                        trainer))  # fmt: skip
         listed = ", ".join(f"{s} ({returns[s]:.2f} against {self.returns[s]:.2f})" for s in np.flatnonzero(seeds))
+        factor = self.config.train.rollback_step_factor
         log(f"evaluation return dropped for seed(s) {listed}: learner restored to the best's (chunk "
-            f"{', '.join(str(self.chunks[s]) for s in np.flatnonzero(seeds))})")  # fmt: skip
-        return state.replace(learner=merge_seeds(seeds, held["state"].learner, state.learner))
+            f"{', '.join(str(self.chunks[s]) for s in np.flatnonzero(seeds))})"
+            + (f", its steps x {factor:g}" if factor < 1 else ""))  # fmt: skip
+        learner = merge_seeds(seeds, held["state"].learner, state.learner)
+        if factor < 1:  # from the seed's step factor before the rollback, not the best's
+            lowered = np.asarray(state.learner.step_log_scale) + np.where(seeds, np.log(factor), 0.0)
+            learner = learner.replace(step_log_scale=jax.device_put(
+                lowered.astype(np.float32), state.learner.step_log_scale.sharding))  # fmt: skip
+        return state.replace(learner=learner)
 
     def close(self) -> None:
         self.checkpoints.close()

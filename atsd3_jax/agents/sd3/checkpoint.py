@@ -73,9 +73,10 @@ def _pool_sampler(capacity: int):
 
 
 def env_metric(path: str) -> bool:
-    """Whether a training state's leaf is one of the env's per-step metrics, which every step
-    overwrites: a checkpoint from before a metric was added restores with it zero."""
-    return ".env_state.metrics[" in path
+    """Whether a training state's leaf may be missing from an older checkpoint and restore as zero:
+    one of the env's per-step metrics, which every step overwrites, or the learner's step factor
+    (its log; 0: the steps as configured)."""
+    return ".env_state.metrics[" in path or path.endswith(".learner.step_log_scale")
 
 
 def abstract_items(trainer, with_buffer: bool) -> dict[str, Any]:

@@ -38,6 +38,9 @@ class LearnerState:
     obs_stats: Any = None  # running observation mean / std (brax's running_statistics); None: not normalised
     # with agent.ae_target_tau: the autoencoder's Polyak copy that encodes the TD target's next states
     target_ae_params: Params = struct.field(default_factory=dict)
+    # log of the factor on every step size (actor, critics, autoencoder): 0 (steps as configured)
+    # until a rollback lowers it (train.rollback_step_factor); a checkpoint without it restores 0
+    step_log_scale: jax.Array | None = None
 
 
 def actor_learning_rate(agent) -> float | optax.Schedule:
@@ -48,6 +51,11 @@ def actor_learning_rate(agent) -> float | optax.Schedule:
         return agent.actor_learning_rate
     return optax.cosine_decay_schedule(agent.actor_learning_rate, agent.actor_lr_decay_updates,
                                        agent.actor_lr_final_fraction)  # fmt: skip
+
+
+def scaled(updates, scale: jax.Array):
+    """Optimiser updates times ``scale`` (the learner state's step factor)."""
+    return jax.tree.map(lambda u: u * scale, updates)
 
 
 def soft_update(target: Params, online: Params, tau: float) -> Params:
@@ -99,6 +107,7 @@ class Learner:
             self.ae_optimizer.init(ae_params) if ae_params else (),
             self.representation.init_stats(),
             ae_params if self.target_encoder else {},
+            jnp.zeros((), jnp.float32),
         )
 
     def update_stats(self, state: LearnerState, obs: jax.Array) -> LearnerState:
@@ -180,8 +189,9 @@ class Learner:
             critics, obs_features
         )
         grads, d_obs_critic = grads if trains_ae else (grads, None)
+        step_scale = jnp.exp(state.step_log_scale)  # exactly 1 unless a rollback lowered it
         updates, critic_opt = jax.vmap(self.critic_optimizer.update)(grads, critic_opt, critics)
-        critics = optax.apply_updates(critics, updates)
+        critics = optax.apply_updates(critics, scaled(updates, step_scale))
         critic_params = put(state.critic_params, critic_start, critics)
 
         residual = agent.base_controller != "none"
@@ -217,13 +227,13 @@ class Learner:
             (feature_grads,) = features_vjp((d_features, d_actor_features))
             ae_grads = jax.tree.map(jnp.add, r_grads, feature_grads)
             ae_updates, ae_opt = self.ae_optimizer.update(ae_grads, state.ae_opt_state, ae_params)
-            new_ae = optax.apply_updates(ae_params, ae_updates)
+            new_ae = optax.apply_updates(ae_params, scaled(ae_updates, step_scale))
             state = state.replace(ae_params=new_ae, ae_opt_state=ae_opt)
             if self.target_encoder:
                 state = state.replace(target_ae_params=soft_update(state.target_ae_params, new_ae, agent.ae_target_tau))
             log["reconstruction_loss"] = r_loss
         a_updates, new_actor_opt = self.actor_optimizer.update(a_grads, actor_opt, actor)
-        new_actor = optax.apply_updates(actor, a_updates)
+        new_actor = optax.apply_updates(actor, scaled(a_updates, step_scale))
         new_target_actor = soft_update(target_actor, new_actor, agent.tau)
         old_target_critics = take(state.target_critic_params, critic_start, critic_count)
         new_target_critics = soft_update(old_target_critics, critics, agent.tau)
