@@ -17,7 +17,7 @@ import yaml
 
 from atsd3_jax import cli
 from atsd3_jax.agents.sd3.best import BestPolicies, rollback_seeds
-from atsd3_jax.agents.sd3.checkpoint import ACTING_FIELDS, env_metric
+from atsd3_jax.agents.sd3.checkpoint import ACTING_FIELDS, zero_fillable
 from atsd3_jax.config import make_config
 from atsd3_jax.training import run as runs
 from atsd3_jax.training.checkpoint import CheckpointError, Checkpoints, leaf_paths
@@ -179,7 +179,7 @@ def test_keep_best_keeps_each_seeds_best_evaluation_across_a_resume(full_run, tm
     assert all(a.sharding == b.sharding for a, b in zip(jax.tree.leaves(state.learner), live, strict=True))
     np.testing.assert_array_equal(np.asarray(state.learner.step_log_scale), [0.0, 0.0])  # the factor: 1
     # a checkpoint from before the step factor restores it as log 0 (zero-filled), and only it
-    learner_fillable = [p for p in leaf_paths(result.state) if env_metric(p) and "env_state" not in p]
+    learner_fillable = [p for p in leaf_paths(result.state) if zero_fillable(p) and "env_state" not in p]
     assert learner_fillable == [".learner.step_log_scale"]
     # train.rollback_step_factor: the rolled-back seed's steps shrink by the factor from its own
     # factor before the rollback (here log 0.5), not the best's; the other seed's stay

@@ -72,7 +72,7 @@ def _pool_sampler(capacity: int):
     return jax.jit(jax.vmap(one))
 
 
-def env_metric(path: str) -> bool:
+def zero_fillable(path: str) -> bool:
     """Whether a training state's leaf may be missing from an older checkpoint and restore as zero:
     one of the env's per-step metrics, which every step overwrites, or the learner's step factor
     (its log; 0: the steps as configured)."""
@@ -97,7 +97,7 @@ def restore_policy_items(config: Config, checkpoints: Checkpoints, step: int, tr
         pool = jax.eval_shape(lambda b: _policy_pool(trainer, b), abstract_buffer)
         rep = sharding.replicated(trainer.mesh)
         targets["policy_pool"] = jax.tree.map(lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=rep), pool)
-    return checkpoints.restore(step, targets, fillable=env_metric)
+    return checkpoints.restore(step, targets, fillable=zero_fillable)
 
 
 # ----- shipped policies -------------------------------------------------------------------------

@@ -36,7 +36,7 @@ from atsd3_jax.agents.residual import policy_env, training_env
 from atsd3_jax.agents.sd3 import param_noise
 from atsd3_jax.agents.sd3 import replay_buffer as rb
 from atsd3_jax.agents.sd3.best import BestPolicies
-from atsd3_jax.agents.sd3.checkpoint import abstract_items, env_metric, state_items
+from atsd3_jax.agents.sd3.checkpoint import abstract_items, state_items, zero_fillable
 from atsd3_jax.agents.sd3.learner import LearnerState, make_learner
 from atsd3_jax.analysis import gait
 from atsd3_jax.config import OFF_POLICY, Config
@@ -715,7 +715,7 @@ def train_run(config: Config, run: RunDir, resume_step: int | None, stop: StopRe
             return trainer.init(), Position()
         meta, position = resume_position(checkpoints, resume_step, config)
         with_buffer = "buffer" in meta["items"]
-        restored = checkpoints.restore(resume_step, abstract_items(trainer, with_buffer), fillable=env_metric)
+        restored = checkpoints.restore(resume_step, abstract_items(trainer, with_buffer), fillable=zero_fillable)
         buffer = restored["buffer"] if with_buffer else trainer.empty_buffer()
         if not with_buffer:  # refill before updating again
             position.updates_from = position.env_steps + min(trainer.update_start, train_cfg.buffer_capacity)
