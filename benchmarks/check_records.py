@@ -200,6 +200,24 @@ def _walk3d(r: Records) -> tuple[str, bool]:
     return figure, ok
 
 
+WALK3D_ROUTE = "reflex/walk3d_route"  # issue 31's 3-D walker found within the 3 h of search
+WALK3D_ROUTE_CLOCK = "reflex/r3d_wheels_yaw/route.json"  # its route: commands, generations, clocks
+SEARCH_BUDGET_MIN = 180.0
+
+
+def _walk3d_within_3h(r: Records) -> tuple[str, bool]:
+    """Issue 31: a 3-D walker found within 3 h of search on this machine (the route's clock from
+    ``params_3D_cmaes``) walks 10 s in >= 15 of 16 episodes at 1.2-1.5 m/s."""
+    basics = r.json(f"{WALK3D_ROUTE}/gait_metrics.json")["basics"]
+    clock = r.json(WALK3D_ROUTE_CLOCK)["clock_min"]
+    walked = basics["episodes"] - basics["falls"]
+    ok = _walks_15_of_16(basics) and clock["to_15_of_16"] <= SEARCH_BUDGET_MIN
+    figure = (f"{walked} of {basics['episodes']} walk 10 s at {basics['walking_speed_mps']:.2f} m/s after "
+              f"{clock['to_15_of_16']:.1f} min of CMA-ES from params_3D_cmaes "
+              f"({clock['to_15_of_16_with_params_3D_cmaes_search']:.1f} with that set's own search)")  # fmt: skip
+    return figure, ok
+
+
 ADJUST3D = "adjust3d"  # issue 33's 3-D gait adjustment
 ADJUST3D_BASE = "reflex/walk3d_stage2"  # the 3-D walker it adjusted (walk3d before stage 3)
 
@@ -387,6 +405,14 @@ CHECKS = (
         _walk3d,
         known="measured 2026-12-22: the 3d_yaw walker (the reflex controller with a yaw torque from its hip "
         "ab/adductors) 14 of 16, 1.23 m/s (benchmarks/HISTORY.md section 18)",
+    ),
+    Check(
+        "reflex/walk3d_route/*",
+        "issue 31: a 3-D walker found within 3 h of CMA-ES on this machine walks 10 s in >= 15 of 16 episodes "
+        "at 1.2-1.5 m/s",
+        _walk3d_within_3h,
+        known="measured 2026-12-24: the first route's walker (walk3d) took 6.8 h; the second route's stage-2 "
+        "walker 14 of 16 after 105.5 min (benchmarks/HISTORY.md sections 24-27)",
     ),
     Check(
         "adjust3d/*",

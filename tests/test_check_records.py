@@ -72,6 +72,13 @@ def _records(root: Path, sd3_vs_torch: float = 2.5) -> Path:
         metrics = {"both": {j: {"rmse_sd": rmse} for j in joints}}
         files[f"{run}/gait_metrics.json"] = {"basics": {**basics, "falls": falls, "survival_s_mean": 9.49,
                                                         "walking_speed_mps": 1.23}, "metrics": metrics}  # fmt: skip
+    (root / "reflex/walk3d_route").mkdir(parents=True)  # found within the 3 h, one episode short
+    route_basics = {**basics, "falls": 2, "survival_s_mean": 9.24, "walking_speed_mps": 1.28}
+    files["reflex/walk3d_route/gait_metrics.json"] = {"basics": route_basics, "metrics": {}}
+    (root / "reflex/r3d_wheels_yaw").mkdir(parents=True)
+    files["reflex/r3d_wheels_yaw/route.json"] = {
+        "clock_min": {"to_15_of_16": 105.5, "to_15_of_16_with_params_3D_cmaes_search": 205.5}
+    }
     files["learner_speed_bound.json"] = {"sd3_of_bound": 0.66, "at_sd3_of_bound": 0.71, "sd3_vs_torch": 2.6,
                                          "matmul_bound_flop_per_s": 1.25e11}  # fmt: skip
     for name, value in files.items():
@@ -95,9 +102,12 @@ def test_a_target_not_met_is_reported_with_its_reason_and_exit_0(tmp_path):
     lines = {line.split(" | ")[0].strip("| "): line for line in done.stdout.splitlines() if "issue" in line}
     sd3 = next(line for line in done.stdout.splitlines() if "5x the PyTorch peer" in line)
     assert "2.50x" in sd3 and "no (not met)" in sd3 and "matmul-bound" in sd3
-    assert lines["env_speed.json"].endswith("| yes |") and "10 of 17 targets met" in done.stdout
+    assert lines["env_speed.json"].endswith("| yes |") and "10 of 18 targets met" in done.stdout
     walk3d = next(line for line in done.stdout.splitlines() if "issue 31" in line)
     assert "14 of 16 walk 10 s, 9.49 s mean survival, 1.23 m/s" in walk3d and "no (not met)" in walk3d
+    route = next(line for line in done.stdout.splitlines() if "within 3 h of CMA-ES" in line)
+    assert "14 of 16 walk 10 s at 1.28 m/s after 105.5 min of CMA-ES from params_3D_cmaes (205.5" in route
+    assert "no (not met)" in route
     adjust3d = next(line for line in done.stdout.splitlines() if "issue 33" in line)
     assert "15 of 16 walk 10 s at 1.23 m/s, RMSE / the 3-D walker's: hip ad/abduction 0.41" in adjust3d
     assert adjust3d.endswith("| yes |")

@@ -102,6 +102,16 @@ def test_the_3d_walker_walks_15_of_16_episodes_at_1_2_to_1_5_m_s(tmp_path):
     _assert_walks_15_of_16_at_1_2_to_1_5_m_s(basics)
 
 
+def test_the_3d_walker_found_within_3_h_walks_15_of_16_episodes(tmp_path):
+    """Issue 31's time target: the walker of the second route (``reflex/walk3d_route``, stage 3b's
+    generation-45 mean), found 147.2 min into CMA-ES from ``params_3D_cmaes`` by the route's
+    clocks (``reflex/r3d_wheels_yaw/route.json``), walks >= 15 of 16 at 1.2-1.5 m/s."""
+    clock = json.loads((RESULTS / "reflex/r3d_wheels_yaw/route.json").read_text())["clock_min"]
+    assert clock["to_15_of_16"] <= 180.0, clock
+    result, _ = _evaluate_shipped("reflex/walk3d_route", None, tmp_path)
+    _assert_walks_15_of_16_at_1_2_to_1_5_m_s(result["basics"])
+
+
 def _opensim_walker(record: str, measured: str) -> pytest.param:
     return pytest.param(
         record,
