@@ -234,6 +234,26 @@ def _adjust3d(r: Records) -> tuple[str, bool]:
     return figure, ok
 
 
+PAPER_MODE_HOLD = "paper_mode/hold/evaluations.json"  # issue 32's 3 h paper-mode run, its evaluations
+HOLD_HOURS = 3.0
+
+
+def _paper_mode_hold(r: Records) -> tuple[str, bool]:
+    """Issue 32: the last three in-training evaluations of a 3 h paper-mode run each have a mean
+    survival of at least 5 s."""
+    data = r.json(PAPER_MODE_HOLD)
+    rows = data["evaluations"]
+    last = [row["survival_s_mean"] for row in rows[-3:]]
+    hours = rows[-1]["wall_s"] / 3600
+    since = next((k for k, row in enumerate(rows) if row["rollback_seeds"]), len(rows))  # the first rollback
+    held = sum(row["survival_s_mean"] >= 5.0 for row in rows[since:])
+    rollbacks = sum(bool(row["rollback_seeds"]) for row in rows)
+    figure = (f"last three {' / '.join(f'{x:.2f}' for x in last)} s after {hours:.2f} h; {held} of "
+              f"{len(rows) - since} evaluations >= 5 s from the first rollback on "
+              f"({rollbacks} rollback{'' if rollbacks == 1 else 's'})")  # fmt: skip
+    return figure, len(last) == 3 and min(last) >= 5.0 and hours >= HOLD_HOURS - 0.05
+
+
 def _learner_bound(r: Records) -> tuple[str, bool]:
     """Issue 32: the SD3 and AT_SD3 updates at >= 70 % of the machine's measured matmul bound."""
     data = r.json("learner_speed_bound.json")
@@ -421,6 +441,11 @@ CHECKS = (
         _adjust3d,
         known="measured 2026-12-24 (configs/gait_adjust_3d.yaml, its 3 h): 14 of 16, 0.98-0.99x; the residual "
         "shrinks to 0.009 of its 0.2 bound and the policy stays on its base (benchmarks/HISTORY.md section 21)",
+    ),
+    Check(
+        "paper_mode/hold/*",
+        "issue 32: paper mode's last three in-training evaluations of a 3 h run each have a mean survival >= 5 s",
+        _paper_mode_hold,
     ),
     Check(
         "learner_speed_bound.json",

@@ -6,13 +6,15 @@ read. A record cannot be resumed; the run directory can. A record is packed: ``m
 (``RunDir.read_metrics`` reads it), the config as ``config.yaml`` alone (what ``RunDir.read_config``
 reads; the run's ``config.json`` twin dropped), logs gzip'd, JSON without indentation and with floats at 9
 significant digits (every float32 exactly), the gait tables without their ``cycle_list`` (which steps each
-cycle spans: the rollout's detail, read by nothing), figures as 256-colour PNGs (an SVG twin dropped). Absolute
+cycle spans: the rollout's detail, read by nothing), figures as 256-colour PNGs (an SVG twin dropped), a
+CMA-ES record's ``params_mean.txt`` dropped where it equals ``params_best.txt`` (a set recorded as a run). Absolute
 paths of this machine (the repository's, the home directory's) are rewritten.
 
     python benchmarks/ship_record.py runs/exo_hemiparetic_right benchmarks/results/patients/exo_hemiparetic_right
     python benchmarks/ship_record.py runs/adjust3d benchmarks/results/adjust3d --checkpoint 538
     python benchmarks/ship_record.py --slim benchmarks/results/RECORD   # a record shipped before, in place
     python benchmarks/ship_record.py --pack benchmarks/results/comparison/runs/*  # history records, in place
+    python benchmarks/ship_record.py --evaluations runs/paper_mode_hold benchmarks/results/paper_mode/hold
 
 The checkpoint defaults to the one ``atsd3 evaluate`` used (``eval/gait_metrics.json``'s
 ``run.checkpoint``, else the run's latest); the destination must not exist yet. ``--slim``
@@ -23,7 +25,9 @@ older file's autoencoder decoder); on a CMA-ES record it drops the checkpoints (
 ``params_best.txt``, checked against the last one; it no longer resumes). ``--pack`` packs
 records in place; it leaves a record that holds
 a learner's checkpoints as it is, and packs a CMA-ES run around its small checkpoints (it resumes:
-``RunDir.unpack``).
+``RunDir.unpack``). ``--evaluations`` ships a run's course without a policy: its config and
+``evaluations.json``, one row per in-training evaluation (``evaluation_rows``), for a target on
+how a run went rather than on where it ended.
 """
 
 from __future__ import annotations
@@ -55,6 +59,47 @@ def ship(run_dir: Path, dest: Path, step: int | None = None) -> int:
     _write_policy(dest, config, learner, pool, step)
     pack(dest)
     return step
+
+
+EVALUATION_KEYS = ("env_steps", "wall_s", "rollback_seeds")
+# the figures an evaluation row keeps (and their ``_per_seed`` lists where a run has several seeds)
+EVALUATION_FIGURES = ("eval/episode_return", "eval/walked", "eval/gait_cycle_rmse_sd", "eval/q_overestimation")
+
+
+def evaluation_rows(run_dir: Path) -> dict:
+    """The in-training evaluations of ``run_dir``: its control step, time budget and, per
+    evaluation, ``EVALUATION_FIGURES`` (per seed too where it has several seeds), the mean survival
+    (s) and whether it rolled the learner back."""
+    from atsd3_jax.training.run_dir import RunDir
+
+    run = RunDir.open(run_dir)
+    config = run.read_config()
+    rows = []
+    for line in run.read_metrics():
+        if "eval/episode_length" not in line:
+            continue
+        several = len(line.get("eval/episode_return_per_seed", [0])) > 1
+        keys = (*EVALUATION_KEYS, *EVALUATION_FIGURES, *(f"{k}_per_seed" for k in EVALUATION_FIGURES if several))
+        row = {k: line[k] for k in keys if k in line}
+        lengths = line["eval/episode_length"]
+        lengths = lengths if isinstance(lengths, list) else [lengths]
+        row["survival_s_mean"] = sum(lengths) / len(lengths) * config.env.ctrl_dt
+        rows.append(row)
+    if not rows:
+        raise SystemExit(f"{run_dir} has no in-training evaluations in its metrics")
+    return {"ctrl_dt": config.env.ctrl_dt, "time_budget_s": config.train.time_budget_s, "evaluations": rows}
+
+
+def ship_evaluations(run_dir: Path, dest: Path) -> int:
+    """Write ``dest``: the run's config and ``evaluations.json``; returns the evaluations' count."""
+    if dest.exists():
+        raise SystemExit(f"{dest} exists: ship a record into a new directory")
+    data = evaluation_rows(run_dir)
+    dest.mkdir(parents=True)
+    shutil.copy2(run_dir / "config.yaml", dest / "config.yaml")
+    (dest / "evaluations.json").write_text(json.dumps(data))
+    pack(dest)
+    return len(data["evaluations"])
 
 
 def slim(record: Path) -> int:
@@ -115,6 +160,10 @@ def pack(record: Path) -> bool:
         if path.name.startswith("gait_metrics"):
             data.pop("cycle_list", None)  # per-cycle step ranges: the rollout's detail, which no reader uses
         path.write_text(json.dumps(_float32_digits(data), separators=(",", ":")) + "\n")
+    for path in record.rglob("params_mean.txt"):  # a record of one set (es.generations=0): its twin of the best
+        best = path.with_name("params_best.txt")
+        if not path.with_name("checkpoints").is_dir() and best.is_file() and best.read_bytes() == path.read_bytes():
+            path.unlink()
     for path in record.rglob("*.svg"):
         if path.with_suffix(".png").is_file():
             path.unlink()
@@ -211,6 +260,7 @@ def main(argv: list[str] | None = None) -> None:
     mode = parser.add_mutually_exclusive_group()
     mode.add_argument("--slim", action="store_true", help="convert older records to policy.msgpack.gz in place")
     mode.add_argument("--pack", action="store_true", help="pack records in place")
+    mode.add_argument("--evaluations", action="store_true", help="RUN DEST: its config and evaluations alone")
     args = parser.parse_args(argv)
     if args.pack:
         for record in args.paths:
@@ -221,6 +271,9 @@ def main(argv: list[str] | None = None) -> None:
             print(f"{record}: the policy of checkpoint {step} alone, packed")
     elif len(args.paths) != 2:
         parser.error("give RUN and DEST (or --slim / --pack with records)")
+    elif args.evaluations:
+        count = ship_evaluations(*args.paths)
+        print(f"wrote {args.paths[1]} (the config and {count} evaluations)")
     else:
         step = ship(*args.paths, args.checkpoint)
         print(f"wrote {args.paths[1]} (the policy of checkpoint {step})")

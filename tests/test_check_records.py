@@ -79,6 +79,11 @@ def _records(root: Path, sd3_vs_torch: float = 2.5) -> Path:
     files["reflex/r3d_wheels_yaw/route.json"] = {
         "clock_min": {"to_15_of_16": 105.5, "to_15_of_16_with_params_3D_cmaes_search": 205.5}
     }
+    (root / "paper_mode/hold").mkdir(parents=True)  # a 3 h run whose third-last evaluation falls short
+    hold = [(1.0, 0, 600.0), (10.0, 0, 1200.0), (1.5, 1, 1800.0), (8.0, 0, 2400.0), (4.0, 0, 9000.0),
+            (7.9, 0, 10000.0), (7.88, 0, 10790.0)]  # fmt: skip
+    files["paper_mode/hold/evaluations.json"] = {"evaluations": [
+        {"survival_s_mean": s, "rollback_seeds": back, "wall_s": wall} for s, back, wall in hold]}  # fmt: skip
     files["learner_speed_bound.json"] = {"sd3_of_bound": 0.66, "at_sd3_of_bound": 0.71, "sd3_vs_torch": 2.6,
                                          "matmul_bound_flop_per_s": 1.25e11}  # fmt: skip
     for name, value in files.items():
@@ -102,7 +107,7 @@ def test_a_target_not_met_is_reported_with_its_reason_and_exit_0(tmp_path):
     lines = {line.split(" | ")[0].strip("| "): line for line in done.stdout.splitlines() if "issue" in line}
     sd3 = next(line for line in done.stdout.splitlines() if "5x the PyTorch peer" in line)
     assert "2.50x" in sd3 and "no (not met)" in sd3 and "matmul-bound" in sd3
-    assert lines["env_speed.json"].endswith("| yes |") and "10 of 18 targets met" in done.stdout
+    assert lines["env_speed.json"].endswith("| yes |") and "10 of 19 targets met" in done.stdout
     walk3d = next(line for line in done.stdout.splitlines() if "issue 31" in line)
     assert "14 of 16 walk 10 s, 9.49 s mean survival, 1.23 m/s" in walk3d and "no (not met)" in walk3d
     route = next(line for line in done.stdout.splitlines() if "within 3 h of CMA-ES" in line)
@@ -113,7 +118,10 @@ def test_a_target_not_met_is_reported_with_its_reason_and_exit_0(tmp_path):
     assert adjust3d.endswith("| yes |")
     bound = next(line for line in done.stdout.splitlines() if "matmul bound" in line)
     assert "SD3 66%, AT_SD3 71% of 125 GFLOP/s; 2.60x PyTorch" in bound and "no (not met)" in bound
-    paper = next(line for line in done.stdout.splitlines() if "paper mode" in line)
+    hold = next(line for line in done.stdout.splitlines() if "3 h run each" in line)
+    assert "last three 4.00 / 7.90 / 7.88 s after 3.00 h; 3 of 5 evaluations >= 5 s" in hold
+    assert "from the first rollback on (1 rollback)" in hold and hold.endswith("| no (not met) |")
+    paper = next(line for line in done.stdout.splitlines() if "(paper mode)" in line)
     assert "survival 1.62 s mean over 16 episodes (0% walk 10 s), 1.36 m/s forward" in paper
     assert "no (not met)" in paper
     exo = next(line for line in done.stdout.splitlines() if "issue 15" in line)
@@ -148,3 +156,36 @@ def test_a_missing_or_malformed_record_is_exit_1_naming_it(tmp_path):
     assert done.returncode == 1
     assert f"malformed record file {root / 'env_speed.json'}" in done.stderr
     assert f"malformed record file {root / 'comparison' / 'comparison.json'}" in done.stderr
+
+
+def test_a_runs_evaluations_ship_as_the_record_the_hold_row_reads(tmp_path, benchmark_script):
+    """``ship_record.py --evaluations``: the config and one row per in-training evaluation (its
+    figures, mean survival from the episode lengths, the rollback), nothing else; the destination
+    must be new."""
+    import pytest
+
+    from atsd3_jax import load_config
+    from atsd3_jax.training.run_dir import RunDir
+
+    ship_record = benchmark_script("ship_record")
+    run = RunDir.create(tmp_path / "run", load_config(Path(SCRIPT).parents[1] / "configs" / "paper_mode_hold.yaml"))
+    for chunk in range(1, 7):
+        row = {"chunk": chunk, "env_steps": 1600 * chunk, "wall_s": 60.0 * chunk, "updates": 50.0 * chunk,
+               "episode_return_mean": 1.0, "learner/critic_loss": 0.1}  # fmt: skip
+        if chunk % 2 == 0:
+            row.update({"eval/episode_length": 250.0 * chunk, "eval/walked": 0.5, "eval/walked_per_seed": [0.5],
+                        "eval/episode_return_per_seed": [3.0], "eval/q_first": 1.0,
+                        "rollback_seeds": int(chunk == 4)})  # fmt: skip
+        run.append_metrics(row)
+    dest = tmp_path / "record"
+    assert ship_record.ship_evaluations(run.path, dest) == 3
+    assert sorted(p.name for p in dest.iterdir()) == ["config.yaml", "evaluations.json"]
+    data = json.loads((dest / "evaluations.json").read_text())
+    assert data["ctrl_dt"] == 0.01 and data["time_budget_s"] == 10800.0
+    rows = data["evaluations"]
+    assert [row["survival_s_mean"] for row in rows] == pytest.approx([5.0, 10.0, 15.0])
+    assert [row["rollback_seeds"] for row in rows] == [0, 1, 0]
+    assert [row["env_steps"] for row in rows] == [3200, 6400, 9600]
+    assert set(rows[0]) == {"env_steps", "wall_s", "rollback_seeds", "eval/walked", "survival_s_mean"}
+    with pytest.raises(SystemExit, match="exists"):
+        ship_record.ship_evaluations(run.path, dest)
