@@ -10,6 +10,10 @@
 # >= 5 s mean survival.
 #   atsd3 train --cpu-devices 2 --config configs/paper_mode_hold.yaml --run-dir runs/paper_mode_hold
 #   atsd3 train --cpu-devices 2 --resume runs/paper_mode_hold          # continue after a stop
+# Measured (2026-12-24/25, this 2-core machine alone, two sittings; benchmarks/results/paper_mode/hold,
+# benchmarks/HISTORY.md sections 28-29): 964,800 transitions in its 3 h; last three evaluations
+# 8.12 / 10.00 / 10.00 s (target met), 136 of 138 >= 5 s from the first rollback on, five rollbacks
+# (the steps x 0.3^5 after the last, at 576,000 transitions).
 env_name: l2m2019
 env:
   model: planar
