@@ -15,6 +15,7 @@ Exit status: 0 whether or not the targets are met; 1 when a record file is missi
 from __future__ import annotations
 
 import argparse
+import gzip
 import json
 import sys
 from collections.abc import Callable
@@ -41,8 +42,8 @@ class Records:
         if not path.is_file():
             raise RecordError(f"missing record file {path}")
         try:
-            return json.loads(path.read_text())
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
+            return json.loads(gzip.decompress(path.read_bytes()) if path.suffix == ".gz" else path.read_text())
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:  # gzip's BadGzipFile is an OSError
             raise RecordError(f"malformed record file {path}: {error}") from None
 
     def require(self, name: str) -> None:
@@ -234,8 +235,9 @@ def _adjust3d(r: Records) -> tuple[str, bool]:
     return figure, ok
 
 
-PAPER_MODE_HOLD = "paper_mode/hold/evaluations.json"  # issue 32's 3 h paper-mode run, its evaluations
+PAPER_MODE_HOLD = "paper_mode/hold/evaluations.json.gz"  # issue 32's 3 h paper-mode run, its evaluations
 HOLD_HOURS = 3.0
+HOLD_SLACK_HOURS = 0.05  # the last evaluation may come up to one evaluation interval (about 1 min) before the end
 
 
 def _paper_mode_hold(r: Records) -> tuple[str, bool]:
@@ -251,7 +253,7 @@ def _paper_mode_hold(r: Records) -> tuple[str, bool]:
     figure = (f"last three {' / '.join(f'{x:.2f}' for x in last)} s after {hours:.2f} h; {held} of "
               f"{len(rows) - since} evaluations >= 5 s from the first rollback on "
               f"({rollbacks} rollback{'' if rollbacks == 1 else 's'})")  # fmt: skip
-    return figure, len(last) == 3 and min(last) >= 5.0 and hours >= HOLD_HOURS - 0.05
+    return figure, len(last) == 3 and min(last) >= 5.0 and hours >= HOLD_HOURS - HOLD_SLACK_HOURS
 
 
 def _learner_bound(r: Records) -> tuple[str, bool]:

@@ -26,7 +26,7 @@ older file's autoencoder decoder); on a CMA-ES record it drops the checkpoints (
 records in place; it leaves a record that holds
 a learner's checkpoints as it is, and packs a CMA-ES run around its small checkpoints (it resumes:
 ``RunDir.unpack``). ``--evaluations`` ships a run's course without a policy: its config and
-``evaluations.json``, one row per in-training evaluation (``evaluation_rows``), for a target on
+``evaluations.json.gz``, one row per in-training evaluation (``evaluation_rows``), for a target on
 how a run went rather than on where it ended.
 """
 
@@ -44,8 +44,7 @@ RECORD_FILES = ("config.yaml", "metrics.jsonl")
 
 def ship(run_dir: Path, dest: Path, step: int | None = None) -> int:
     """Write the record of ``run_dir`` at checkpoint ``step`` into ``dest``; returns the step."""
-    if dest.exists():
-        raise SystemExit(f"{dest} exists: ship a record into a new directory")
+    _refuse_existing(dest)
     gait = run_dir / "eval" / "gait_metrics.json"
     if not gait.is_file():
         raise SystemExit(f"{run_dir} has no eval/gait_metrics.json: run `atsd3 evaluate {run_dir}` first")
@@ -81,9 +80,7 @@ def evaluation_rows(run_dir: Path) -> dict:
         several = len(line.get("eval/episode_return_per_seed", [0])) > 1
         keys = (*EVALUATION_KEYS, *EVALUATION_FIGURES, *(f"{k}_per_seed" for k in EVALUATION_FIGURES if several))
         row = {k: line[k] for k in keys if k in line}
-        lengths = line["eval/episode_length"]
-        lengths = lengths if isinstance(lengths, list) else [lengths]
-        row["survival_s_mean"] = sum(lengths) / len(lengths) * config.env.ctrl_dt
+        row["survival_s_mean"] = line["eval/episode_length"] * config.env.ctrl_dt  # the episodes' mean length
         rows.append(row)
     if not rows:
         raise SystemExit(f"{run_dir} has no in-training evaluations in its metrics")
@@ -91,15 +88,23 @@ def evaluation_rows(run_dir: Path) -> dict:
 
 
 def ship_evaluations(run_dir: Path, dest: Path) -> int:
-    """Write ``dest``: the run's config and ``evaluations.json``; returns the evaluations' count."""
-    if dest.exists():
-        raise SystemExit(f"{dest} exists: ship a record into a new directory")
+    """Write ``dest``: the run's config and ``evaluations.json.gz`` (packed JSON, gzip'd); returns
+    the evaluations' count."""
+    _refuse_existing(dest)
     data = evaluation_rows(run_dir)
     dest.mkdir(parents=True)
     shutil.copy2(run_dir / "config.yaml", dest / "config.yaml")
-    (dest / "evaluations.json").write_text(json.dumps(data))
+    path = dest / "evaluations.json"
+    path.write_text(json.dumps(data))
     pack(dest)
+    path.with_name(path.name + ".gz").write_bytes(gzip.compress(path.read_bytes(), compresslevel=9, mtime=0))
+    path.unlink()
     return len(data["evaluations"])
+
+
+def _refuse_existing(dest: Path) -> None:
+    if dest.exists():
+        raise SystemExit(f"{dest} exists: ship a record into a new directory")
 
 
 def slim(record: Path) -> int:

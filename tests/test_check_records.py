@@ -2,6 +2,7 @@
 failed; a missing or malformed record file is exit 1 naming it. (The committed records themselves
 are not tests of behaviour: `python benchmarks/check_records.py` prints them against their targets.)"""
 
+import gzip
 import json
 import subprocess
 import sys
@@ -82,8 +83,9 @@ def _records(root: Path, sd3_vs_torch: float = 2.5) -> Path:
     (root / "paper_mode/hold").mkdir(parents=True)  # a 3 h run whose third-last evaluation falls short
     hold = [(1.0, 0, 600.0), (10.0, 0, 1200.0), (1.5, 1, 1800.0), (8.0, 0, 2400.0), (4.0, 0, 9000.0),
             (7.9, 0, 10000.0), (7.88, 0, 10790.0)]  # fmt: skip
-    files["paper_mode/hold/evaluations.json"] = {"evaluations": [
-        {"survival_s_mean": s, "rollback_seeds": back, "wall_s": wall} for s, back, wall in hold]}  # fmt: skip
+    evaluations = {"evaluations": [{"survival_s_mean": s, "rollback_seeds": back, "wall_s": wall}
+                                   for s, back, wall in hold]}  # fmt: skip
+    (root / "paper_mode/hold/evaluations.json.gz").write_bytes(gzip.compress(json.dumps(evaluations).encode()))
     files["learner_speed_bound.json"] = {"sd3_of_bound": 0.66, "at_sd3_of_bound": 0.71, "sd3_vs_torch": 2.6,
                                          "matmul_bound_flop_per_s": 1.25e11}  # fmt: skip
     for name, value in files.items():
@@ -179,8 +181,8 @@ def test_a_runs_evaluations_ship_as_the_record_the_hold_row_reads(tmp_path, benc
         run.append_metrics(row)
     dest = tmp_path / "record"
     assert ship_record.ship_evaluations(run.path, dest) == 3
-    assert sorted(p.name for p in dest.iterdir()) == ["config.yaml", "evaluations.json"]
-    data = json.loads((dest / "evaluations.json").read_text())
+    assert sorted(p.name for p in dest.iterdir()) == ["config.yaml", "evaluations.json.gz"]
+    data = json.loads(gzip.decompress((dest / "evaluations.json.gz").read_bytes()))
     assert data["ctrl_dt"] == 0.01 and data["time_budget_s"] == 10800.0
     rows = data["evaluations"]
     assert [row["survival_s_mean"] for row in rows] == pytest.approx([5.0, 10.0, 15.0])
