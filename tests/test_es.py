@@ -282,6 +282,19 @@ def test_effort_metabolic_gait_and_yaw_weights_are_subtracted_from_the_fitness()
             load_config(PLANAR, {key: -1.0})
 
 
+def test_gait_per_second_charges_a_fall_its_gait_over_the_whole_episode():
+    from atsd3_jax.agents.cmaes.es import fitness_of
+
+    # the same gait (4 SD^2 per second alive) on a full episode and on one that falls at 2 s
+    stats = {"distance": np.array([14.0, 2.8]), "alive_s": np.array([10.0, 2.0]), "effort": np.zeros(2),
+             "metabolic": np.zeros(2), "gait_deviation": np.array([40.0, 8.0]), "yaw_rate_sq": np.zeros(2)}  # fmt: skip
+    overrides = {"es.fitness": "distance", "es.gait_weight": 0.5, "es.episode_seconds": 10.0}
+    integral = np.asarray(fitness_of(load_config(PLANAR, overrides), stats))
+    np.testing.assert_allclose(integral, [24.0 - 20.0, 4.8 - 4.0], rtol=1e-6)  # the fall pays 2 s of gait
+    per_second = np.asarray(fitness_of(load_config(PLANAR, {**overrides, "es.gait_per_second": True}), stats))
+    np.testing.assert_allclose(per_second, [24.0 - 20.0, 4.8 - 20.0], rtol=1e-6)  # both pay 10 s of it
+
+
 def test_fixed_episodes_start_every_generation_from_the_seed_s_keys():
     from atsd3_jax.agents.cmaes.es import ReflexES
 

@@ -54,6 +54,10 @@ class ESConfig:
     # minus this x time integral of the squared distance from the normative joint curves in SDs (the
     # env's metrics["gait_deviation"]; every fitness): a reflex gait closer to Schwartz 2008's
     gait_weight: float = 0.0
+    # the gait term per second alive: each episode's time integral of that distance / its time alive x
+    # episode_seconds, so an episode that falls is charged its gait over the whole episode and a fall
+    # no longer shortens what the gait costs (False: the integral over the time alive)
+    gait_per_second: bool = False
     # minus this x time integral of the squared pelvis yaw rate (rad²/s; every fitness): a 3-D walker
     # whose pelvis, which turns with the stance foot (no hip rotation), keeps still in yaw
     yaw_weight: float = 0.0

@@ -16,7 +16,9 @@ then minus ``es.effort_weight`` x the time integral of the mean squared excitati
 ``es.metabolic_weight`` x the time integral of the env's metabolic proxy (``metrics["metabolic"]``)
 and ``es.gait_weight`` x the time integral of the squared distance from the normative joint curves
 in SDs (``metrics["gait_deviation"]``: its mean over a cycle is the squared RMSE that ``atsd3
-evaluate`` reports), which moves the reflex gait towards Schwartz 2008's, and ``es.yaw_weight`` x the
+evaluate`` reports), which moves the reflex gait towards Schwartz 2008's (with ``es.gait_per_second``
+that integral over the time alive is scaled to the whole episode, so that falling early does not
+cut the gait's cost), and ``es.yaw_weight`` x the
 time integral of the squared pelvis yaw rate (rad²/s: the 3-D leg has no hip rotation, so its
 pelvis turns with the stance foot, and a foot that spins on the ground ends the walk).
 
@@ -185,7 +187,10 @@ def fitness_of(config: Config, stats: dict[str, jax.Array]) -> jax.Array:
             travel = jnp.minimum(travel, pace) - jnp.maximum(travel - pace, 0.0)
         base = travel + es.alive_weight * stats["alive_s"]
     costs = es.effort_weight * stats["effort"] + es.metabolic_weight * stats["metabolic"]
-    return base - costs - es.gait_weight * stats["gait_deviation"] - es.yaw_weight * stats["yaw_rate_sq"]
+    gait = stats["gait_deviation"]
+    if es.gait_per_second:  # the episode's mean over its time alive, charged for the whole episode
+        gait = gait / jnp.maximum(stats["alive_s"], 1e-6) * es.episode_seconds
+    return base - costs - es.gait_weight * gait - es.yaw_weight * stats["yaw_rate_sq"]
 
 
 class ReflexES:
