@@ -9,6 +9,9 @@
 #   atsd3 train --cpu-devices 2 --config configs/reflex_3d_gait_fixed.yaml --run-dir runs/reflex_3d_gait_fixed
 #   atsd3 train --cpu-devices 2 --resume runs/reflex_3d_gait_fixed          # continue after a stop
 #   atsd3 evaluate runs/reflex_3d_gait_fixed --episodes 16
+# Measured (2026-12-25, 76 generations, 62.3 min): the population's gait RMSE over the alive steps
+# 2.85 -> 2.48 SD; its best (benchmarks/results/reflex/walk3d_gait) walks 13 of 16 at 0.02 rad, RMSE
+# 2.53 / 0.80 / 2.37 / 1.34 SD (0.89x / 0.76x / 0.86x / 0.89x walk3d's; benchmarks/HISTORY.md section 30).
 env_name: l2m2019
 env:
   model: 3d

@@ -9,6 +9,9 @@
 #   atsd3 train --cpu-devices 2 --config configs/reflex_3d_gait_per_second.yaml --run-dir runs/reflex_3d_gait_per_second
 #   atsd3 train --cpu-devices 2 --resume runs/reflex_3d_gait_per_second   # continue after a stop
 #   atsd3 evaluate runs/reflex_3d_gait_per_second --episodes 16
+# Measured (2026-12-25, 59 generations, 54.1 min): flat, the population's gait RMSE 2.71 -> 2.66 SD;
+# its best walks 12 of 16 at 0.02 rad, its mean 13 of 16, RMSE 2.89-2.91 / 0.81-0.82 / 2.37-2.38 /
+# 1.41-1.43 SD: no better than its start (benchmarks/HISTORY.md section 30).
 env_name: l2m2019
 env:
   model: 3d
