@@ -39,6 +39,8 @@ import sys
 import time
 from pathlib import Path
 
+from atsd3_jax.analysis.records import write_json
+
 ROOT = Path(__file__).resolve().parents[1]
 OFF_POLICY_PRESETS = ("at_sd3", "sd3_ae", "sd3", "td3", "ddpg")
 REPLAY_RATIO = 0.03125  # the presets' (1 update per batched step of 32 envs), for every algorithm
@@ -206,7 +208,7 @@ def write_summary(summary: dict, args: argparse.Namespace) -> dict:
     print(json.dumps(summary, indent=1))
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(summary, indent=1) + "\n")
+        write_json(args.json, summary)
     return summary
 
 

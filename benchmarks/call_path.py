@@ -18,12 +18,13 @@ left, and writes ``benchmarks/results/call_path.json``.
 from __future__ import annotations
 
 import argparse
-import json
 import shutil
 import sys
 import tempfile
 import time
 from pathlib import Path
+
+from atsd3_jax.analysis.records import write_json
 
 ROOT = Path(__file__).resolve().parents[1]
 PROJECT = (ROOT / "atsd3_jax", ROOT / "envs")
@@ -115,7 +116,7 @@ def main() -> None:
             "files": distinct, "project_files": len(distinct), "package_files": len(package),
             "returns_to_a_left_file": returns, "file_changes": len(sequence),
         }  # fmt: skip
-    args.out.write_text(json.dumps(out, indent=1) + "\n")
+    write_json(args.out, out)
     print(f"wrote {args.out}")
 
 

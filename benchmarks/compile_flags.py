@@ -19,6 +19,8 @@ import sys
 import time
 from pathlib import Path
 
+from atsd3_jax.analysis.records import write_json
+
 ROOT = Path(__file__).resolve().parents[1]
 SETTINGS = ("", "--xla_backend_optimization_level=1", "--xla_backend_optimization_level=0",
             "--xla_llvm_disable_expensive_passes=true")  # fmt: skip
@@ -79,7 +81,7 @@ def main() -> None:
             )
     out = {"rows": rows, "date": time.strftime("%Y-%m-%d"), "command": "python benchmarks/compile_flags.py"}
     path = ROOT / "benchmarks" / "results" / "compile_flags.json"
-    path.write_text(json.dumps(out, indent=1) + "\n")
+    write_json(path, out)
     print(f"wrote {path.relative_to(ROOT)}")
 
 

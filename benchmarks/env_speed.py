@@ -34,6 +34,7 @@ def main() -> int:
     args = parser.parse_args()
 
     sys.path.insert(0, str(ROOT))
+    from atsd3_jax.analysis.records import write_json
     from atsd3_jax.training.runtime import start_jax
 
     jax = start_jax(args.devices)
@@ -120,7 +121,7 @@ def main() -> int:
             "jax": jax.__version__,
         }
         args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(out, indent=1) + "\n")
+        write_json(args.json, out)
     return 0
 
 

@@ -48,6 +48,7 @@ def main() -> int:
     args = parser.parse_args()
 
     sys.path.insert(0, str(ROOT))
+    from atsd3_jax.analysis.records import write_json
     from atsd3_jax.training.runtime import start_jax
 
     jax = start_jax(args.devices)
@@ -114,7 +115,7 @@ def main() -> int:
                "date": time.strftime("%Y-%m-%d"), "machine": f"{platform.machine()}, {os.cpu_count()} cores",
                "jax": jax.__version__}  # fmt: skip
         args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(out, indent=1) + "\n")
+        write_json(args.json, out)
     return 0
 
 

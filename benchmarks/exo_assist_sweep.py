@@ -19,13 +19,14 @@ analysis of the same rollout). Prints a table and writes JSON.
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from pathlib import Path
 
 import jax
 import jax.numpy as jnp
 import numpy as np
+
+from atsd3_jax.analysis.records import write_json
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -105,7 +106,7 @@ def main() -> None:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         out = {"config": str(shown), "gain_key": gain_key, "seconds": args.seconds, "episodes": args.episodes,
                "rows": rows}  # fmt: skip
-        args.json.write_text(json.dumps(out, indent=1) + "\n")
+        write_json(args.json, out)
         print(f"wrote {args.json}")
 
 

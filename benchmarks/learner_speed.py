@@ -50,6 +50,7 @@ def main() -> int:
     args = parser.parse_args()
 
     sys.path.insert(0, str(ROOT))
+    from atsd3_jax.analysis.records import write_json
     from atsd3_jax.training.runtime import start_jax
 
     jax = start_jax(args.devices)
@@ -107,7 +108,7 @@ def main() -> int:
         )
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(results, indent=2) + "\n")
+        write_json(args.json, results)
     return 0
 
 

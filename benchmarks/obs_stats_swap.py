@@ -18,6 +18,8 @@ import json
 import time
 from pathlib import Path
 
+from atsd3_jax.analysis.records import write_json
+
 
 def _run_and_step(text: str) -> tuple[str, int]:
     run, _, step = text.rpartition(":")
@@ -79,7 +81,7 @@ def main() -> int:
         out = {"clone": f"{args.clone[0]}:{args.clone[1]}", "late": f"{args.late[0]}:{args.late[1]}",
                "episodes": args.episodes, "seconds": args.seconds, "rows": rows, "statistics": stats,
                "wall_s": round(wall, 1)}  # fmt: skip
-        args.json.write_text(json.dumps(out, indent=1) + "\n")
+        write_json(args.json, out)
     return 0
 
 

@@ -24,6 +24,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+from atsd3_jax.analysis.records import write_json  # noqa: E402
 
 RECORDS = ROOT / "benchmarks" / "results" / "opensim"
 
@@ -91,8 +92,7 @@ def main() -> int:
               f"(walk {t['walked_here']} here, {t['walked_opensim']} there)")  # fmt: skip
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps({"variants": variants, "totals": totals, "records": rows,
-                                         "skipped": skipped}, indent=1) + "\n")  # fmt: skip
+        write_json(args.json, {"variants": variants, "totals": totals, "records": rows, "skipped": skipped})
         print(f"wrote {args.json}")
     return 0
 

@@ -22,12 +22,12 @@ Writes ``--out`` (JSON). Issue 32 section 2's measurement:
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from pathlib import Path
 
 import numpy as np
 
+from atsd3_jax.analysis.records import write_json
 from atsd3_jax.training.runtime import enable_compilation_cache
 
 SIGMAS = (1e-2, 1e-3, 1e-4, 1e-5, 1e-6)
@@ -125,7 +125,7 @@ def main() -> None:
            "date": time.strftime("%Y-%m-%d")}  # fmt: skip
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(json.dumps(out, indent=1) + "\n")
+        write_json(args.out, out)
         print(f"wrote {args.out}")
 
 

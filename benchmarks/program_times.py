@@ -8,7 +8,6 @@ exported programs, no compilation cache). Prints a table and writes JSON.
 from __future__ import annotations
 
 import argparse
-import json
 import logging
 import os
 import re
@@ -16,6 +15,8 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+from atsd3_jax.analysis.records import write_json
 
 ROOT = Path(__file__).resolve().parents[1]
 FINISHED = re.compile(r"Finished (tracing|jaxpr to MLIR|XLA compilation)\S* (.*?) ?in ([\d.]+) sec")
@@ -60,7 +61,7 @@ def main() -> None:
     if args.json:
         record = {"config": args.config.name, "overrides": overrides, "python": sys.version.split()[0], "rows": rows,
                   "sums": sums, "total_s": round(total, 1)}  # fmt: skip
-        args.json.write_text(json.dumps(record, indent=1) + "\n")
+        write_json(args.json, record)
 
 
 if __name__ == "__main__":

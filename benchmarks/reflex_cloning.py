@@ -16,7 +16,6 @@ s + the mean of 10 random buffer states (AT_SD3's attention reconstruction with 
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
@@ -31,6 +30,7 @@ sys.path.insert(0, str(ROOT))
 
 from atsd3_jax.agents.residual import training_env  # noqa: E402
 from atsd3_jax.agents.sd3.networks import MLP, Actor  # noqa: E402
+from atsd3_jax.analysis.records import write_json  # noqa: E402
 from atsd3_jax.config import load_config  # noqa: E402
 from envs.wrappers import wrap_for_training  # noqa: E402
 
@@ -192,7 +192,7 @@ def main(argv: list[str] | None = None) -> int:
             "config": str(Path(args.config).resolve().relative_to(ROOT)), "transitions": int(obs.shape[0]),
             "updates": args.updates, "warmup_noise": config.train.warmup_noise, "wall_s": wall, "rows": rows,
         }  # fmt: skip
-        args.json.write_text(json.dumps(record, indent=1) + "\n")
+        write_json(args.json, record)
     return 0
 
 

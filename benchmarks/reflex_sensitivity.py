@@ -19,13 +19,14 @@ Prints a table and writes JSON.
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from pathlib import Path
 
 import jax
 import jax.numpy as jnp
 import numpy as np
+
+from atsd3_jax.analysis.records import write_json
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -111,7 +112,7 @@ def main() -> None:
                   "space": args.space,
                   "base_params": config.agent.base_params, "seconds": args.seconds, "wall_s": wall,
                   "rows": rows}  # fmt: skip
-        args.json.write_text(json.dumps(record, indent=1) + "\n")
+        write_json(args.json, record)
 
 
 if __name__ == "__main__":

@@ -23,6 +23,8 @@ import sys
 import time
 from pathlib import Path
 
+from atsd3_jax.analysis.records import write_json
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -154,7 +156,7 @@ def main() -> int:
             "devices": args.devices,
             "timeout_s": args.timeout,
         }
-        args.json.write_text(json.dumps({"meta": meta, "results": results}, indent=1) + "\n")
+        write_json(args.json, {"meta": meta, "results": results})
     return 1 if any(r["hangs"] or r["failures"] for r in results.values()) else 0
 
 

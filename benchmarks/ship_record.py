@@ -38,6 +38,8 @@ import json
 import shutil
 from pathlib import Path
 
+from atsd3_jax.analysis.records import write_json
+
 ROOT = Path(__file__).resolve().parents[1]
 RECORD_FILES = ("config.yaml", "metrics.jsonl")
 
@@ -94,12 +96,16 @@ def ship_evaluations(run_dir: Path, dest: Path) -> int:
     data = evaluation_rows(run_dir)
     dest.mkdir(parents=True)
     shutil.copy2(run_dir / "config.yaml", dest / "config.yaml")
-    path = dest / "evaluations.json"
-    path.write_text(json.dumps(data))
+    write_json(dest / "evaluations.json", data)
     pack(dest)
+    _gzip_in_place(dest / "evaluations.json")
+    return len(data["evaluations"])
+
+
+def _gzip_in_place(path: Path) -> None:
+    """Replace ``path`` with ``path.gz`` (reproducible: no timestamp)."""
     path.with_name(path.name + ".gz").write_bytes(gzip.compress(path.read_bytes(), compresslevel=9, mtime=0))
     path.unlink()
-    return len(data["evaluations"])
 
 
 def _refuse_existing(dest: Path) -> None:
@@ -158,13 +164,12 @@ def pack(record: Path) -> bool:
         if path.with_name("config.yaml").is_file():
             path.unlink()
     for path in [*record.rglob("metrics.jsonl"), *record.rglob("*.log")]:
-        path.with_name(path.name + ".gz").write_bytes(gzip.compress(path.read_bytes(), compresslevel=9, mtime=0))
-        path.unlink()
+        _gzip_in_place(path)
     for path in record.rglob("*.json"):
         data = json.loads(path.read_text())
         if path.name.startswith("gait_metrics"):
             data.pop("cycle_list", None)  # per-cycle step ranges: the rollout's detail, which no reader uses
-        path.write_text(json.dumps(_float32_digits(data), separators=(",", ":")) + "\n")
+        write_json(path, data)
     for path in record.rglob("params_mean.txt"):  # a record of one set (es.generations=0): its twin of the best
         best = path.with_name("params_best.txt")
         if not path.with_name("checkpoints").is_dir() and best.is_file() and best.read_bytes() == path.read_bytes():
@@ -183,17 +188,6 @@ def _resumable_es(run_dir: Path) -> bool:
 
     config = run_dir / "config.yaml"
     return config.is_file() and (yaml.safe_load(config.read_text()).get("agent") or {}).get("algorithm") == "cmaes"
-
-
-def _float32_digits(value):
-    """``value`` (parsed JSON) with each float at 9 significant digits: every float32 exactly."""
-    if isinstance(value, float):
-        return float(f"{value:.9g}")
-    if isinstance(value, list):
-        return [_float32_digits(v) for v in value]
-    if isinstance(value, dict):
-        return {k: _float32_digits(v) for k, v in value.items()}
-    return value
 
 
 def _palette_png(path: Path) -> None:

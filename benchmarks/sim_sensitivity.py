@@ -32,6 +32,8 @@ import sys
 import time
 from pathlib import Path
 
+from atsd3_jax.analysis.records import write_json
+
 ROOT = Path(__file__).resolve().parents[1]
 
 # name -> (config overrides, a model-file what-if: (field, value) or None, what it changes)
@@ -130,7 +132,7 @@ def main() -> int:
            "command": " ".join(["python benchmarks/sim_sensitivity.py", *sys.argv[1:]]),
            "conditions": rows}  # fmt: skip
     args.json.parent.mkdir(parents=True, exist_ok=True)
-    args.json.write_text(json.dumps(out, indent=1) + "\n")
+    write_json(args.json, out)
     print(f"wrote {args.json.relative_to(ROOT) if args.json.is_relative_to(ROOT) else args.json}")
     return 0
 

@@ -43,6 +43,7 @@ sys.path.insert(0, str(ROOT))
 
 import envs.physics  # noqa: E402
 from atsd3_jax.analysis.opensim import EPISODE_SEED, OpenSimEnv, _policy_actor  # noqa: E402
+from atsd3_jax.analysis.records import write_json  # noqa: E402
 from envs.leg_model import COORDINATES, MUSCLE_PATHS, MUSCLES, PLANAR_LOCKED_COORDINATES, joint_names, load_mj_model  # noqa: E402
 from envs.model.fidelity import action_to_excitation_index  # noqa: E402
 from envs.model.fit_paths import tendon_jacobian  # noqa: E402
@@ -511,7 +512,7 @@ def print_forces(torques: dict) -> None:
 
 def write_record(path: Path, record: dict) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(record, indent=1) + "\n")
+    write_json(path, record)
     print(f"wrote {path}")
 
 

@@ -20,7 +20,6 @@ Prints a table and writes JSON.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import re
@@ -30,6 +29,8 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+from atsd3_jax.analysis.records import write_json
 
 ROOT = Path(__file__).resolve().parents[1]
 PROGRESS = re.compile(r"^steps\s+[\d,]+ \|")
@@ -133,7 +134,7 @@ def main() -> None:
     }
     print(f"warm / cold: {result['warm_over_cold']:.2f}")
     if args.json:
-        args.json.write_text(json.dumps(result, indent=1) + "\n")
+        write_json(args.json, result)
         print(f"wrote {args.json}")
 
 

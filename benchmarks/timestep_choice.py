@@ -16,6 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
+from atsd3_jax.analysis.records import write_json
+
 
 def random_excitation_stays_finite(mj_model, seconds: float = 3.0) -> bool:
     from envs import coordinates_to_qpos
@@ -101,7 +103,7 @@ def main() -> int:
         print(f"| {1000 * r['timestep_s']:.1f} ms | {r['mean_replay_ratio']:.3f} | {grf:.3f} BW | {finite} |{speed}")
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps({"date": time.strftime("%Y-%m-%d"), "rows": rows}, indent=1) + "\n")
+        write_json(args.json, {"date": time.strftime("%Y-%m-%d"), "rows": rows})
     return 0
 
 

@@ -24,13 +24,13 @@ from __future__ import annotations
 
 import argparse
 import itertools
-import json
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
+from atsd3_jax.analysis.records import write_json
 from atsd3_jax.training.runtime import enable_compilation_cache
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -173,7 +173,7 @@ def main() -> None:
            "init_qpos_noise": config.env.init_qpos_noise, "rollout_wall_s": wall, "date": time.strftime("%Y-%m-%d"),
            "command": " ".join(["python benchmarks/yaw_diagnosis.py", *sys.argv[1:]])}  # fmt: skip
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(out, indent=1) + "\n")
+    write_json(args.out, out)
     print(f"wrote {args.out.relative_to(ROOT) if args.out.is_relative_to(ROOT) else args.out}")
 
 

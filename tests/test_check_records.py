@@ -191,3 +191,18 @@ def test_a_runs_evaluations_ship_as_the_record_the_hold_row_reads(tmp_path, benc
     assert set(rows[0]) == {"env_steps", "wall_s", "rollback_seeds", "eval/walked", "survival_s_mean"}
     with pytest.raises(SystemExit, match="exists"):
         ship_record.ship_evaluations(run.path, dest)
+
+
+def test_records_are_written_compact_with_every_float32_exact(tmp_path):
+    """``write_json``, which the benchmarks and ``pack`` write records with: no indentation, floats at 9
+    significant digits (a float32 round-trips), tuples as lists, other values as they are."""
+    import numpy as np
+
+    from atsd3_jax.analysis.records import write_json
+
+    value = float(np.float32(0.1))  # 0.10000000149011612 as a Python float
+    path = tmp_path / "record.json"
+    write_json(path, {"speed": value, "rows": [(1, 2.5), {"x": 1 / 3}], "name": "a b", "ok": True})
+    text = path.read_text()
+    assert text == '{"speed":0.100000001,"rows":[[1,2.5],{"x":0.333333333}],"name":"a b","ok":true}\n'
+    assert np.float32(json.loads(text)["speed"]) == np.float32(0.1)

@@ -52,6 +52,7 @@ def test_a_shipped_record_holds_the_evaluated_policy_and_nothing_to_train_on(eva
     which loads without a trainer as the same policy; it refuses to overwrite a record; --slim
     converts an older record (a buffer-less checkpoint) in place to the same policy."""
     from atsd3_jax.agents.sd3 import checkpoint as sd3_checkpoint
+    from atsd3_jax.analysis.records import float32_digits
     from atsd3_jax.training.checkpoint import Checkpoints
     from atsd3_jax.training.run import RunDir, load_policy
 
@@ -64,7 +65,7 @@ def test_a_shipped_record_holds_the_evaluated_policy_and_nothing_to_train_on(eva
     assert RunDir(dest).read_metrics() == RunDir(evaluated_run).read_metrics()
     shipped, evaluated = (json.loads((d / "gait_metrics.json").read_text()) for d in (dest, evaluated_run / "eval"))
     assert "cycle_list" in evaluated and "cycle_list" not in shipped  # the tables kept, the per-cycle ranges not
-    assert shipped["metrics"] == ship_record._float32_digits(evaluated["metrics"])
+    assert shipped["metrics"] == float32_digits(evaluated["metrics"])
     assert json.loads((dest / "policy.json").read_text())["checkpoint"] == step
     checkpoint_bytes = sum(
         p.stat().st_size for p in (evaluated_run / "checkpoints" / str(step)).rglob("*") if p.is_file()

@@ -22,6 +22,7 @@ import numpy as np
 
 from atsd3_jax.analysis import figures
 from atsd3_jax.analysis.figures import Curve
+from atsd3_jax.analysis.records import write_json
 from atsd3_jax.training.run_dir import RunDir
 
 LAST_POINTS = 5  # the final training return: mean of a seed's last this many chunk means
@@ -157,7 +158,7 @@ def compare_runs(run_dirs: list[str | Path], out_dir: str | Path, labels: list[s
                                              title="deterministic evaluation", ylabel="evaluation return")  # fmt: skip
     summary = summarize(groups)
     result = {"summary": summary, "figures": [str(p) for p in paths], "smooth": smooth}
-    (out_dir / "comparison.json").write_text(json.dumps(result, indent=1) + "\n")
+    write_json(out_dir / "comparison.json", result)
     log(format_summary(summary))
     log(f"wrote {len(paths)} figure files and comparison.json to {out_dir}")
     return result

@@ -26,6 +26,7 @@ from pathlib import Path
 import jax
 import numpy as np
 
+from atsd3_jax.analysis.records import write_json
 from atsd3_jax.errors import EvaluationError
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -241,7 +242,7 @@ def compare_run(run_dir: str | Path, checkpoint=None, seconds: float = 10.0, epi
         f"joint-angle RMSE {summary['joint_rmse_deg_mean']:.2f} deg")  # fmt: skip
     out = Path(run_dir) / "eval" / "opensim.json"
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(summary, indent=1) + "\n")
+    write_json(out, summary)
     log(f"wrote {out}")
     return summary
 
