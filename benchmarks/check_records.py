@@ -72,7 +72,10 @@ def _records_size(r: Records) -> tuple[str, bool]:
     disk = sum(p.lstat().st_blocks * 512 for p in entries)
     size = sum(p.lstat().st_size for p in entries)
     files = sum(p.is_file() for p in entries)
-    return f"{disk / 1e6:.1f} MB on disk ({size / 1e6:.1f} MB of bytes) in {files} files", disk < RECORDS_LIMIT_BYTES
+    return (
+        f"{disk / 1e6:.2f} MB on disk ({disk:,} B; {size / 1e6:.1f} MB of bytes) in {files} files",
+        disk < RECORDS_LIMIT_BYTES,
+    )
 
 
 def _env_speed(r: Records) -> tuple[str, bool]:
