@@ -85,6 +85,32 @@ def test_reflex_modulation_steps_the_reflex_with_its_parameters_offset():
     assert policy_env(config).action_size == 37
 
 
+def test_wide_reflex_parameters_take_larger_offsets():
+    """agent.residual_wide_params: the named parameters' offsets reach residual_wide_scale (the
+    clipped action x wide / scale), the others residual_scale; both legs' copies with per-leg sets."""
+    from atsd3_jax.agents.residual import ReflexModulationWrapper
+
+    obs = np.load(ROOT / "tests" / "data" / "reflex_reference.npz")["planar_params_2D/obs"][100]
+    controller, params = reflex.ReflexController("2d"), reflex.load_params("params_2D")
+    wide = ("knee_tgt", "ankle_tgt")
+    env = ReflexModulationWrapper(_Recorder(obs), controller, params, 0.05, wide, 0.5)
+    assert (env.action_low, env.action_high) == (-0.05, 0.05)  # the policy's own bounds are unchanged
+    action = jnp.full(37, 0.1)  # beyond the bound: clipped to 0.05, then x 10 on the wide two
+    nxt = env.step(env.reset(jax.random.PRNGKey(0)), action)
+    offset = np.full(37, 0.05)
+    offset[[reflex.PARAMS_INDEX[name] for name in wide]] = 0.5
+    _, expected = controller.step(controller.init(params + offset), jnp.asarray(obs))
+    np.testing.assert_allclose(np.asarray(nxt.metrics["received"]), np.asarray(expected), atol=1e-6)
+    assert float(nxt.metrics["residual/abs_mean"]) == pytest.approx(offset.mean())
+    per_leg = ReflexModulationWrapper(_Recorder(obs), controller, np.concatenate([params, params]), 0.05, wide, 0.5)
+    assert sorted(np.flatnonzero(per_leg.offset_gain != 1).tolist()) == sorted(
+        [reflex.PARAMS_INDEX[name] + leg * 37 for name in wide for leg in (0, 1)]
+    )
+    config = load_config(PLANAR, {**RESIDUAL, "agent.residual_space": "reflex_params", "agent.residual_scale": 0.05,
+                                  "agent.residual_wide_params": list(wide), "agent.residual_wide_scale": 0.5})  # fmt: skip
+    np.testing.assert_array_equal(policy_env(config).offset_gain, env.offset_gain)
+
+
 def test_zero_residual_walks_the_reflex_gait():
     """At the start the policy is the reflex walker: the actor's last layer is 0, and the planar
     walk under it equals the reflex controller's own walk (10 s, every step)."""
@@ -225,6 +251,15 @@ def test_reflex_prior_data_behaviour_cloning_and_dagger_labels(tmp_path):
         ({"train.learning_starts": -2}, ValueError, "train.learning_starts"),
         ({"agent.base_controller": "reflex", "agent.residual_space": "torques"}, ValueError, "agent.residual_space"),
         ({"agent.residual_space": "reflex_params"}, ValueError, "agent.residual_space"),  # no base controller
+        ({"agent.base_controller": "reflex", "agent.residual_wide_params": ["knee_tgt"]}, ValueError,
+         "agent.residual_wide_params"),  # excitations have no parameters to widen
+        ({"agent.base_controller": "reflex", "agent.residual_space": "reflex_params",
+          "agent.residual_wide_params": ["knee_target"]}, ValueError, "agent.residual_wide_params"),
+        ({"agent.base_controller": "reflex", "agent.residual_space": "reflex_params",
+          "agent.residual_wide_params": ["yaw_hip_st_PG"]}, ValueError, "agent.residual_wide_params"),  # not in 2d
+        ({"agent.base_controller": "reflex", "agent.residual_space": "reflex_params",
+          "agent.residual_wide_params": ["knee_tgt"], "agent.residual_wide_scale": 0.0}, ValueError,
+         "agent.residual_wide_scale"),
         (
             {"agent.base_controller": "reflex", "agent.residual_space": "reflex_params", "env.exo": "ankle"},
             ValueError,

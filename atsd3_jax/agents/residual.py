@@ -83,14 +83,27 @@ class ReflexModulationWrapper(ReflexResidualWrapper):
     modulates the spinal reflexes' gains, offsets and targets (as Song & Geyer 2015's supraspinal
     layer does) instead of adding to their excitations, so every correction still passes through
     the reflex loops. The reflex state keeps its base parameters between steps; construction, reset
-    and step are ``ReflexResidualWrapper``'s (only ``command`` differs)."""
+    and step are ``ReflexResidualWrapper``'s (only ``command`` differs). The parameters named in
+    ``wide`` (``agent.residual_wide_params``) take offsets up to ``wide_scale`` instead: the clipped
+    action on them is multiplied by ``wide_scale / scale``."""
+
+    def __init__(self, env: MjxEnv, controller, params, scale: float, wide: tuple = (), wide_scale: float = 0.5):
+        super().__init__(env, controller, params, scale)
+        from atsd3_jax.agents.reflex import PARAMS_INDEX
+
+        gain = np.ones(self.params.size, np.float32)  # one set of parameters, or one per leg
+        n = controller.num_params
+        gain[[PARAMS_INDEX[name] + leg * n for name in wide for leg in range(self.params.size // n)]] = (
+            float(wide_scale) / self.scale
+        )
+        self.offset_gain = gain
 
     @property
     def action_size(self) -> int:
         return self.params.size
 
     def command(self, reflex_state, obs: jax.Array, action: jax.Array):
-        offset = jnp.clip(action, self.action_low, self.action_high)
+        offset = jnp.clip(action, self.action_low, self.action_high) * self.offset_gain
         modulated = reflex_state.replace(control=self.controller.control_values(self.params + offset))
         nxt_state, excitation = self.controller.step(modulated, obs)
         return nxt_state.replace(control=reflex_state.control), excitation, offset
@@ -187,7 +200,7 @@ def policy_env(config) -> MjxEnv:
     each of the policy's actions held for k control steps. Built once per setting in a process."""
     a = config.agent
     base = (a.base_controller, a.base_params, a.base_mode, a.base_fix_quirks, a.residual_scale, a.exo_command_scale,
-            a.exo_human_residual, a.residual_space)  # fmt: skip
+            a.exo_human_residual, a.residual_space, tuple(a.residual_wide_params), a.residual_wide_scale)  # fmt: skip
     return _policy_env(config.env_name, config.env, base if a.base_controller != "none" else None, a.action_repeat)
 
 
@@ -200,11 +213,11 @@ def bare_env(config) -> MjxEnv:
 def _policy_env(env_name: str, env_config, base, action_repeat: int) -> MjxEnv:
     env = envs.load(env_name, config=env_config)
     if base is not None:
-        _, params, mode, fix_quirks, scale, exo_scale, human_residual, space = base
+        _, params, mode, fix_quirks, scale, exo_scale, human_residual, space, wide, wide_scale = base
         if exo_enabled(env_config):
             env = ReflexExoWrapper(env, *_reflex(params, mode, fix_quirks), exo_scale, scale if human_residual else 0.0)
         elif space == "reflex_params":
-            env = ReflexModulationWrapper(env, *_reflex(params, mode, fix_quirks), scale)
+            env = ReflexModulationWrapper(env, *_reflex(params, mode, fix_quirks), scale, wide, wide_scale)
         else:
             env = ReflexResidualWrapper(env, *_reflex(params, mode, fix_quirks), scale)
     return ActionRepeatWrapper(env, action_repeat) if action_repeat > 1 else env

@@ -47,6 +47,16 @@ def _reflex_params_fit(name_or_path: str, mode: str) -> bool:
     return count in (REFLEX_PARAM_COUNT[mode], 2 * REFLEX_PARAM_COUNT[mode])
 
 
+def _reflex_param_names_fit(names: tuple, mode: str) -> bool:
+    """``names`` are distinct parameter names of the reflex controller in ``mode`` (none is fine)."""
+    if not names:
+        return True
+    from atsd3_jax.agents.reflex import PARAM_NAMES  # jax: only for a config that names parameters
+
+    known = PARAM_NAMES[: REFLEX_PARAM_COUNT.get(mode, 0)]
+    return len(set(names)) == len(names) and all(isinstance(n, str) and n in known for n in names)
+
+
 @dataclass(frozen=True)
 class AgentConfig:
     """The SD3-family learner. Defaults: Table 2 of Li et al. 2023 (SD3 as Pan et al. 2020)."""
@@ -130,6 +140,12 @@ class AgentConfig:
     # controller's), or reflex_params (offsets to the reflex parameters at each step, in parameter
     # units: the policy modulates the reflex loops, which still make the excitations; no exoskeleton)
     residual_space: str = "excitations"
+    # with residual_space reflex_params: these reflex parameters (atsd3_jax.agents.reflex.PARAM_NAMES,
+    # e.g. knee_tgt) take offsets up to residual_wide_scale instead of residual_scale: the policy's
+    # action on them is scaled by residual_wide_scale / residual_scale, so residual_penalty charges
+    # a full offset on them as on the others (issue 33's wider bound on the knee and ankle targets)
+    residual_wide_params: tuple = ()
+    residual_wide_scale: float = 0.5  # parameter units (knee_tgt: 15 deg per unit, ankle_tgt: 20)
     # with an exoskeleton under the reflex controller: the policy's largest exo command, as a
     # fraction of each torque's peak (the commands add to env.exo.strength_assist_gain's base)
     exo_command_scale: float = 1.0
@@ -245,6 +261,11 @@ class AgentConfig:
             ("agent.residual_space", a.residual_space in RESIDUAL_SPACES, f"one of {', '.join(RESIDUAL_SPACES)}"),
             ("agent.residual_space", a.residual_space == "excitations" or (a.base_controller == "reflex"
              and not exo_enabled(config.env)), "excitations unless agent.base_controller is reflex with no env.exo"),
+            ("agent.residual_wide_params", not a.residual_wide_params or a.residual_space == "reflex_params",
+             "empty unless agent.residual_space is reflex_params"),
+            ("agent.residual_wide_params", _reflex_param_names_fit(a.residual_wide_params, a.base_mode),
+             f"distinct names of {a.base_mode}'s reflex parameters (atsd3_jax.agents.reflex.PARAM_NAMES)"),
+            ("agent.residual_wide_scale", a.residual_wide_scale > 0, "> 0"),
             ("agent.exo_command_scale", 0 < a.exo_command_scale <= 1, "in (0, 1]"),
             ("agent.residual_penalty", a.residual_penalty >= 0, ">= 0"),
             ("agent.base_params", (a.base_controller == "none" and t.warmup_actions != "reflex")
