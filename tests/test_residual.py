@@ -106,8 +106,9 @@ def test_wide_reflex_parameters_take_larger_offsets():
     assert sorted(np.flatnonzero(per_leg.offset_gain != 1).tolist()) == sorted(
         [reflex.PARAMS_INDEX[name] + leg * 37 for name in wide for leg in (0, 1)]
     )
-    config = load_config(PLANAR, {**RESIDUAL, "agent.residual_space": "reflex_params", "agent.residual_scale": 0.05,
-                                  "agent.residual_wide_params": list(wide), "agent.residual_wide_scale": 0.5})  # fmt: skip
+    widened = {"agent.residual_space": "reflex_params", "agent.residual_scale": 0.05,
+               "agent.residual_wide_params": list(wide), "agent.residual_wide_scale": 0.5}  # fmt: skip
+    config = load_config(PLANAR, {**RESIDUAL, **widened})
     np.testing.assert_array_equal(policy_env(config).offset_gain, env.offset_gain)
 
 
