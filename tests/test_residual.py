@@ -229,6 +229,9 @@ def test_reflex_prior_data_behaviour_cloning_and_dagger_labels(tmp_path):
     assert np.abs(kept.expert_action[steps * n : 480]).max() > 0  # the new transitions are labelled too
 
 
+_MODULATION = {"agent.base_controller": "reflex", "agent.residual_space": "reflex_params"}  # the planar 2d controller
+
+
 @pytest.mark.parametrize(
     ("overrides", "error", "match"),
     [
@@ -252,15 +255,11 @@ def test_reflex_prior_data_behaviour_cloning_and_dagger_labels(tmp_path):
         ({"train.learning_starts": -2}, ValueError, "train.learning_starts"),
         ({"agent.base_controller": "reflex", "agent.residual_space": "torques"}, ValueError, "agent.residual_space"),
         ({"agent.residual_space": "reflex_params"}, ValueError, "agent.residual_space"),  # no base controller
-        ({"agent.base_controller": "reflex", "agent.residual_wide_params": ["knee_tgt"]}, ValueError,
-         "agent.residual_wide_params"),  # excitations have no parameters to widen
-        ({"agent.base_controller": "reflex", "agent.residual_space": "reflex_params",
-          "agent.residual_wide_params": ["knee_target"]}, ValueError, "agent.residual_wide_params"),
-        ({"agent.base_controller": "reflex", "agent.residual_space": "reflex_params",
-          "agent.residual_wide_params": ["yaw_hip_st_PG"]}, ValueError, "agent.residual_wide_params"),  # not in 2d
-        ({"agent.base_controller": "reflex", "agent.residual_space": "reflex_params",
-          "agent.residual_wide_params": ["knee_tgt"], "agent.residual_wide_scale": 0.0}, ValueError,
-         "agent.residual_wide_scale"),
+        ({"agent.base_controller": "reflex", "agent.residual_wide_params": ["knee_tgt"]}, ValueError, "wide_params"),
+        ({**_MODULATION, "agent.residual_wide_params": ["knee_target"]}, ValueError, "agent.residual_wide_params"),
+        ({**_MODULATION, "agent.residual_wide_params": ["yaw_hip_st_PG"]}, ValueError, "residual_wide_params"),
+        ({**_MODULATION, "agent.residual_wide_params": ["knee_tgt", "knee_tgt"]}, ValueError, "residual_wide_params"),
+        ({**_MODULATION, "agent.residual_wide_scale": 0.0}, ValueError, "agent.residual_wide_scale"),
         (
             {"agent.base_controller": "reflex", "agent.residual_space": "reflex_params", "env.exo": "ankle"},
             ValueError,
