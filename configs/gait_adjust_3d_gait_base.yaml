@@ -7,6 +7,10 @@
 #   atsd3 train --cpu-devices 2 --config configs/gait_adjust_3d_gait_base.yaml --run-dir runs/adjust3d_gait_base
 #   atsd3 train --cpu-devices 2 --resume runs/adjust3d_gait_base          # continue after a stop
 #   atsd3 evaluate runs/adjust3d_gait_base --episodes 16
+# Measured (runs/adjust3d_gait_base, the 117.7 min on this 2-core machine, 585,600 transitions,
+# 2026-12-25; the last checkpoint): 11 of 16 walk 10 s at 1.36 m/s, RMSE 2.70 / 0.78 / 2.45 / 1.35 SD,
+# 1.07x / 0.98x / 1.03x / 1.01x the base's; best/ is the first evaluation's, the base itself
+# (benchmarks/HISTORY.md section 31).
 env_name: l2m2019
 env:
   model: 3d
