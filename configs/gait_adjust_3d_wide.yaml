@@ -8,6 +8,10 @@
 #   atsd3 train --cpu-devices 2 --config configs/gait_adjust_3d_wide.yaml --run-dir runs/adjust3d_wide
 #   atsd3 train --cpu-devices 2 --resume runs/adjust3d_wide          # continue after a stop
 #   atsd3 evaluate runs/adjust3d_wide --episodes 16
+# Measured (runs/adjust3d_wide, the 117.7 min on this 2-core machine, 657,600 transitions,
+# 2026-12-25; the last checkpoint): 7 of 16 walk 10 s at 1.37 m/s, RMSE 2.71 / 0.76 / 2.52 / 1.37 SD,
+# 1.07x / 0.95x / 1.06x / 1.02x the base's (the 0.2 bound: 11 of 16, 1.07x / 0.98x / 1.03x / 1.01x);
+# best/ is the first evaluation's, the base's (benchmarks/HISTORY.md section 32).
 env_name: l2m2019
 env:
   model: 3d
