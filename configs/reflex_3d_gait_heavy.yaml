@@ -10,6 +10,9 @@
 #   atsd3 train --cpu-devices 2 --config configs/reflex_3d_gait_heavy.yaml --run-dir runs/reflex_3d_gait_heavy
 #   atsd3 train --cpu-devices 2 --resume runs/reflex_3d_gait_heavy        # continue after a stop
 #   atsd3 evaluate runs/reflex_3d_gait_heavy --episodes 16
+# Measured (2026-12-25, 52 generations, 43.9 min, stopped, resumable): the population's gait RMSE
+# 2.77 -> 2.61 SD while its full episodes went 52 -> 71-78 %; its best walks 14 of 16 at 0.02 rad, RMSE
+# 2.63 / 0.88 / 2.31 / 1.44 SD (0.92x / 0.84x / 0.84x / 0.96x walk3d's; benchmarks/HISTORY.md section 32).
 env_name: l2m2019
 env:
   model: 3d
