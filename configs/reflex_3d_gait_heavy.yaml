@@ -6,7 +6,7 @@
 # the 24 that walking 10 s at 1.4 m/s earns, so halving every joint's RMSE (to 1.5 SD^2) is worth
 # more than walking. A diagnosis, not a walker: where this search's gait ends is the nearest the
 # reflex base reaches, with walking traded for it; the two-stage route's AT_SD3 stage and the
-# searches at 0.15 moved each joint by at most 0.26x. New fixed starts (seed 11).
+# searches at 0.15 took no joint below 0.74x walk3d's RMSE. New fixed starts (seed 11).
 #   atsd3 train --cpu-devices 2 --config configs/reflex_3d_gait_heavy.yaml --run-dir runs/reflex_3d_gait_heavy
 #   atsd3 train --cpu-devices 2 --resume runs/reflex_3d_gait_heavy        # continue after a stop
 #   atsd3 evaluate runs/reflex_3d_gait_heavy --episodes 16
