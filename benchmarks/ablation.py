@@ -82,6 +82,7 @@ HOLD_VARIANTS: dict[str, tuple[dict, str]] = {
                  "an evaluation 25 % below the seed's best restores its learner to the best's"),
     "ae_target": ({"agent.ae_target_tau": 0.05}, "a target encoder (SAC-AE's, tau 0.05) for the TD target"),
     "ae_tanh": ({"agent.ae_latent_tanh": True}, "the latent bounded by tanh"),
+    "penalty_02": ({"agent.residual_penalty": 0.2}, "half the residual's pull towards the reflex gait (0.2, not 0.4)"),
 }  # fmt: skip
 HOLD_SEEDS = 2
 SETS = {"fixes": VARIANTS, "hold": HOLD_VARIANTS}
