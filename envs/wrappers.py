@@ -103,9 +103,7 @@ class AutoResetWrapper(Wrapper):
             metrics={k: v for k, v in state.metrics.items() if k != "unstable_resets"},
         )
         nxt = self.env.step(inner, action)
-        d = nxt.data
-        finite = jnp.all(jnp.isfinite(nxt.obs)) & jnp.all(jnp.isfinite(d.qpos)) & jnp.all(jnp.isfinite(d.qvel))
-        unstable = ~(finite & (jnp.max(jnp.abs(d.qvel)) < MAX_QVEL) & jnp.isfinite(nxt.reward))
+        unstable = ~is_stable(nxt)
         reward = jnp.where(unstable, 0.0, nxt.reward)
         done = jnp.maximum(nxt.done, unstable.astype(nxt.done.dtype))
         ret = state.info["episode_return"] + reward
@@ -133,6 +131,17 @@ class AutoResetWrapper(Wrapper):
         }
         metrics = {**cleaned.metrics, "unstable_resets": unstable.astype(jnp.float32)}
         return out.replace(reward=reward, done=done, info=info, metrics=metrics)
+
+
+def is_stable(state: State) -> jax.Array:
+    """Whether an env state (or a batch of them: the last axis reduced) is physical: its
+    observation, positions, speeds and reward finite and no speed beyond ``MAX_QVEL`` (an
+    exploded integration). The auto-reset ends an episode on an unstable step with reward 0, and
+    CMA-ES's rollouts count nothing from it."""
+    d = state.data
+    finite = (jnp.all(jnp.isfinite(state.obs), axis=-1) & jnp.all(jnp.isfinite(d.qpos), axis=-1)
+              & jnp.all(jnp.isfinite(d.qvel), axis=-1) & jnp.isfinite(state.reward))  # fmt: skip
+    return finite & (jnp.max(jnp.abs(d.qvel), axis=-1) < MAX_QVEL)
 
 
 def _zero_non_finite(x):

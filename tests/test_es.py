@@ -442,3 +442,52 @@ def test_excitation_noise_is_common_to_the_candidates_and_topples_params_2d():
     # the gait deviation's integral: params_2D's joints are 1-2.5 SD from the normative curves
     rmse = np.sqrt(np.asarray(stats["gait_deviation"][:, 0] / stats["alive_s"][:, 0]))
     assert np.all((rmse > 0.8) & (rmse < 3.0)), rmse
+
+
+def test_an_exploded_step_ends_the_episode_and_counts_nothing():
+    """CMA-ES's rollout (``es.rollout_stats``) on a stand-in env whose integration explodes at step
+    3 (speeds of 1e6 and a gait deviation of 1e9, all finite): the episode ends there, as a fall,
+    and none of its integrals (return, gait, yaw, metabolic) takes anything from that step."""
+    from types import SimpleNamespace
+    from typing import NamedTuple
+
+    import jax.numpy as jnp
+
+    from atsd3_jax.agents.cmaes.es import YAW_RATE, rollout_stats
+    from envs.mjx_env import State
+
+    dt = 0.01
+
+    class Data(NamedTuple):
+        qpos: jax.Array
+        qvel: jax.Array
+
+    class Explodes:
+        mj_model = SimpleNamespace(jnt_qposadr=[0], joint=lambda name: SimpleNamespace(id=0))
+
+        def __init__(self):
+            self.dt = dt
+
+        def reset(self, rng):
+            data = Data(jnp.zeros(2), jnp.zeros(2))
+            zero = jnp.zeros(())
+            return State(data, jnp.zeros(YAW_RATE + 1), zero, zero,
+                         {"metabolic": zero, "gait_deviation": zero}, {"t": zero, "truncation": zero})  # fmt: skip
+
+        def step(self, state, action):
+            t = state.info["t"] + 1
+            boom = t == 3
+            data = Data(jnp.stack([t, 0.0]), jnp.where(boom, 1e6, 1.0) * jnp.ones(2))
+            obs = jnp.zeros(YAW_RATE + 1).at[YAW_RATE].set(jnp.where(boom, 1e5, 1.0))
+            big = jnp.where(boom, 1e9, 1.0)
+            return State(data, obs, big, jnp.zeros(()), {"metabolic": big, "gait_deviation": big},
+                         {"t": t, "truncation": jnp.zeros(())})  # fmt: skip
+
+    controller = SimpleNamespace(init=lambda p: jnp.zeros(()), step=lambda c, obs: (c, jnp.zeros(22)))
+    run = jax.jit(rollout_stats(Explodes(), controller, steps=10))
+    stats = jax.device_get(run(jnp.zeros((2, 1)), jax.random.split(jax.random.PRNGKey(0), 2)))
+    for name, per_step in (("return", 1.0), ("gait_deviation", dt), ("metabolic", dt), ("yaw_rate_sq", dt)):
+        np.testing.assert_allclose(stats[name], [2 * per_step] * 2, rtol=1e-6, err_msg=name)
+    np.testing.assert_array_equal(stats["walked_full"], [False, False])
+    np.testing.assert_allclose(stats["distance"], [2.0, 2.0])  # the last stable step's
+    np.testing.assert_allclose(stats["alive_s"], [3 * dt] * 2)  # ended on the step it exploded

@@ -88,3 +88,24 @@ def test_a_pooled_auto_reset_restarts_from_the_start_it_was_given():
     jax.tree.map(np.testing.assert_array_equal, two.info["next_start"], starts)  # kept for a later end
     with pytest.raises(KeyError, match="next_start"):
         pooled.step(state, actions)
+
+
+def test_is_stable_names_an_exploded_or_non_finite_state_single_and_batched():
+    from typing import NamedTuple
+
+    from envs.wrappers import MAX_QVEL, is_stable
+
+    class Data(NamedTuple):
+        qpos: jax.Array
+        qvel: jax.Array
+
+    def state(qvel, obs=0.0, reward=0.0):
+        zero = jnp.zeros(())
+        return State(Data(jnp.zeros(3), jnp.full(3, qvel)), jnp.full(2, obs), jnp.asarray(reward), zero, {}, {})
+
+    assert bool(is_stable(state(1.0)))
+    assert not bool(is_stable(state(2 * MAX_QVEL)))  # finite, but exploded
+    assert not bool(is_stable(state(1.0, obs=jnp.nan)))
+    assert not bool(is_stable(state(1.0, reward=jnp.inf)))
+    batch = jax.tree.map(lambda *x: jnp.stack(x), state(1.0), state(-2 * MAX_QVEL), state(0.0, obs=jnp.nan))
+    np.testing.assert_array_equal(np.asarray(is_stable(batch)), [True, False, False])

@@ -2,7 +2,8 @@
 
 ``record_rollout`` steps ``episodes`` envs for ``seconds`` in one jitted ``lax.scan`` with the
 run's deterministic policy and records what ``L2M2019Env.gait_record`` gives after every step,
-plus ``alive`` (False from the step a pelvis falls below the termination height on). Truncation
+plus ``alive`` (False from the step a pelvis falls below the termination height on, or the
+integration explodes: ``envs.wrappers.is_stable``). Truncation
 at the env's step limit is ignored, so a rollout may be longer than a training episode.
 ``evaluate_run`` writes ``<run>/eval/gait_metrics.json`` and ``eval/rollout.npz`` (seed k > 0 of a
 multi-seed run: ``eval/seed<k>/``).
@@ -31,7 +32,7 @@ from atsd3_jax.training.program_cache import ProgramCache
 from atsd3_jax.training.run import load_policy
 from atsd3_jax.training.run_dir import RunDir
 from envs.gait_reward import load_normative
-from envs.wrappers import VmapWrapper
+from envs.wrappers import VmapWrapper, is_stable
 
 EVAL_DIR = "eval"
 ROLLOUT_STARTS = "rolling out"  # what ``evaluate_run`` logs once its rollout program is ready
@@ -94,7 +95,7 @@ def _rollout_program(config, episodes: int, steps: int, policy: Policy):
                 policy_carry, action = act(params, pool, key, t, policy_carry, state.obs)
                 state = batched.step(state, action)
                 record = jax.vmap(env.gait_record)(state)
-                alive = alive & ~record["fallen"] & jnp.isfinite(state.reward)
+                alive = alive & ~record["fallen"] & is_stable(state)
                 return (state, policy_carry, alive), {**record, "alive": alive, "reward": state.reward}
 
             init = (state, policy_carry, jnp.ones(episodes, bool))

@@ -43,6 +43,7 @@ from atsd3_jax.config import Config
 from atsd3_jax.training import sharding
 from atsd3_jax.training.checkpoint import abstract_like
 from envs.l2m2019 import MAP_SIZE, with_assist_scale
+from envs.wrappers import is_stable
 
 YAW_RATE = MAP_SIZE + 8  # the observation's pelvis yaw rate (rad/s)
 # The 9 frontal-plane parameters (LocoCtrl's 3-D tail: theta_tgt_f ... HAD_6_PG).
@@ -127,18 +128,23 @@ def rollout_stats(
                 excitation = jnp.clip(excitation + noise_std[:, None] * noise, 0.0, 1.0)
             nxt = step(state, constrain(excitation))
             fell = (nxt.done > 0) & (nxt.info["truncation"] == 0)
-            finite = jnp.isfinite(nxt.reward) & jnp.all(jnp.isfinite(nxt.obs), axis=-1)
+            stable = is_stable(nxt)  # an exploded step ends the episode and counts nothing
             live = alive.astype(jnp.float32)
+            counted = (alive & stable).astype(jnp.float32)
+
+            def integral(name, per_step):
+                return acc[name] + counted * jnp.where(stable, per_step, 0.0)
+
             acc = {
-                "return": acc["return"] + live * jnp.where(finite, nxt.reward, 0.0),
+                "return": integral("return", nxt.reward),
                 "alive_steps": acc["alive_steps"] + live,
-                "effort": acc["effort"] + live * jnp.mean(excitation**2, axis=-1) * env.dt,
-                "metabolic": acc["metabolic"] + live * nxt.metrics["metabolic"] * env.dt,
-                "gait_deviation": acc["gait_deviation"] + live * nxt.metrics["gait_deviation"] * env.dt,
-                "yaw_rate_sq": acc["yaw_rate_sq"] + live * nxt.obs[:, YAW_RATE] ** 2 * env.dt,
-                "distance": jnp.where(alive & finite, nxt.data.qpos[:, pelvis_x] - x0, acc["distance"]),
+                "effort": integral("effort", jnp.mean(excitation**2, axis=-1) * env.dt),
+                "metabolic": integral("metabolic", nxt.metrics["metabolic"] * env.dt),
+                "gait_deviation": integral("gait_deviation", nxt.metrics["gait_deviation"] * env.dt),
+                "yaw_rate_sq": integral("yaw_rate_sq", nxt.obs[:, YAW_RATE] ** 2 * env.dt),
+                "distance": jnp.where(alive & stable, nxt.data.qpos[:, pelvis_x] - x0, acc["distance"]),
             }
-            return t + 1, nxt, ctrl, alive & ~fell & finite, acc
+            return t + 1, nxt, ctrl, alive & ~fell & stable, acc
 
         def cond(carry):
             t, _, _, alive, _ = carry
