@@ -100,7 +100,7 @@ def run_condition(args: argparse.Namespace, name: str) -> dict:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--params", default="params_2D_pace", help="a shipped reflex parameter set or a file")
-    parser.add_argument("--controller", default="2d", choices=("2d", "3d", "3d_steer", "3d_yaw"))
+    parser.add_argument("--controller", default="2d", choices=("2d", "3d", "3d_steer", "3d_yaw", "3d_phase"))
     parser.add_argument("--model", default=None, choices=("planar", "3d"),
                         help="the leg (default: planar for the 2d controller, else 3d)")  # fmt: skip
     parser.add_argument("--episodes", type=int, default=32)

@@ -124,7 +124,7 @@ def _set_transition_velocity(velocity: float) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--params", default="params_3D_cmaes", help="a shipped reflex parameter set or a file")
-    parser.add_argument("--controller", default="3d", choices=("3d", "3d_steer", "3d_yaw"))
+    parser.add_argument("--controller", default="3d", choices=("3d", "3d_steer", "3d_yaw", "3d_phase"))
     parser.add_argument("--episodes", type=int, default=8)
     parser.add_argument("--seconds", type=float, default=10.0)
     parser.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results" / "yaw_diagnosis.json")

@@ -381,6 +381,21 @@ def test_the_yaw_torque_controller_starts_from_a_steering_walker_with_its_four_g
     np.testing.assert_array_equal(initial_params(from_3d), np.r_[reflex.load_params("params_3D_cmaes"), np.zeros(10)])
 
 
+def test_the_phase_controller_starts_from_a_yaw_torque_walker_with_its_offsets_at_zero():
+    """es.controller 3d_phase (configs/reflex_3d_phase.yaml): a 56-value 3d_yaw start gets the 55
+    phase offsets at 0, es.optimise phase moves those alone, and needs that controller."""
+    from atsd3_jax.agents.cmaes.es import initial_params, optimised_indices
+
+    phase = load_config(ROOT / "configs" / "reflex_3d_phase.yaml")
+    assert (phase.es.controller, phase.es.optimise, phase.env.model) == ("3d_phase", "phase", "3d")
+    walker = reflex.load_params(ROOT / phase.es.init_params)
+    assert walker.shape == (56,)
+    np.testing.assert_array_equal(initial_params(phase), np.r_[walker, np.zeros(55)])
+    np.testing.assert_array_equal(optimised_indices(phase), np.arange(56, 111))
+    with pytest.raises(ValueError, match=r"es\.optimise"):
+        load_config(ROOT / "configs" / "reflex_3d_phase.yaml", {"es.controller": "3d_yaw"})
+
+
 def test_reflex_presets_load():
     planar = load_config(PLANAR)
     assert (planar.env.model, planar.es.controller, planar.es.init_params) == ("planar", "2d", "params_2D")

@@ -147,6 +147,46 @@ def test_the_yaw_torque_at_zero_gains_is_the_steering_controller(reference, fix_
     np.testing.assert_array_equal(run_sequence(yaw, np.r_[steer_params, np.zeros(4)], seq["obs"]), steer)
 
 
+@pytest.mark.parametrize("fix_quirks", [False, True])
+def test_the_phase_offsets_at_zero_are_the_yaw_torque_controller(reference, fix_quirks):
+    """3d_phase with its 55 phase offsets at 0 gives 3d_yaw, bit for bit."""
+    seq = reference["3d_perturbed_fixed"]
+    yaw_params = np.r_[seq["params"], np.linspace(-0.5, 0.5, 10)]
+    yaw = run_sequence(reflex.ReflexController("3d_yaw", fix_quirks), yaw_params, seq["obs"])
+    phase = reflex.ReflexController("3d_phase", fix_quirks)
+    assert phase.num_params == len(reflex.FEEDFORWARD) + 56 == 111
+    np.testing.assert_array_equal(run_sequence(phase, np.r_[yaw_params, np.zeros(55)], seq["obs"]), yaw)
+
+
+def test_each_phase_offset_moves_its_muscle_in_its_part_of_the_gait_cycle_alone():
+    """On a recorded 3-D sequence, one muscle's five offsets at +1 raise its excitation by
+    ``FEEDFORWARD_SCALE`` at every step (bar the clip to [0.01, 1]) and no other muscle's; each
+    offset alone moves it in its own part of the cycle, and the five parts tile every step."""
+    with np.load(REFERENCE) as f:
+        obs = f["3d_perturbed_fixed/obs"]
+        base = np.r_[f["3d_perturbed_fixed/params"], np.zeros(10 + 55)]
+    controller = reflex.ReflexController("3d_phase", fix_quirks=True)
+    plain = run_sequence(controller, base, obs)
+    vas = reflex.MUSCLES.index("VAS")
+    columns = [vas, vas + len(reflex.MUSCLES)]  # right and left VAS
+    first = reflex.PARAMS_INDEX[f"ff_VAS_{reflex.GAIT_PHASES[0]}"]
+    raised = base.copy()
+    raised[first : first + len(reflex.GAIT_PHASES)] = 1.0
+    change = run_sequence(controller, raised, obs) - plain
+    assert np.abs(np.delete(change, columns, axis=1)).max() == 0
+    unclipped = (plain[:, columns] > 0.011) & (plain[:, columns] < 0.89)
+    assert unclipped.mean() > 0.2
+    np.testing.assert_allclose(change[:, columns][unclipped], reflex.FEEDFORWARD_SCALE, atol=1e-6)
+    moved = []
+    for k in range(len(reflex.GAIT_PHASES)):
+        one = base.copy()
+        one[first + k] = 1.0
+        moved.append(np.abs(run_sequence(controller, one, obs) - plain)[:, columns] > 1e-6)
+    moved = np.stack(moved)  # [phase, step, leg]
+    assert (moved.sum(axis=0)[unclipped] == 1).all()  # exactly one part of the cycle per step and leg
+    assert moved.any(axis=(1, 2)).all(), "every part of the cycle occurs in the sequence"
+
+
 def test_the_yaw_torque_moves_the_ab_adductors_alone_with_opposite_signs_on_the_two_legs():
     """Each yaw-torque gain moves HAB/HAD and nothing else; with both feet loaded, both hips flexed
     and a yaw rate, the stance gain raises one leg's HAD and the other leg's HAB, and its opposite

@@ -8,9 +8,10 @@ GLU, HAM, RF, VAS, BFSH, GAS, SOL, TA). ``tests/test_reflex.py`` checks it again
 NumPy files on recorded sequences (``benchmarks/reflex_reference.py`` makes the data).
 
 ``ReflexController(mode)`` with mode ``"2d"`` (37 parameters; HAB/HAD held at 0.1 and
-0.1 Fmax_ADD / Fmax_ABD), ``"3d"`` (46), ``"3d_steer"`` (52: this project's steering
-extension, not osim-rl's; see below) or ``"3d_yaw"`` (56: steering plus a yaw torque through the
-hip ab/adductors; see below). ``init(params) -> ReflexState`` maps osim-rl's
+0.1 Fmax_ADD / Fmax_ABD), ``"3d"`` (46), ``"3d_steer"`` (52: this
+project's steering extension, not osim-rl's; see below), ``"3d_yaw"`` (56: steering plus a yaw
+torque through the hip ab/adductors; see below) or ``"3d_phase"`` (111: 3d_yaw plus per-phase
+excitation offsets). ``init(params) -> ReflexState`` maps osim-rl's
 parameter vector to physical values (``set_control_params``) and sets the reset phases (right leg
 in stance, left in swing); ``step(state, obs) -> (state, excitations)`` is one control step. Both
 are pure, so they jit and vmap over parameter sets and envs.
@@ -38,6 +39,15 @@ the two legs. Four more parameters ask each leg's ab/adductors for the yaw torqu
 goes to HAD where positive and to HAB where negative. With the four at 0 it is ``"3d_steer"``
 exactly (tested). This is the controller's own version of the pelvis yaw wheels
 (``env.assist_stiffness``), which it is designed to replace.
+
+Phase offsets (``"3d_phase"``, this project's, 111: 3d_yaw plus 55): the reflexes set each muscle's
+excitation from sensed state alone, and the gait they settle in is theirs (issue 33: the knee
+hyperextended in stance and over-flexed in swing, no push-off). 3d_phase adds to each of the 11
+muscles' excitations a constant per part of the gait cycle, before the clip to [0.01, 1]: loading
+(stance before the other foot lifts), single support, pre-swing (the controller's swing
+initiation, both feet down), early swing (its knee-flexion phase) and late swing;
+``FEEDFORWARD_SCALE`` excitation per parameter unit, bounds +/-3. With the 55 at 0 it is
+``"3d_yaw"`` exactly (tested).
 """
 
 from __future__ import annotations
@@ -55,6 +65,11 @@ from envs.l2m2019 import LEG_OBS_SIZE, MAP_SIZE, PELVIS_OBS_SIZE
 # LocoCtrl.cp_keys, and set_control_params' map from parameter p to the physical value
 # scale * p + offset (angles in rad).
 _DEG = np.pi / 180.0
+MUSCLES = ("HAB", "HAD", "HFL", "GLU", "HAM", "RF", "VAS", "BFSH", "GAS", "SOL", "TA")  # per leg, L2M2019's order
+# 3d_phase: the five parts of the gait cycle that the controller's phase flags tell apart, and
+# the excitation per parameter unit of each muscle's constant offset in each of them
+GAIT_PHASES = ("loading", "single_support", "pre_swing", "early_swing", "late_swing")
+FEEDFORWARD_SCALE = 0.1
 PARAM_MAP: tuple[tuple[str, float, float], ...] = (
     ("theta_tgt", 10 * _DEG, 0.0), ("c0", 20 * _DEG, 55 * _DEG), ("cv", 2 * _DEG, 0.0),
     ("alpha_delta", 5 * _DEG, 0.0), ("knee_sw_tgt", 20 * _DEG, 120 * _DEG), ("knee_tgt", 15 * _DEG, 160 * _DEG),
@@ -80,20 +95,28 @@ PARAM_MAP: tuple[tuple[str, float, float], ...] = (
     # 3d_yaw: ab/adductor excitation per rad of heading error (P) and per rad/s of yaw rate (D), x sin(hip flexion)
     ("yaw_hip_st_PG", 1.0, 0.0), ("yaw_hip_st_DG", 0.25, 0.0), ("yaw_hip_sw_PG", 1.0, 0.0),
     ("yaw_hip_sw_DG", 0.25, 0.0),
+    # 3d_phase: excitation offset of each muscle in each part of the gait cycle
+    *((f"ff_{muscle}_{phase}", FEEDFORWARD_SCALE, 0.0) for muscle in MUSCLES for phase in GAIT_PHASES),
 )  # fmt: skip
 PARAM_NAMES = tuple(name for name, _, _ in PARAM_MAP)
 NUM_PARAMS = REFLEX_PARAM_COUNT
 PARAMS_INDEX = {name: k for k, name in enumerate(PARAM_NAMES)}
 # LocoCtrl.par_space: bounds in parameter units (what osim-rl's CMA-ES would respect).
-PARAM_LOWER = np.array([0.0, -1.0, 0.0, 0.0, -2.0, -90 / 15, -1.0] + [0.0] * 39 + [-3.0] * 10)
-PARAM_UPPER = np.array([6.0, 3.0, 5.0, 3.0, 3.0, 20 / 15, 15 / 10] + [3.0] * 30 + [2.0] + [3.0] * 8 + [3.0] * 10)
+_FEEDFORWARD_COUNT = len(MUSCLES) * len(GAIT_PHASES)
+PARAM_LOWER = np.array([0.0, -1.0, 0.0, 0.0, -2.0, -90 / 15, -1.0] + [0.0] * 39 + [-3.0] * 10
+                       + [-3.0] * _FEEDFORWARD_COUNT)  # fmt: skip
+PARAM_UPPER = np.array([6.0, 3.0, 5.0, 3.0, 3.0, 20 / 15, 15 / 10] + [3.0] * 30 + [2.0] + [3.0] * 8 + [3.0] * 10
+                       + [3.0] * _FEEDFORWARD_COUNT)  # fmt: skip
 STEERING = tuple(range(NUM_PARAMS["3d"], NUM_PARAMS["3d_steer"]))  # the 3d_steer extension's indices
 YAW_TORQUE = tuple(range(NUM_PARAMS["3d_steer"], NUM_PARAMS["3d_yaw"]))  # 3d_yaw's four more
+FEEDFORWARD = tuple(range(NUM_PARAMS["3d_yaw"], NUM_PARAMS["3d_phase"]))  # 3d_phase's 55 offsets
+assert len(PARAM_MAP) == len(PARAM_LOWER) == len(PARAM_UPPER) == NUM_PARAMS["3d_phase"]
 
 
 def extension_indices(mode: str) -> tuple[int, ...]:
-    """The indices of this project's parameters beyond osim-rl's 3-D 46 in ``mode`` (none for 2d/3d)."""
-    return tuple(range(NUM_PARAMS["3d"], max(NUM_PARAMS["3d"], NUM_PARAMS[mode])))
+    """The indices of this project's steering and yaw-torque parameters beyond osim-rl's 3-D 46 in
+    ``mode`` (none for 2d/3d; 3d_phase's phase offsets are ``FEEDFORWARD``)."""
+    return tuple(range(NUM_PARAMS["3d"], max(NUM_PARAMS["3d"], min(NUM_PARAMS[mode], NUM_PARAMS["3d_yaw"]))))
 
 
 # OsimReflexCtrl's 2-D hip ab/adduction excitations.
@@ -109,7 +132,7 @@ PHASES = ("ph_st", "ph_st_csw", "ph_st_sw0", "ph_st_st", "ph_sw", "ph_sw_flex_k"
 class ReflexState:
     """Per-leg ([2]: right, left) phase flags and contact memory, plus the physical control values."""
 
-    control: jax.Array  # [2 legs, 46 (52 for 3d_steer, 56 for 3d_yaw)] set_control_params' values (the 2-D tail unused)
+    control: jax.Array  # [2 legs, 46 / 52 / 56 / 111] set_control_params' values (the 2-D tail unused)
     in_contact: jax.Array  # [2] bool: contact at the previous step
     phase: jax.Array  # [2, 9] bool, PHASES order
 
@@ -130,7 +153,8 @@ def save_params(path: str | Path, params) -> None:
 
 
 class ReflexController:
-    """osim-rl 3.0.11's reflex controller (``mode`` 2d, 3d) or this project's extensions (3d_steer, 3d_yaw)."""
+    """osim-rl 3.0.11's reflex controller (``mode`` 2d, 3d) or this project's extensions (3d_steer,
+    3d_yaw, 3d_phase)."""
 
     def __init__(self, mode: str = "3d", fix_quirks: bool = False):
         mode = str(mode).lower()
@@ -138,8 +162,9 @@ class ReflexController:
             raise ValueError(f"reflex mode must be one of {', '.join(NUM_PARAMS)}, got {mode!r}")
         self.mode = mode
         self.frontal = mode != "2d"  # HAB/HAD from the frontal reflexes
-        self.steering = mode in ("3d_steer", "3d_yaw")
-        self.yaw_torque = mode == "3d_yaw"
+        self.steering = mode in ("3d_steer", "3d_yaw", "3d_phase")
+        self.yaw_torque = mode in ("3d_yaw", "3d_phase")
+        self.feedforward = mode == "3d_phase"
         self.num_params = NUM_PARAMS[mode]
         self.fix_quirks = fix_quirks
         n = self.num_params
@@ -349,9 +374,14 @@ class ReflexController:
         stim["SOL"] = PRE_STIM + s_sol_1
         s_ta_5 = relu(cp["TA_5_PG"] * (s["phi_ankle"] - cp["ankle_tgt"]))
         stim["TA"] = PRE_STIM + s_ta_5 - st * relu(cp["TA_5_G_SOL"] * s_sol_1)
+        if self.feedforward:
+            csw, flex_k = f["ph_st_csw"], f["ph_sw_flex_k"]
+            part = {"loading": st * st_st * (1 - csw), "single_support": st * csw, "pre_swing": st * sw0,
+                    "early_swing": sw * flex_k, "late_swing": sw * (1 - flex_k)}  # fmt: skip
+            for muscle in MUSCLES:
+                stim[muscle] = stim[muscle] + sum(part[p] * cp[f"ff_{muscle}_{p}"] for p in GAIT_PHASES)
         stim = {k: jnp.clip(v, 0.01, 1.0) for k, v in stim.items()}
         if self.mode == "2d":
             stim["HAB"] = jnp.full(2, PLANAR_HAB, jnp.float32)
             stim["HAD"] = jnp.full(2, PLANAR_HAD, jnp.float32)
-        order = ("HAB", "HAD", "HFL", "GLU", "HAM", "RF", "VAS", "BFSH", "GAS", "SOL", "TA")
-        return jnp.stack([stim[k] for k in order], axis=1).reshape(-1)
+        return jnp.stack([stim[k] for k in MUSCLES], axis=1).reshape(-1)

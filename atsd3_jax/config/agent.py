@@ -24,7 +24,7 @@ def shipped_params_path(name_or_path: str | Path) -> Path:
 
 
 # parameters of each reflex controller mode (atsd3_jax.agents.reflex)
-REFLEX_PARAM_COUNT = {"2d": 37, "3d": 46, "3d_steer": 52, "3d_yaw": 56}
+REFLEX_PARAM_COUNT = {"2d": 37, "3d": 46, "3d_steer": 52, "3d_yaw": 56, "3d_phase": 111}
 BASE_CONTROLLERS = ("none", "reflex")  # agent.base_controller (atsd3_jax.agents.residual)
 BC_LABELS = ("actions", "reflex")  # agent.bc_labels
 RESIDUAL_SPACES = ("excitations", "reflex_params")  # agent.residual_space
@@ -133,7 +133,7 @@ class AgentConfig:
     base_controller: str = "none"
     # the reflex controller of base_controller: reflex and of train.warmup_actions: reflex
     base_params: str = "params_2D"  # the reflex parameters: a shipped set (atsd3_jax/data) or a file
-    base_mode: str = "2d"  # reflex controller mode: 2d (37 parameters), 3d (46), 3d_steer (52) or 3d_yaw (56)
+    base_mode: str = "2d"  # reflex controller: 2d (37 parameters), 3d (46), 3d_steer (52), 3d_yaw (56), 3d_phase (111)
     base_fix_quirks: bool = False  # the fixed versions of osim-rl's two controller quirks
     residual_scale: float = 0.2  # largest correction per excitation (per reflex parameter with reflex_params)
     # what the residual corrects under base_controller reflex: excitations (added to the reflex

@@ -22,14 +22,16 @@ class ESConfig:
 
     # reflex controller mode: 2d (37 parameters, hip ab/adduction fixed), 3d (46), 3d_steer (52: 3d
     # plus heading-error and yaw-rate feedback into the placement targets, atsd3_jax.agents.reflex),
-    # or 3d_yaw (56: 3d_steer plus a yaw torque asked of the hip ab/adductors)
+    # 3d_yaw (56: 3d_steer plus a yaw torque asked of the hip ab/adductors), or 3d_phase (111: 3d_yaw
+    # plus a constant excitation offset per muscle in each of five parts of the gait cycle)
     controller: str = "3d"
     fix_quirks: bool = False  # the fixed versions of osim-rl's two controller quirks (atsd3_jax.agents.reflex)
     # start mean: a shipped set (params_2D, params_3D_init, ...) or a file; 37 values pad to 46 with 1.0,
-    # and 46 or 52 to the controller's count with 0.0 (the extensions off)
+    # and 46, 52 or 56 to the controller's count with 0.0 (the extensions off)
     init_params: str = "params_3D_init"
-    # which parameters move: all, frontal (the 9 frontal-plane ones, and with 3d_steer / 3d_yaw their
-    # 6 / 10 extension ones too), or steering (the extension's alone); the rest stay at the start
+    # which parameters move: all, frontal (the 9 frontal-plane ones, and with 3d_steer / 3d_yaw /
+    # 3d_phase their 6 / 10 / 10 steering and yaw ones too), steering (those alone), or phase
+    # (3d_phase's 55 offsets alone); the rest stay at the start
     optimise: str = "all"
     # one parameter set per leg (right, then left; 2x the count), both starting from init_params (or
     # a file of 2x the count): an asymmetric controller, for a patient whose legs differ
@@ -79,9 +81,11 @@ class ESConfig:
         wheels = getattr(config.env, "assisted", False)  # the env has training wheels to take off
         return [
             ("es.controller", e.controller in REFLEX_PARAM_COUNT, f"one of {', '.join(REFLEX_PARAM_COUNT)}"),
-            ("es.optimise", e.optimise in ("all", "frontal", "steering") and (e.optimise == "all" or e.controller
-             != "2d") and (e.optimise != "steering" or e.controller in ("3d_steer", "3d_yaw")),
-             "'all', 'frontal' (needs a 3-D es.controller) or 'steering' (needs 3d_steer or 3d_yaw)"),
+            ("es.optimise", e.optimise in ("all", "frontal", "steering", "phase") and (e.optimise == "all" or
+             e.controller != "2d") and (e.optimise != "steering" or e.controller in ("3d_steer", "3d_yaw", "3d_phase"))
+             and (e.optimise != "phase" or e.controller == "3d_phase"),
+             "'all', 'frontal' (needs a 3-D es.controller), 'steering' (needs 3d_steer, 3d_yaw or 3d_phase) or "
+             "'phase' (needs 3d_phase)"),
             ("es.population", e.population >= 2, ">= 2"),
             ("es.sigma", e.sigma > 0, "> 0"),
             ("es.generations", e.generations >= 0, ">= 0"),

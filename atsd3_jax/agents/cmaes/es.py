@@ -69,7 +69,7 @@ def initial_params(config: Config) -> np.ndarray:
     sets = values.reshape(legs, -1)
     if sets.shape[1] == reflex.NUM_PARAMS["2d"] and n > sets.shape[1]:
         sets = np.concatenate([sets, np.ones((legs, reflex.NUM_PARAMS["3d"] - sets.shape[1]))], axis=1)
-    if sets.shape[1] in (reflex.NUM_PARAMS["3d"], reflex.NUM_PARAMS["3d_steer"]) and n > sets.shape[1]:
+    if sets.shape[1] in (reflex.NUM_PARAMS[m] for m in ("3d", "3d_steer", "3d_yaw")) and n > sets.shape[1]:
         sets = np.concatenate([sets, np.zeros((legs, n - sets.shape[1]))], axis=1)  # extensions off
     if sets.shape[1] != n:
         counts = f"{n} (or {2 * n}, one set per leg, with es.per_leg)"
@@ -83,7 +83,7 @@ def optimised_indices(config: Config) -> np.ndarray:
     ``es.per_leg``; the others stay at the start."""
     n = reflex.NUM_PARAMS[config.es.controller]
     extension = reflex.extension_indices(config.es.controller)
-    chosen = {"all": range(n), "frontal": FRONTAL + extension, "steering": extension}
+    chosen = {"all": range(n), "frontal": FRONTAL + extension, "steering": extension, "phase": reflex.FEEDFORWARD}
     one = np.array(chosen[config.es.optimise])
     return np.concatenate([one, one + n]) if config.es.per_leg else one
 
