@@ -27,7 +27,7 @@ es:
   init_params: benchmarks/results/reflex/walk3d_gait/params_best.txt   # 56 values: the offsets start at 0
   optimise: phase
   population: 16
-  sigma: 0.3                  # 0.03 excitation per offset
+  sigma: 0.05                 # 0.005 excitation per offset (at 0.3 every candidate fell within 1.6 s)
   generations: 150
   episodes: 16
   fixed_episodes: true
