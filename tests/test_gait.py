@@ -246,3 +246,24 @@ def test_compare_pools_seeds_per_variant_and_writes_fig8(tmp_path):
     assert json.loads((tmp_path / "out" / "comparison.json").read_text())["summary"]["TD3"]["seeds"] == 1
     with pytest.raises(ValueError, match="--label given 1 times for 2 runs"):
         compare.group_runs([tmp_path / "sd3_a", tmp_path / "td3"], ["x"])
+
+
+def test_the_legs_mean_does_not_let_opposite_errors_of_the_two_legs_cancel():
+    """Both legs offset from the normative curve by the same degrees, the right above and the left
+    below: each leg's RMSE is about 1 SD and so is the mean of the legs' figures, while the pooled
+    mean cycle ("both") is on the curve; the table prints the legs' mean as its last block."""
+    norm = load_normative("free")
+    record = synthetic_record(episodes=2, period=1.1, curve=lambda pct, j: np.interp(pct, norm.pct, norm.mean[j]))
+    for leg, sign in ((0, 1.0), (1, -1.0)):
+        record["angles"][:, :, leg, :] += sign * 2.0 * np.interp(50.0, norm.pct, norm.sd[1])  # deg
+    data = json.loads(json.dumps(gait.analyse(record, DT, norm, "free").to_json()))
+    joint = "hip_flexion"
+    right, left = data["metrics"]["right"][joint]["rmse_sd"], data["metrics"]["left"][joint]["rmse_sd"]
+    assert right > 0.9 and left > 0.9  # about 2 SD of hip flexion, in degrees, on every joint
+    assert data["metrics"]["both"][joint]["rmse_sd"] < 0.3  # the pooled figure hides the asymmetry
+    assert data["metrics_legs_mean"][joint]["rmse_sd"] == pytest.approx((right + left) / 2)
+    rows = [r for r in gait.table_rows(data) if r["leg"] == "legs_mean" and r["key"] == "rmse_sd"]
+    assert rows[0]["values"][joint] == pytest.approx((right + left) / 2)
+    assert rows[0]["cycles"] == data["cycles"]["right"] + data["cycles"]["left"]
+    assert gait.format_table(data).split("\n\n")[-2].startswith("mean of the two legs' figures")
+    assert gait.legs_mean_metrics(data["metrics"]["right"], None) is None

@@ -26,13 +26,16 @@ def _analysis():
 def test_gait_table_marks_the_best_joint_of_each_row():
     header, rows, best = report.gait_table(_analysis())
     assert header == ["leg", "gait cycles", "metric", *(gait.JOINT_LABELS[j] for j in JOINTS)]
-    assert len(rows) == 3 * len(gait.TABLE_METRICS) and all(len(r) == 7 for r in rows)
+    assert len(rows) == 4 * len(gait.TABLE_METRICS) and all(len(r) == 7 for r in rows)
     hip, ankle = 3 + JOINTS.index("hip_flexion"), 3 + JOINTS.index("ankle_dorsiflexion")
     metrics = len(gait.TABLE_METRICS)
-    assert best == {(i, hip) for i in range(metrics)} | {(metrics + i, ankle) for i in range(metrics)}
+    legs_mean = {(3 * metrics + i, j) for i in range(metrics) for j in (hip, ankle)}  # tied at the legs' mean
+    assert best == {(i, hip) for i in range(metrics)} | {(metrics + i, ankle) for i in range(metrics)} | legs_mean
     assert rows[0][:4] == ["right leg", 4, "RMSE (SD)", "1.50"] and rows[0][hip] == "0.50"
     assert rows[metrics - 1][2] == "within 1 SD (%)" and rows[metrics - 1][hip] == "90"
-    assert rows[-1][3:] == ["-"] * 4  # no pooled cycles: no values, nothing marked
+    assert rows[3 * metrics - 1][3:] == ["-"] * 4  # no pooled cycles: no values, nothing marked
+    assert rows[3 * metrics][:4] == ["mean of the two legs' figures", 7, "RMSE (SD)", "1.50"]
+    assert rows[3 * metrics][hip] == "1.00"
 
 
 def test_summary_table_marks_the_highest_returns_across_groups():

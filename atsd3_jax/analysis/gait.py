@@ -149,6 +149,17 @@ def joint_metrics(curves: np.ndarray, norm: NormativeGait) -> dict[str, Any]:
     return {"cycles": len(curves), "mean": mean, "sd": sd, "metrics": metrics}
 
 
+def legs_mean_metrics(right: dict[str, Any] | None, left: dict[str, Any] | None) -> dict[str, Any] | None:
+    """Per joint, the mean of the two legs' own figures (each leg's mean cycle against the curve);
+    None unless both legs have cycles. Unlike the pooled "both" (the mean cycle of both legs'
+    cycles together), two legs that err in opposite directions do not cancel here: an asymmetric
+    gait scores no better than its legs."""
+    if right is None or left is None:
+        return None
+    return {j: {k: None if right[j][k] is None or left[j][k] is None else 0.5 * (right[j][k] + left[j][k])
+                for k in right[j]} for j in right}  # fmt: skip
+
+
 def moved_joints(model: str) -> tuple[str, ...]:
     """The ``TABLE_JOINTS`` a leg model moves: all four, or without hip adduction on ``planar``
     (locked at 0 there, its error is a constant no policy changes)."""
@@ -192,6 +203,7 @@ class GaitAnalysis:
             "cycles": {leg: self.legs[leg]["cycles"] for leg in self.legs},
             "dropped_cycles": self.segmentation.dropped,
             "metrics": {leg: self.legs[leg]["metrics"] for leg in self.legs},
+            "metrics_legs_mean": legs_mean_metrics(self.legs["right"]["metrics"], self.legs["left"]["metrics"]),
             "mean_cycle_deg": {leg: curves(self.legs[leg]["mean"]) for leg in self.legs},
             "sd_cycle_deg": {leg: curves(self.legs[leg]["sd"]) for leg in self.legs},
             "activation_cycle": {
@@ -344,21 +356,24 @@ def _effort_basics(record: dict[str, np.ndarray], alive: np.ndarray, distance: f
 TABLE_METRICS = (("RMSE (SD)", "rmse_sd", "{:.2f}", "min"), ("MAE (SD)", "mae_sd", "{:.2f}", "min"),
                  ("RMSE (deg)", "rmse_deg", "{:.1f}", "min"), ("MAE (deg)", "mae_deg", "{:.1f}", "min"),
                  ("within 1 SD (%)", "within_1sd", "{:.0%}", "max"))  # fmt: skip
-TABLE_LEGS = (("right", "right leg"), ("left", "left leg"), ("both", "mean (both legs' cycles)"))
+TABLE_LEGS = (("right", "right leg"), ("left", "left leg"), ("both", "mean (both legs' cycles)"),
+              ("legs_mean", "mean of the two legs' figures"))  # fmt: skip
 
 
 def table_rows(analysis: GaitAnalysis | dict[str, Any]) -> list[dict[str, Any]]:
-    """The joint metrics as rows (per leg, then pooled; one row per metric of ``TABLE_METRICS``):
+    """The joint metrics as rows (per leg, pooled, then the legs' mean; one row per metric of ``TABLE_METRICS``):
     ``leg``, ``leg_title``, ``cycles``, ``metric``, ``key``, ``better`` ("min"/"max"), ``format`` and
     ``values`` {joint: value or None}, joints in ``TABLE_JOINTS`` order. Text, HTML and CSV use them."""
     data = analysis.to_json() if isinstance(analysis, GaitAnalysis) else analysis
+    by_leg = {**data["metrics"], "legs_mean": legs_mean_metrics(data["metrics"]["right"], data["metrics"]["left"])}
+    cycles = {**data["cycles"], "legs_mean": data["cycles"]["right"] + data["cycles"]["left"]}
     rows = []
     for leg, title in TABLE_LEGS:
-        metrics = data["metrics"][leg]
+        metrics = by_leg[leg]
         for label, key, fmt, better in TABLE_METRICS:
             values = {j: None if metrics is None or metrics[j][key] is None else float(metrics[j][key])
                       for j in TABLE_JOINTS}  # fmt: skip
-            rows.append({"leg": leg, "leg_title": title, "cycles": data["cycles"][leg], "metric": label,
+            rows.append({"leg": leg, "leg_title": title, "cycles": cycles[leg], "metric": label,
                          "key": key, "better": better, "format": fmt, "values": values})  # fmt: skip
     return rows
 
