@@ -10,6 +10,9 @@
 #   atsd3 train --cpu-devices 2 --config configs/reflex_3d_phase.yaml --run-dir runs/reflex_3d_phase
 #   atsd3 train --cpu-devices 2 --resume runs/reflex_3d_phase        # continue after a stop
 #   atsd3 evaluate runs/reflex_3d_phase --episodes 16
+# Measured (2026-12-25, 69 generations, 86.3 min, stopped, resumable): the population's gait RMSE
+# 2.70 -> 2.57 SD, full episodes 60 -> 78 %; its best walks 12 of 16 at 0.02 rad, RMSE 2.46 / 0.74 /
+# 2.25 / 1.35 SD (0.86x / 0.71x / 0.82x / 0.90x walk3d's; benchmarks/HISTORY.md section 33).
 env_name: l2m2019
 env:
   model: 3d
