@@ -156,8 +156,9 @@ def _tables(page: str) -> dict:
 def _check_report_tables(tables: dict) -> None:
     gait = tables["data gait"]
     assert gait["header"][3:] == ["Hip Ad/Abduction", "Hip Flex/Extension", "Knee", "Ankle"]
-    assert len(gait["rows"]) == 15 and all(len(r) == 7 for r in gait["rows"])  # 3 legs x 5 metrics
-    assert [r[0] for r in gait["rows"][::5]] == ["right leg", "left leg", "mean (both legs' cycles)"]
+    assert len(gait["rows"]) == 20 and all(len(r) == 7 for r in gait["rows"])  # 4 leg blocks x 5 metrics
+    assert [r[0] for r in gait["rows"][::5]] == ["right leg", "left leg", "mean (both legs' cycles)",
+                                                 "mean of the two legs' figures"]  # fmt: skip
     assert "units of the normative SD" in gait["caption"] and "Schwartz et al. 2008" in gait["caption"]
     summary = tables["data summary"]
     assert summary["header"][0] == "group" and len(summary["rows"]) == 1 and summary["rows"][0][0] == "AT_SD3"
