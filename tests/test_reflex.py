@@ -138,24 +138,19 @@ def test_steering_reads_the_heading_error_and_the_yaw_rate(reference):
 
 
 @pytest.mark.parametrize("fix_quirks", [False, True])
-def test_the_yaw_torque_at_zero_gains_is_the_steering_controller(reference, fix_quirks):
-    """3d_yaw with its four yaw-torque gains at 0 gives 3d_steer, bit for bit."""
+@pytest.mark.parametrize(("base", "extended"), [("3d_steer", "3d_yaw"), ("3d_yaw", "3d_phase")])
+def test_an_extension_at_zero_is_the_controller_it_extends(reference, base, extended, fix_quirks):
+    """3d_yaw with its four yaw-torque gains at 0 gives 3d_steer, and 3d_phase with its 55 phase
+    offsets at 0 gives 3d_yaw, bit for bit (the base's own extension gains nonzero)."""
     seq = reference["3d_perturbed_fixed"]
-    steer_params = np.r_[seq["params"], np.linspace(-0.5, 0.5, 6)]
-    steer = run_sequence(reflex.ReflexController("3d_steer", fix_quirks), steer_params, seq["obs"])
-    yaw = reflex.ReflexController("3d_yaw", fix_quirks)
-    np.testing.assert_array_equal(run_sequence(yaw, np.r_[steer_params, np.zeros(4)], seq["obs"]), steer)
-
-
-@pytest.mark.parametrize("fix_quirks", [False, True])
-def test_the_phase_offsets_at_zero_are_the_yaw_torque_controller(reference, fix_quirks):
-    """3d_phase with its 55 phase offsets at 0 gives 3d_yaw, bit for bit."""
-    seq = reference["3d_perturbed_fixed"]
-    yaw_params = np.r_[seq["params"], np.linspace(-0.5, 0.5, 10)]
-    yaw = run_sequence(reflex.ReflexController("3d_yaw", fix_quirks), yaw_params, seq["obs"])
-    phase = reflex.ReflexController("3d_phase", fix_quirks)
-    assert phase.num_params == len(reflex.FEEDFORWARD) + 56 == 111
-    np.testing.assert_array_equal(run_sequence(phase, np.r_[yaw_params, np.zeros(55)], seq["obs"]), yaw)
+    n_base, n_extended = reflex.NUM_PARAMS[base], reflex.NUM_PARAMS[extended]
+    base_params = np.r_[seq["params"], np.linspace(-0.5, 0.5, n_base - len(seq["params"]))]
+    expected = run_sequence(reflex.ReflexController(base, fix_quirks), base_params, seq["obs"])
+    controller = reflex.ReflexController(extended, fix_quirks)
+    assert controller.num_params == n_extended
+    assert reflex.NUM_PARAMS["3d_phase"] == reflex.NUM_PARAMS["3d_yaw"] + len(reflex.FEEDFORWARD) == 111
+    padded = np.r_[base_params, np.zeros(n_extended - n_base)]
+    np.testing.assert_array_equal(run_sequence(controller, padded, seq["obs"]), expected)
 
 
 def test_each_phase_offset_moves_its_muscle_in_its_part_of_the_gait_cycle_alone():

@@ -130,10 +130,9 @@ def rollout_stats(
             fell = (nxt.done > 0) & (nxt.info["truncation"] == 0)
             stable = is_stable(nxt)  # an exploded step ends the episode and counts nothing
             live = alive.astype(jnp.float32)
-            counted = (alive & stable).astype(jnp.float32)
 
             def integral(name, per_step):
-                return acc[name] + counted * jnp.where(stable, per_step, 0.0)
+                return acc[name] + jnp.where(alive & stable, per_step, 0.0)
 
             acc = {
                 "return": integral("return", nxt.reward),
